@@ -1,0 +1,137 @@
+"""The model image of the reference method, and the way back to map cells.
+
+``map_to_model_image`` crops a grid to its known cells, centres the crop in a
+square padded with unknown, and resizes the square to ``size`` × ``size``
+pixels with values 0 (obstacle), 0.5 (unknown), 1 (free). Aspect ratio is kept.
+
+Resizing keeps the three values exact. When shrinking, each pixel covers a
+block of cells and is an obstacle if any of them is occupied (thin walls
+survive heavy downsampling), otherwise free if at least as many cells are free
+as unknown, otherwise unknown. When enlarging, each pixel takes its nearest cell.
+
+The same function serves training, evaluation and inference; the
+:class:`ImageTransform` it returns maps pixels back to grid cells (saliency).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numba
+import numpy as np
+from numpy.typing import NDArray
+
+from mapcomplete._validation import check_int_at_least
+from mapcomplete.errors import GridError
+from mapcomplete.grid.cells import Cell
+from mapcomplete.grid.occupancy import OccupancyGrid, as_cells
+
+__all__ = ["ImageTransform", "map_to_model_image", "image_to_grid_cells"]
+
+_FREE = int(Cell.FREE)
+_OCC = int(Cell.OCCUPIED)
+
+
+@dataclass(frozen=True)
+class ImageTransform:
+    """Where the model image sits in the grid.
+
+    The square of ``side_cells`` × ``side_cells`` cells starts at grid cell
+    ``(row0, col0)`` (possibly negative: padding) and is drawn on ``size`` pixels.
+    Image pixel ``(i, j)`` covers grid rows ``row0 + i * side_cells / size`` onwards.
+    """
+
+    row0: int
+    col0: int
+    side_cells: int
+    size: int
+
+    @property
+    def cells_per_pixel(self) -> float:
+        return self.side_cells / self.size
+
+
+@numba.njit(cache=True, nogil=True)
+def _resize_counts(square: np.ndarray, size: int) -> np.ndarray:  # pragma: no cover - compiled
+    side = square.shape[0]
+    out = np.full((size, size), 0.5, np.float32)
+    if side <= size:
+        for i in range(size):
+            r = (i * side) // size
+            for j in range(size):
+                c = (j * side) // size
+                v = square[r, c]
+                if v == _OCC:
+                    out[i, j] = 0.0
+                elif v == _FREE:
+                    out[i, j] = 1.0
+        return out
+    n_occ = np.zeros((size, size), np.int32)
+    n_free = np.zeros((size, size), np.int32)
+    n_unk = np.zeros((size, size), np.int32)
+    for r in range(side):
+        i = (r * size) // side
+        for c in range(side):
+            j = (c * size) // side
+            v = square[r, c]
+            if v == _OCC:
+                n_occ[i, j] += 1
+            elif v == _FREE:
+                n_free[i, j] += 1
+            else:
+                n_unk[i, j] += 1
+    for i in range(size):
+        for j in range(size):
+            if n_occ[i, j] > 0:
+                out[i, j] = 0.0
+            elif n_free[i, j] >= n_unk[i, j]:
+                out[i, j] = 1.0
+    return out
+
+
+def map_to_model_image(grid: OccupancyGrid | Any, *, size: int) -> tuple[NDArray[np.float32], ImageTransform]:
+    """Model image ([size, size] float32 in {0, 0.5, 1}) of ``grid`` and its :class:`ImageTransform`.
+
+    ``grid`` is an :class:`OccupancyGrid` or a 2-D array of :class:`Cell` values.
+    Raises :class:`GridError` if no cell is known (there is nothing to centre on).
+    """
+    s = check_int_at_least("size", size, 1)
+    cells = grid.cells if isinstance(grid, OccupancyGrid) else as_cells(grid, name="grid")
+    known = cells != int(Cell.UNKNOWN)
+    rows = np.flatnonzero(known.any(axis=1))
+    if rows.size == 0:
+        raise GridError("map_to_model_image: the map has no known cell")
+    cols = np.flatnonzero(known.any(axis=0))
+    r0, r1, c0, c1 = int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1
+    h, w = r1 - r0, c1 - c0
+    side = max(h, w)
+    pad_top, pad_left = (side - h) // 2, (side - w) // 2
+    square = np.zeros((side, side), np.uint8)  # Cell.UNKNOWN == 0
+    square[pad_top : pad_top + h, pad_left : pad_left + w] = cells[r0:r1, c0:c1]
+    image = _resize_counts(square, s)
+    return image, ImageTransform(row0=r0 - pad_top, col0=c0 - pad_left, side_cells=side, size=s)
+
+
+def image_to_grid_cells(
+    values: NDArray[Any], transform: ImageTransform, shape: tuple[int, int], *, fill: float = 0.0
+) -> NDArray[np.float32]:
+    """Resample a [size, size] per-pixel array (a heat map) onto a grid of ``shape`` [rows, cols].
+
+    Cells outside the model image get ``fill``. Nearest pixel, so values are kept exactly.
+    """
+    v = np.asarray(values, dtype=np.float32)
+    if v.shape != (transform.size, transform.size):
+        raise GridError(f"values: expected shape {(transform.size, transform.size)}, got {v.shape}")
+    rows, cols = int(shape[0]), int(shape[1])
+    out = np.full((rows, cols), fill, np.float32)
+    rr = np.arange(rows) - transform.row0
+    cc = np.arange(cols) - transform.col0
+    rin = (rr >= 0) & (rr < transform.side_cells)
+    cin = (cc >= 0) & (cc < transform.side_cells)
+    if not rin.any() or not cin.any():
+        return out
+    pi = (rr[rin] * transform.size) // transform.side_cells
+    pj = (cc[cin] * transform.size) // transform.side_cells
+    out[np.ix_(rin, cin)] = v[np.ix_(pi, pj)]
+    return out
