@@ -122,11 +122,13 @@ class OccupancyGrid:
 
     def mask(self, state: Cell) -> NDArray[np.bool_]:
         """Boolean [rows, cols] mask of the cells in ``state``."""
-        return self.cells == int(state)
+        out: NDArray[np.bool_] = self.cells == int(state)
+        return out
 
     @property
     def known_mask(self) -> NDArray[np.bool_]:
-        return self.cells != int(Cell.UNKNOWN)
+        out: NDArray[np.bool_] = self.cells != int(Cell.UNKNOWN)
+        return out
 
     def count(self, state: Cell) -> int:
         return int(np.count_nonzero(self.cells == int(state)))

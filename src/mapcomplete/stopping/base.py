@@ -1,0 +1,285 @@
+"""What a stopping criterion sees, the :class:`Criterion` base class and the registry.
+
+A criterion observes one exploration run as it goes, one :class:`CriterionInput`
+per snapshot in time order, and answers ``True`` from :meth:`Criterion.observe`
+when the robot should stop now. It only ever sees what a robot has on board:
+the time, its partial map, the number of frontiers and, when a completeness
+model runs, the model's ``p_explored`` and area estimate. The one exception is
+the ``oracle`` criterion (``uses_truth = True``), which is given the run's
+ground truth through :meth:`Criterion.reset` and exists only for evaluation.
+"""
+
+from __future__ import annotations
+
+import abc
+import inspect
+import math
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+
+from mapcomplete._registry import Registry
+from mapcomplete.errors import ConfigError, EvaluationError
+from mapcomplete.grid import OccupancyGrid
+
+__all__ = [
+    "CriterionInput",
+    "GroundTruth",
+    "Criterion",
+    "CRITERIA",
+    "Predictor",
+    "create_criterion",
+    "parse_criterion_spec",
+    "criterion_params",
+    "first_stop",
+    "make_input",
+]
+
+#: ``predictor(grid) -> (p_explored, area_estimate)``: how a criterion's caller
+#: plugs in a completeness model without this layer importing torch.
+Predictor = Callable[[OccupancyGrid], tuple[float, float]]
+
+
+@dataclass(frozen=True, eq=False)
+class CriterionInput:
+    """One observation of a running exploration: only what a robot has online.
+
+    ``time_s`` is the exploration time of the snapshot (s, from the start of the run),
+    ``grid`` the partial map, ``n_frontiers`` the number of (reachable) frontiers the
+    explorer still knows of (``None`` when the source does not say), and, when a model
+    is used, ``p_explored`` (model probability of the class *explored*, in [0, 1]) and
+    ``area_estimate`` (the model's estimate Â_t of the explored-area fraction, >= 0).
+    """
+
+    time_s: float
+    grid: OccupancyGrid
+    n_frontiers: int | None = None
+    p_explored: float | None = None
+    area_estimate: float | None = None
+
+    def __post_init__(self) -> None:
+        t = _finite("time_s", self.time_s)
+        if t < 0.0:
+            raise EvaluationError(f"CriterionInput.time_s: expected a time >= 0 s, got {self.time_s!r}")
+        object.__setattr__(self, "time_s", t)
+        if not isinstance(self.grid, OccupancyGrid):
+            raise EvaluationError(
+                f"CriterionInput.grid: expected an OccupancyGrid, got {type(self.grid).__name__}"
+            )
+        if self.n_frontiers is not None:
+            n = self.n_frontiers
+            if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0:
+                raise EvaluationError(f"CriterionInput.n_frontiers: expected an integer >= 0, got {n!r}")
+            object.__setattr__(self, "n_frontiers", int(n))
+        if self.p_explored is not None:
+            p = _finite("p_explored", self.p_explored)
+            if not 0.0 <= p <= 1.0:
+                raise EvaluationError(f"CriterionInput.p_explored: expected a probability in [0, 1], got {p!r}")
+            object.__setattr__(self, "p_explored", p)
+        if self.area_estimate is not None:
+            a = _finite("area_estimate", self.area_estimate)
+            if a < 0.0:
+                raise EvaluationError(f"CriterionInput.area_estimate: expected a fraction >= 0, got {a!r}")
+            object.__setattr__(self, "area_estimate", a)
+
+
+def _finite(name: str, value: Any) -> float:
+    if isinstance(value, bool):
+        raise EvaluationError(f"CriterionInput.{name}: expected a number, got {value!r}")
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise EvaluationError(f"CriterionInput.{name}: expected a number, got {value!r}") from None
+    if not math.isfinite(v):
+        raise EvaluationError(f"CriterionInput.{name}: expected a finite number, got {value!r}")
+    return v
+
+
+@dataclass(frozen=True)
+class GroundTruth:
+    """What only the evaluation knows about a run: the ideal stop time t̄ (s).
+
+    ``t_bar_s`` is ``None`` when no snapshot of the run is labelled explored.
+    Only criteria with ``uses_truth = True`` (the ``oracle``) receive it.
+    """
+
+    t_bar_s: float | None
+
+
+def make_input(
+    *,
+    time_s: float,
+    grid: OccupancyGrid,
+    n_frontiers: int | None = None,
+    predictor: Predictor | None = None,
+) -> CriterionInput:
+    """Build a :class:`CriterionInput`, asking ``predictor`` for the model's figures if given."""
+    p: float | None = None
+    a: float | None = None
+    if predictor is not None:
+        p, a = predictor(grid)
+    return CriterionInput(time_s=time_s, grid=grid, n_frontiers=n_frontiers, p_explored=p, area_estimate=a)
+
+
+class Criterion(abc.ABC):
+    """Base class of every stopping criterion.
+
+    Subclasses set ``name`` (the registry name), may set ``needs_model`` (inputs must
+    carry ``p_explored``/``area_estimate``) and ``uses_truth`` (only the oracle), and
+    implement :meth:`_observe` and :meth:`_reset_state`. :meth:`observe` checks that
+    time does not go backwards and latches: once a criterion has stopped it keeps
+    answering ``True`` until :meth:`reset`.
+    """
+
+    name: ClassVar[str] = "criterion"
+    needs_model: ClassVar[bool] = False
+    uses_truth: ClassVar[bool] = False
+
+    def __init__(self) -> None:
+        # Subclasses set their parameters first, then call this (it clears the run state).
+        self._last_time_s: float | None = None
+        self._stopped = False
+        self._truth: GroundTruth | None = None
+        self._reset_state()
+
+    # ---------------------------------------------------------------- public
+    @property
+    @abc.abstractmethod
+    def params(self) -> dict[str, Any]:
+        """The criterion's parameters (JSON-friendly), as given to :func:`create_criterion`."""
+
+    @property
+    def label(self) -> str:
+        """A short display name with the parameters, e.g. ``cnn(theta=0.8)``."""
+        inner = ", ".join(f"{k}={_fmt_param(v)}" for k, v in self.params.items())
+        return f"{self.name}({inner})" if inner else self.name
+
+    @property
+    def stopped(self) -> bool:
+        """Whether :meth:`observe` has answered ``True`` since the last :meth:`reset`."""
+        return self._stopped
+
+    def reset(self, *, truth: GroundTruth | None = None) -> None:
+        """Forget the previous run. ``truth`` is required by, and only kept for, the oracle."""
+        if self.uses_truth:
+            if truth is None:
+                raise EvaluationError(f"criterion {self.name!r} uses the ground truth: reset(truth=...) is required")
+            self._truth = truth
+        else:
+            self._truth = None
+        self._last_time_s = None
+        self._stopped = False
+        self._reset_state()
+
+    def observe(self, obs: CriterionInput) -> bool:
+        """Take the next snapshot of the run; ``True`` means: stop now."""
+        if not isinstance(obs, CriterionInput):
+            raise EvaluationError(f"{self.name}.observe: expected a CriterionInput, got {type(obs).__name__}")
+        if self._last_time_s is not None and obs.time_s < self._last_time_s:
+            raise EvaluationError(
+                f"{self.name}.observe: time went backwards ({obs.time_s:g} s after {self._last_time_s:g} s); "
+                "call reset() between runs"
+            )
+        if self.needs_model and (obs.p_explored is None or obs.area_estimate is None):
+            raise EvaluationError(
+                f"criterion {self.name!r} needs model predictions: the input at t={obs.time_s:g} s has no "
+                "p_explored/area_estimate (pass a predictor)"
+            )
+        if self.uses_truth and self._truth is None:
+            raise EvaluationError(f"criterion {self.name!r} uses the ground truth: call reset(truth=...) first")
+        self._last_time_s = obs.time_s
+        if self._stopped:
+            return True
+        self._stopped = bool(self._observe(obs))
+        return self._stopped
+
+    # ------------------------------------------------------------ subclasses
+    @abc.abstractmethod
+    def _observe(self, obs: CriterionInput) -> bool:
+        """Decide on one observation (already checked)."""
+
+    def _reset_state(self) -> None:
+        """Clear the subclass's per-run state (default: none)."""
+
+    def __repr__(self) -> str:
+        return f"<Criterion {self.label}>"
+
+
+def _fmt_param(v: Any) -> str:
+    if isinstance(v, float):
+        return f"{v:g}"
+    return str(v)
+
+
+#: Registry of criterion classes by name.
+CRITERIA: Registry[type[Criterion]] = Registry("stopping criterion")
+
+
+def criterion_params(name: str) -> dict[str, Any]:
+    """The parameters of criterion ``name`` and their defaults."""
+    cls = CRITERIA.get(name)
+    sig = inspect.signature(cls.__init__)
+    return {
+        p.name: (None if p.default is inspect.Parameter.empty else p.default)
+        for p in sig.parameters.values()
+        if p.name != "self" and p.kind is inspect.Parameter.KEYWORD_ONLY
+    }
+
+
+def create_criterion(name: str, **params: Any) -> Criterion:
+    """A new criterion ``name`` with ``params``; unknown names or parameters list the valid ones."""
+    cls = CRITERIA.get(name)
+    valid = criterion_params(name)
+    unknown = sorted(set(params) - set(valid))
+    if unknown:
+        raise ConfigError(
+            f"criterion {name!r}: unknown parameter(s) {', '.join(unknown)}; valid: {', '.join(valid) or '(none)'}"
+        )
+    return cls(**params)
+
+
+def _parse_value(text: str) -> Any:
+    low = text.strip().lower()
+    if low in ("true", "yes", "on"):
+        return True
+    if low in ("false", "no", "off"):
+        return False
+    if low in ("none", "null"):
+        return None
+    for cast in (int, float):
+        try:
+            return cast(text)
+        except ValueError:
+            pass
+    return text.strip()
+
+
+def parse_criterion_spec(spec: str) -> Criterion:
+    """A criterion from ``NAME[:KEY=VALUE[:KEY=VALUE...]]``, e.g. ``cnn:theta=0.8``."""
+    if not isinstance(spec, str) or not spec.strip():
+        raise ConfigError(f"criterion spec: expected 'NAME[:KEY=VALUE...]', got {spec!r}")
+    name, *parts = (s.strip() for s in spec.strip().split(":"))
+    params: dict[str, Any] = {}
+    for part in parts:
+        key, sep, value = part.partition("=")
+        if not sep or not key.strip():
+            raise ConfigError(f"criterion spec {spec!r}: expected KEY=VALUE, got {part!r}")
+        params[key.strip()] = _parse_value(value)
+    return create_criterion(name, **params)
+
+
+def first_stop(
+    criterion: Criterion,
+    inputs: Iterable[CriterionInput],
+    *,
+    truth: GroundTruth | None = None,
+) -> int | None:
+    """Reset ``criterion``, feed it ``inputs`` in order; the index of the first stop, or ``None``."""
+    criterion.reset(truth=truth)
+    for i, obs in enumerate(inputs):
+        if criterion.observe(obs):
+            return i
+    return None
+
