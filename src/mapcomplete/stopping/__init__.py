@@ -1,0 +1,59 @@
+"""Stopping criteria: when can the robot stop exploring?
+
+Each criterion observes a run's snapshots in time order (:class:`CriterionInput`:
+time, partial map, frontier count and, with a model, ``p_explored`` and Â_t) and
+answers ``True`` when the robot should stop. Only the ``oracle`` sees the truth.
+"""
+
+from mapcomplete.stopping import criteria as _criteria  # noqa: F401  (registers the criteria)
+from mapcomplete.stopping.base import (
+    CRITERIA,
+    Criterion,
+    CriterionInput,
+    GroundTruth,
+    Predictor,
+    create_criterion,
+    criterion_params,
+    first_stop,
+    make_input,
+    parse_criterion_spec,
+)
+from mapcomplete.stopping.criteria import (
+    BaselineCriterion,
+    CnnCriterion,
+    ConservativeCnnCriterion,
+    EntropyCriterion,
+    FrontiersCriterion,
+    OracleCriterion,
+    TimeBudgetCriterion,
+)
+from mapcomplete.stopping.mapdiff import (
+    count_frontiers,
+    known_area_m2,
+    map_difference_norm,
+    map_entropy_bits,
+)
+
+__all__ = [
+    "CRITERIA",
+    "Criterion",
+    "CriterionInput",
+    "GroundTruth",
+    "Predictor",
+    "create_criterion",
+    "criterion_params",
+    "first_stop",
+    "make_input",
+    "parse_criterion_spec",
+    "BaselineCriterion",
+    "CnnCriterion",
+    "ConservativeCnnCriterion",
+    "EntropyCriterion",
+    "FrontiersCriterion",
+    "OracleCriterion",
+    "TimeBudgetCriterion",
+    "count_frontiers",
+    "known_area_m2",
+    "map_difference_norm",
+    "map_entropy_bits",
+]

@@ -200,7 +200,7 @@ class Criterion(abc.ABC):
     def _observe(self, obs: CriterionInput) -> bool:
         """Decide on one observation (already checked)."""
 
-    def _reset_state(self) -> None:
+    def _reset_state(self) -> None:  # noqa: B027  (an optional hook, not abstract)
         """Clear the subclass's per-run state (default: none)."""
 
     def __repr__(self) -> str:

@@ -1,0 +1,297 @@
+"""The stopping criteria, registered in :data:`~mapcomplete.stopping.base.CRITERIA`.
+
+========================  ===============================================================
+name                      stops at the first snapshot where ...
+========================  ===============================================================
+``cnn``                   the model's ``p_explored >= theta`` (the reference criterion)
+``cnn-conservative``      ``k`` consecutive maps had ``p_explored >= theta``, and/or the
+                          area estimate Â_t >= ``area_threshold``
+``baseline``              the map image changed by at most ``max_norm`` (vector norm of the
+                          image difference) over the last ``window_s`` (the reference's
+                          baseline that ends every run at T)
+``frontiers``             no frontier is left (what frontier explorers do)
+``time-budget``           ``time_s >= budget_s``
+``entropy``               the known area (or map entropy) changed by less than ``min_gain``
+                          (relative) over the last ``window_s``
+``oracle``                ``time_s >= t̄`` — USES THE GROUND TRUTH, evaluation only
+========================  ===============================================================
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from typing import Any
+
+from mapcomplete._validation import check_fraction, check_int_at_least, check_positive_finite
+from mapcomplete.errors import ConfigError
+from mapcomplete.grid import Cell, OccupancyGrid
+from mapcomplete.stopping.base import CRITERIA, Criterion, CriterionInput
+from mapcomplete.stopping.mapdiff import (
+    count_frontiers,
+    known_area_m2,
+    map_difference_norm,
+    map_entropy_bits,
+)
+
+__all__ = [
+    "CnnCriterion",
+    "ConservativeCnnCriterion",
+    "BaselineCriterion",
+    "FrontiersCriterion",
+    "TimeBudgetCriterion",
+    "EntropyCriterion",
+    "OracleCriterion",
+]
+
+#: Tolerance on times (s) when comparing a snapshot time with a window or a budget.
+_TIME_TOL_S = 1e-6
+
+
+def _theta(name: str, theta: Any) -> float:
+    v = check_fraction(f"criterion {name!r}: theta", theta, exc=ConfigError)
+    if v <= 0.0:
+        raise ConfigError(f"criterion {name!r}: theta: expected a threshold in (0, 1], got {theta!r}")
+    return v
+
+
+@CRITERIA.register("cnn")
+class CnnCriterion(Criterion):
+    """Stop at the first map the model classifies explored: ``p_explored >= theta``.
+
+    ``theta`` 0.5 is the reference's setting, 0.8 its conservative one.
+    """
+
+    name = "cnn"
+    needs_model = True
+
+    def __init__(self, *, theta: float = 0.5) -> None:
+        self.theta = _theta(self.name, theta)
+        super().__init__()
+
+    @property
+    def params(self) -> dict[str, Any]:
+        return {"theta": self.theta}
+
+    def _observe(self, obs: CriterionInput) -> bool:
+        assert obs.p_explored is not None  # checked by Criterion.observe (needs_model)
+        return obs.p_explored >= self.theta
+
+
+@CRITERIA.register("cnn-conservative")
+class ConservativeCnnCriterion(Criterion):
+    """The reference's suggested conservative variants of ``cnn``.
+
+    ``k`` consecutive observations with ``p_explored >= theta`` and/or (``combine``
+    ``"and"``/``"or"``) the area estimate ``Â_t >= area_threshold``. With
+    ``area_threshold=None`` only the consecutive-maps rule applies. ``k`` counts
+    observations, so its meaning in time depends on the snapshot period.
+    """
+
+    name = "cnn-conservative"
+    needs_model = True
+
+    def __init__(
+        self,
+        *,
+        theta: float = 0.5,
+        k: int = 2,
+        area_threshold: float | None = None,
+        combine: str = "and",
+    ) -> None:
+        self.theta = _theta(self.name, theta)
+        self.k = check_int_at_least(f"criterion {self.name!r}: k", k, 1, exc=ConfigError)
+        self.area_threshold = (
+            None
+            if area_threshold is None
+            else check_fraction(f"criterion {self.name!r}: area_threshold", area_threshold, exc=ConfigError)
+        )
+        if combine not in ("and", "or"):
+            raise ConfigError(f"criterion {self.name!r}: combine: expected 'and' or 'or', got {combine!r}")
+        self.combine = combine
+        super().__init__()
+
+    @property
+    def params(self) -> dict[str, Any]:
+        return {"theta": self.theta, "k": self.k, "area_threshold": self.area_threshold, "combine": self.combine}
+
+    def _reset_state(self) -> None:
+        self._run = 0
+
+    def _observe(self, obs: CriterionInput) -> bool:
+        assert obs.p_explored is not None and obs.area_estimate is not None  # needs_model
+        self._run = self._run + 1 if obs.p_explored >= self.theta else 0
+        consecutive = self._run >= self.k
+        if self.area_threshold is None:
+            return consecutive
+        area_ok = obs.area_estimate >= self.area_threshold
+        return (consecutive and area_ok) if self.combine == "and" else (consecutive or area_ok)
+
+
+class _WindowCriterion(Criterion):
+    """Compares each observation with the one ``window_s`` earlier (the latest at or before t − w)."""
+
+    window_s: float
+
+    def _reset_state(self) -> None:
+        self._history: deque[tuple[float, Any]] = deque()
+
+    def _reference(self, time_s: float, value: Any) -> Any | None:
+        """Push ``value``; return the value observed at or before ``time_s - window_s`` (None if none)."""
+        limit = time_s - self.window_s + _TIME_TOL_S
+        hist = self._history
+        # Drop entries that an even later entry also precedes the limit: it is a better reference.
+        while len(hist) >= 2 and hist[1][0] <= limit:
+            hist.popleft()
+        ref = hist[0][1] if hist and hist[0][0] <= limit else None
+        hist.append((time_s, value))
+        return ref
+
+
+@CRITERIA.register("baseline")
+class BaselineCriterion(_WindowCriterion):
+    """The reference baseline: the map image barely changed over the last ``window_s``.
+
+    Stops when ``||I_t - I_{t-w}||_2 <= max_norm`` where ``I`` is the map image
+    (0 obstacle, 0.5 unknown, 1 free; see :func:`map_difference_norm`) and ``I_{t-w}``
+    the latest map observed at least ``window_s`` (default 600 s) earlier. A cell
+    going from unknown to known adds 0.25 to the squared norm, so the default
+    ``max_norm`` = 5 allows about 100 newly known cells (0.25 m² at 5 cm cells).
+    """
+
+    name = "baseline"
+
+    def __init__(self, *, window_s: float = 600.0, max_norm: float = 5.0) -> None:
+        self.window_s = check_positive_finite(f"criterion {self.name!r}: window_s", window_s, exc=ConfigError)
+        mn = check_positive_finite(f"criterion {self.name!r}: max_norm", max_norm, exc=ConfigError)
+        self.max_norm = mn
+        super().__init__()
+
+    @property
+    def params(self) -> dict[str, Any]:
+        return {"window_s": self.window_s, "max_norm": self.max_norm}
+
+    def _observe(self, obs: CriterionInput) -> bool:
+        ref: OccupancyGrid | None = self._reference(obs.time_s, obs.grid)
+        if ref is None or not obs.grid.known_mask.any():
+            return False
+        return map_difference_norm(obs.grid, ref) <= self.max_norm
+
+
+@CRITERIA.register("frontiers")
+class FrontiersCriterion(Criterion):
+    """Stop when no frontier is left (``n_frontiers <= max_frontiers``).
+
+    Uses the explorer's count of reachable frontiers when the input carries one,
+    otherwise counts frontiers on the map (groups of at least ``min_frontier_cells``
+    free cells next to unknown; reachability not checked). A map without any free
+    cell (nothing seen yet) never stops.
+    """
+
+    name = "frontiers"
+
+    def __init__(self, *, max_frontiers: int = 0, min_frontier_cells: int = 3) -> None:
+        self.max_frontiers = check_int_at_least(
+            f"criterion {self.name!r}: max_frontiers", max_frontiers, 0, exc=ConfigError
+        )
+        self.min_frontier_cells = check_int_at_least(
+            f"criterion {self.name!r}: min_frontier_cells", min_frontier_cells, 1, exc=ConfigError
+        )
+        super().__init__()
+
+    @property
+    def params(self) -> dict[str, Any]:
+        return {"max_frontiers": self.max_frontiers, "min_frontier_cells": self.min_frontier_cells}
+
+    def _observe(self, obs: CriterionInput) -> bool:
+        if obs.grid.count(Cell.FREE) == 0:
+            return False
+        n = obs.n_frontiers
+        if n is None:
+            n = count_frontiers(obs.grid, min_cells=self.min_frontier_cells)
+        return n <= self.max_frontiers
+
+
+@CRITERIA.register("time-budget")
+class TimeBudgetCriterion(Criterion):
+    """Stop once the exploration has run for ``budget_s`` seconds."""
+
+    name = "time-budget"
+
+    def __init__(self, *, budget_s: float = 1800.0) -> None:
+        self.budget_s = check_positive_finite(f"criterion {self.name!r}: budget_s", budget_s, exc=ConfigError)
+        super().__init__()
+
+    @property
+    def params(self) -> dict[str, Any]:
+        return {"budget_s": self.budget_s}
+
+    def _observe(self, obs: CriterionInput) -> bool:
+        return obs.time_s >= self.budget_s - _TIME_TOL_S
+
+
+@CRITERIA.register("entropy")
+class EntropyCriterion(_WindowCriterion):
+    """Stop when the map stopped gaining information over the last ``window_s``.
+
+    ``quantity="known-area"`` watches the free+occupied area (m²),
+    ``quantity="entropy"`` the map entropy inside the known extent
+    (:func:`map_entropy_bits`). Stops when
+    ``|Q_t - Q_{t-w}| / max(Q_t, Q_{t-w}) < min_gain``. A map with no known cell never stops.
+    """
+
+    name = "entropy"
+    QUANTITIES = ("known-area", "entropy")
+
+    def __init__(self, *, window_s: float = 600.0, min_gain: float = 0.01, quantity: str = "known-area") -> None:
+        self.window_s = check_positive_finite(f"criterion {self.name!r}: window_s", window_s, exc=ConfigError)
+        self.min_gain = check_positive_finite(f"criterion {self.name!r}: min_gain", min_gain, exc=ConfigError)
+        if quantity not in self.QUANTITIES:
+            raise ConfigError(
+                f"criterion {self.name!r}: quantity: expected one of {', '.join(self.QUANTITIES)}, got {quantity!r}"
+            )
+        self.quantity = quantity
+        super().__init__()
+
+    @property
+    def params(self) -> dict[str, Any]:
+        return {"window_s": self.window_s, "min_gain": self.min_gain, "quantity": self.quantity}
+
+    def _observe(self, obs: CriterionInput) -> bool:
+        if not obs.grid.known_mask.any():
+            self._reference(obs.time_s, None)
+            return False
+        q = known_area_m2(obs.grid) if self.quantity == "known-area" else map_entropy_bits(obs.grid)
+        ref = self._reference(obs.time_s, q)
+        if ref is None:
+            return False
+        scale = max(q, ref)
+        change = 0.0 if scale == 0.0 else abs(q - ref) / scale
+        return change < self.min_gain
+
+
+@CRITERIA.register("oracle")
+class OracleCriterion(Criterion):
+    """The ideal stop t̄: the first snapshot labelled explored. USES THE GROUND TRUTH.
+
+    Only for evaluation (the upper bound on time saved at no missed room). It is given
+    the run's t̄ through ``reset(truth=GroundTruth(t_bar_s))`` and never stops in a
+    run without an explored snapshot.
+    """
+
+    name = "oracle"
+    uses_truth = True
+
+    def __init__(self) -> None:
+        super().__init__()
+
+    @property
+    def params(self) -> dict[str, Any]:
+        return {}
+
+    def _observe(self, obs: CriterionInput) -> bool:
+        assert self._truth is not None  # checked by Criterion.observe (uses_truth)
+        t_bar = self._truth.t_bar_s
+        if t_bar is None or math.isnan(t_bar):
+            return False
+        return obs.time_s >= t_bar - _TIME_TOL_S
