@@ -46,6 +46,8 @@ __all__ = [
     "ManifestRow",
     "write_run",
     "read_run",
+    "RunSummary",
+    "read_run_summary",
     "run_path",
     "manifest_rows",
     "write_manifest",
@@ -188,7 +190,57 @@ def read_run(path: str | os.PathLike[str]) -> RunRecord:
     return rec
 
 
-def manifest_rows(record: RunRecord, *, split: str) -> list[ManifestRow]:
+@dataclass(frozen=True)
+class RunSummary:
+    """The labels and scalars of a run file, without its snapshots' cells (fast to read)."""
+
+    env: str
+    run: int
+    seed: int
+    resolution_m: float
+    times_s: NDArray[np.float64]
+    area_fraction: NDArray[np.float64]
+    largest_cluster_m2: NDArray[np.float64]
+    explored: NDArray[np.bool_]
+    T_s: float
+    t_bar_s: float
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def n_snapshots(self) -> int:
+        return int(np.asarray(self.times_s).shape[0])
+
+
+def read_run_summary(path: str | os.PathLike[str]) -> RunSummary:
+    """Read the labels of a run file written by :func:`write_run` (the cells are not decompressed)."""
+    p = Path(path)
+    try:
+        with np.load(p, allow_pickle=False) as d:
+            rec = RunSummary(
+                env=str(d["env"]),
+                run=int(d["run"]),
+                seed=int(d["seed"]),
+                resolution_m=float(d["resolution_m"]),
+                times_s=d["times_s"],
+                area_fraction=d["area_fraction"],
+                largest_cluster_m2=d["largest_cluster_m2"],
+                explored=d["explored"],
+                T_s=float(d["T_s"]),
+                t_bar_s=float(d["t_bar_s"]),
+                extra=json.loads(str(d["extra"])),
+            )
+    except FileNotFoundError:
+        raise DatasetError(f"{p}: run file not found") from None
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile, EOFError) as exc:
+        raise DatasetError(f"{p}: cannot read run file: {exc}") from None
+    n = rec.n_snapshots
+    for name in ("area_fraction", "largest_cluster_m2", "explored"):
+        if np.asarray(getattr(rec, name)).shape != (n,):
+            raise DatasetError(f"{p}: {name} must have {n} values")
+    return rec
+
+
+def manifest_rows(record: RunRecord | RunSummary, *, split: str) -> list[ManifestRow]:
     """The manifest rows of every snapshot of ``record``."""
     rel = run_path(record.env, record.run)
     return [
