@@ -206,3 +206,51 @@ def test_bad_inputs_raise_project_errors() -> None:
         compute_saliency(net, OccupancyGrid.unknown((5, 5), 0.1), image_size=16, frontiers=[])
     with pytest.raises(GridError, match="OccupancyGrid"):
         compute_saliency(net, np.zeros((5, 5)), image_size=16, frontiers=[])  # type: ignore[arg-type]
+
+
+def _trained_tiny_net() -> nn.Module:
+    """The registered "tiny" CompletenessNet, trained for 80 steps (~1 s) to call a map with an
+    unknown 8 x 8 room anywhere not-explored and the same map fully known explored."""
+    from mapcomplete.grid.image import map_to_model_image
+    from mapcomplete.model.nets import create_model
+
+    torch.manual_seed(0)
+    rng = np.random.default_rng(0)
+    images, labels = [], []
+    for i in range(128):
+        missing = i % 2 == 0
+        g = _walled(48, room=(int(rng.integers(2, 38)), int(rng.integers(2, 38))) if missing else None)
+        images.append(map_to_model_image(g, size=64)[0])
+        labels.append(0 if missing else 1)
+    x = torch.tensor(np.stack(images))[:, None]
+    y = torch.tensor(labels)
+    net = create_model("tiny", task="classifier", image_size=64)
+    opt = torch.optim.Adam(net.parameters(), lr=3e-3)
+    for _ in range(80):
+        idx = torch.randint(0, len(labels), (32,))
+        loss = nn.functional.cross_entropy(net(x[idx])["logits"], y[idx])
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    return net.eval()
+
+
+def _walled(n: int, *, room: tuple[int, int] | None) -> OccupancyGrid:
+    cells = np.full((n, n), F, np.uint8)
+    cells[0, :] = cells[-1, :] = O
+    cells[:, 0] = cells[:, -1] = O
+    if room is not None:
+        r0, c0 = room
+        cells[r0 : r0 + 8, c0 : c0 + 8] = U
+    return OccupancyGrid(cells, 0.1)
+
+
+def test_trained_tiny_model_points_at_the_missing_room() -> None:
+    net = _trained_tiny_net()
+    for c0, side in ((3, "left"), (37, "right")):
+        for r0 in (4, 20, 36):
+            res = compute_saliency(net, _walled(48, room=(r0, c0)), frontiers=[])  # image size 64
+            assert res.image_heat.shape == (64, 64) and res.p_explored < 0.5
+            _, c = np.unravel_index(int(np.argmax(res.heat)), res.heat.shape)
+            assert (c < 24) == (side == "left"), (r0, c0, c)
+    assert compute_saliency(net, _walled(48, room=None), frontiers=[]).p_explored > 0.5

@@ -125,9 +125,13 @@ def _resolve(model: Any, image_size: int | None) -> tuple[Any, int]:
         raise ModelError(
             f"saliency: expected a CompletenessEstimator or a torch.nn.Module, got {type(model).__name__}"
         )
-    for attr in ("backbone", "cls_head"):
-        if not isinstance(getattr(net, attr, None), torch.nn.Module):
-            raise ModelError(f"saliency: the network has no '{attr}' module (needed for Grad-CAM)")
+    if not isinstance(getattr(net, "backbone", None), torch.nn.Module):
+        raise ModelError("saliency: the network has no 'backbone' module (Grad-CAM hooks there)")
+    if not isinstance(getattr(net, "cls_head", None), torch.nn.Module):
+        raise ModelError(
+            "saliency: the network has no classifier head ('cls_head'); Grad-CAM needs a "
+            "classifier or two-head model, not a regressor"
+        )
     if net.training:
         raise ModelError("saliency: the network is in training mode; call .eval() on it first")
     size = image_size
@@ -138,26 +142,19 @@ def _resolve(model: Any, image_size: int | None) -> tuple[Any, int]:
     return net, check_int_at_least("image_size", size, 8, exc=ModelError)
 
 
-def _input_tensor(model: Any, net: Any, image: NDArray[np.float32]) -> torch.Tensor:
-    """The network input for one model image, [1, C, S, S] on the network's device."""
+def _input_tensor(net: Any, image: NDArray[np.float32]) -> torch.Tensor:
+    """The network input for one model image: [1, 1, S, S] on the network's device and dtype.
+
+    A ``CompletenessNet`` maps the image to ``2x - 1`` and replicates channels itself.
+    """
     import torch
 
-    prepare = getattr(model, "image_tensor", None)
-    if callable(prepare) and model is not net:
-        x = prepare(image)
-    else:
-        try:
-            p = next(net.parameters())
-            device, dtype = p.device, p.dtype
-        except StopIteration:
-            device, dtype = torch.device("cpu"), torch.float32
-        x = torch.from_numpy(np.ascontiguousarray(image, dtype=np.float32))[None, None].to(device, dtype)
-        in_chans = int(getattr(net, "in_chans", 1) or 1)
-        if in_chans > 1:
-            x = x.expand(-1, in_chans, -1, -1)
-    if not isinstance(x, torch.Tensor) or x.ndim != 4:
-        raise ModelError("saliency: the network input must be a [1, C, S, S] tensor")
-    return x
+    try:
+        p = next(net.parameters())
+        device, dtype = p.device, p.dtype
+    except StopIteration:
+        device, dtype = torch.device("cpu"), torch.float32
+    return torch.from_numpy(np.ascontiguousarray(image, dtype=np.float32))[None, None].to(device, dtype)
 
 
 def _logits(out: Any) -> torch.Tensor:
@@ -264,7 +261,7 @@ def saliency_heat(
     g = _check_grid(grid)
     net, size = _resolve(model, image_size)
     image, transform = map_to_model_image(g, size=size)
-    x = _input_tensor(model, net, image)
+    x = _input_tensor(net, image)
     cam, logits = grad_cam(net, x, target=target)
     image_heat = _upsample(cam, size)
     heat = _to_grid(image_heat, transform, g, mask_obstacles=bool(mask_obstacles))
