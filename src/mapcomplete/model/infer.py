@@ -1,0 +1,290 @@
+"""Inference for robots: load a model once, then estimate each partial map's completeness.
+
+>>> est = CompletenessEstimator.load()                 # the shipped default model
+>>> pred = est.predict(grid)                            # an OccupancyGrid
+>>> pred.p_explored, pred.explored, pred.area_fraction, pred.latency_ms
+
+Backends: ``"onnx"`` (onnxruntime on the CPU, the fast path), ``"torch"`` (PyTorch, from
+``model.pt``), ``"auto"`` (ONNX when a ``model.onnx`` is there, else PyTorch). The estimator is
+thread-safe: the onnxruntime session serves concurrent calls, the PyTorch path runs under a
+lock. ``latency_ms`` covers preprocessing and the network.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+from collections.abc import Iterable, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mapcomplete._validation import check_fraction, check_int_at_least
+from mapcomplete.errors import GridError, ModelError
+from mapcomplete.grid import OccupancyGrid, as_cells
+from mapcomplete.grid.image import map_to_model_image
+
+__all__ = ["DEFAULT_MODEL_DIR", "BACKENDS", "Prediction", "CompletenessEstimator", "default_model_dir"]
+
+#: Where the trained default model is shipped inside the package.
+DEFAULT_MODEL_DIR = Path(__file__).resolve().parent.parent / "data" / "model"
+BACKENDS = ("auto", "onnx", "torch")
+
+_HOW_TO_TRAIN = (
+    "build a data set and train one: 'mapcomplete train --config configs/default.yaml --data DATA "
+    "--out MODEL_DIR' then 'mapcomplete export MODEL_DIR --out MODEL_DIR/model.onnx', and pass "
+    "--model MODEL_DIR (docs/model.md)"
+)
+
+
+def default_model_dir() -> Path:
+    """The package's shipped model directory (it may not hold a model yet)."""
+    return DEFAULT_MODEL_DIR
+
+
+@dataclass(frozen=True)
+class Prediction:
+    """The estimate for one map.
+
+    ``p_explored``: probability of the explored class; ``explored``: ``p_explored >= threshold``;
+    ``area_fraction``: estimated explored-area fraction A_t in [0, 1] (``None`` when the model has
+    no regressor); ``latency_ms``: preprocessing + network time for this map.
+    """
+
+    p_explored: float
+    explored: bool
+    area_fraction: float | None
+    threshold: float
+    latency_ms: float
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def _check_grid(grid: Any, index: int | None = None) -> OccupancyGrid | NDArray[np.uint8]:
+    where = "map" if index is None else f"map {index}"
+    if isinstance(grid, OccupancyGrid):
+        cells: NDArray[np.uint8] = grid.cells
+        out: OccupancyGrid | NDArray[np.uint8] = grid
+    else:
+        try:
+            cells = as_cells(grid, name=where)
+        except GridError as exc:
+            raise ModelError(f"{where}: expected an OccupancyGrid or a 2-D array of Cell values: {exc}") from None
+        out = cells
+    if not (cells != 0).any():
+        raise ModelError(f"{where}: has no known cell (all unknown); there is nothing to estimate")
+    return out
+
+
+class CompletenessEstimator:
+    """A loaded completeness model; create it with :meth:`load`."""
+
+    def __init__(
+        self,
+        *,
+        backend: str,
+        image_size: int,
+        threshold: float,
+        source: Path,
+        onnx_path: Path | None,
+        checkpoint_path: Path | None,
+        num_threads: int,
+        has_area: bool,
+    ) -> None:
+        self.backend = backend
+        self.image_size = image_size
+        self.threshold = threshold
+        self.source = source
+        self.onnx_path = onnx_path
+        self.checkpoint_path = checkpoint_path
+        self.num_threads = num_threads
+        self.has_area = has_area
+        self._lock = threading.Lock()
+        self._session: Any = None
+        self._module: Any = None
+        self._networks: Any = None
+
+    # ------------------------------------------------------------------ loading
+    @classmethod
+    def load(
+        cls,
+        path: str | os.PathLike[str] | None = None,
+        *,
+        backend: str = "auto",
+        threshold: float = 0.5,
+        num_threads: int = 1,
+    ) -> CompletenessEstimator:
+        """Load a model file (``.onnx`` / ``.pt``) or directory; ``None``: the shipped default model.
+
+        ``threshold``: p_explored at or above which a map is called explored (0.5 default, 0.8
+        conservative). ``num_threads``: CPU threads of the network (for the PyTorch backend this
+        sets ``torch.set_num_threads``, which is process-wide).
+        """
+        if backend not in BACKENDS:
+            raise ModelError(f"backend: expected one of {', '.join(BACKENDS)}, got {backend!r}")
+        thr = check_fraction("threshold", threshold, exc=ModelError)
+        threads = check_int_at_least("num_threads", num_threads, 1, exc=ModelError)
+        if path is None:
+            root = DEFAULT_MODEL_DIR
+            if not (root / "model.onnx").is_file() and not (root / "model.pt").is_file():
+                raise ModelError(f"no trained default model is shipped in {root}; {_HOW_TO_TRAIN}")
+        else:
+            root = Path(path)
+            if not root.exists():
+                raise ModelError(f"{root}: model file or directory not found")
+        onnx_path, ckpt = cls._locate(root)
+        if backend == "auto":
+            backend = "onnx" if onnx_path is not None else "torch"
+        if backend == "onnx" and onnx_path is None:
+            raise ModelError(f"{root}: no model.onnx; export one with 'mapcomplete export {root} --out "
+                             f"{root / 'model.onnx' if root.is_dir() else root.with_suffix('.onnx')}'")
+        if backend == "torch" and ckpt is None:
+            raise ModelError(f"{root}: no PyTorch checkpoint (model.pt) for the torch backend; {_HOW_TO_TRAIN}")
+        est = cls(backend=backend, image_size=0, threshold=thr, source=root, onnx_path=onnx_path,
+                  checkpoint_path=ckpt, num_threads=threads, has_area=False)
+        if backend == "onnx":
+            est._open_onnx()
+        else:
+            import torch
+
+            torch.set_num_threads(threads)
+            est._open_torch()
+        return est
+
+    @staticmethod
+    def _locate(root: Path) -> tuple[Path | None, Path | None]:
+        """(ONNX file, checkpoint file or directory) available at ``root``."""
+        from mapcomplete.model.checkpoint import resolve_checkpoints
+
+        if root.is_file():
+            if root.suffix.lower() == ".onnx":
+                sibling = root.with_name("model.pt")
+                return root, (sibling if sibling.is_file() else None)
+            return None, root
+        onnx_path = root / "model.onnx"
+        try:
+            resolve_checkpoints(root)
+            ckpt: Path | None = root
+        except ModelError:
+            ckpt = None
+        if not onnx_path.is_file() and ckpt is None:
+            raise ModelError(f"{root}: holds no model (model.onnx or model.pt); {_HOW_TO_TRAIN}")
+        return (onnx_path if onnx_path.is_file() else None), ckpt
+
+    def _open_onnx(self) -> None:
+        import onnxruntime as ort
+
+        if self.onnx_path is None:
+            raise ModelError(f"{self.source}: no ONNX model to open")
+        opts = ort.SessionOptions()
+        opts.intra_op_num_threads = self.num_threads
+        opts.inter_op_num_threads = 1
+        opts.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
+        opts.log_severity_level = 3
+        try:
+            sess = ort.InferenceSession(str(self.onnx_path), sess_options=opts, providers=["CPUExecutionProvider"])
+        except Exception as exc:  # onnxruntime raises its own exception types
+            raise ModelError(f"{self.onnx_path}: cannot load ONNX model: {exc}") from None
+        meta = sess.get_modelmeta().custom_metadata_map
+        if meta.get("format") != "mapcomplete-onnx":
+            raise ModelError(f"{self.onnx_path}: not a mapcomplete ONNX model (export it with 'mapcomplete export')")
+        self._session = sess
+        self.image_size = int(meta["image_size"])
+        outputs = [o.name for o in sess.get_outputs()]
+        self.has_area = "area_fraction" in outputs
+        self._outputs = outputs
+
+    def _open_torch(self) -> None:
+        from mapcomplete.model.checkpoint import load_networks
+        from mapcomplete.model.export import ExportModule
+
+        if self.checkpoint_path is None:
+            raise ModelError(f"{self.source}: no PyTorch checkpoint to open")
+        nets = load_networks(self.checkpoint_path)
+        self._networks = nets
+        self._module = ExportModule(nets.classifier, nets.regressor).eval()  # type: ignore[arg-type]
+        self.image_size = nets.image_size
+        self.has_area = nets.regressor is not None
+
+    # --------------------------------------------------------------- properties
+    @property
+    def torch_model(self) -> Any:
+        """The PyTorch classifier network (a ``CompletenessNet`` in eval mode), e.g. for Grad-CAM."""
+        with self._lock:
+            if self._networks is None:
+                if self.checkpoint_path is None:
+                    raise ModelError(f"{self.source}: no model.pt beside the ONNX model; the PyTorch network "
+                                     "(needed for saliency) is not available")
+                from mapcomplete.model.checkpoint import load_networks
+
+                self._networks = load_networks(self.checkpoint_path)
+            return self._networks.classifier
+
+    @property
+    def model_name(self) -> str:
+        return str(self.onnx_path if self.backend == "onnx" else self.checkpoint_path)
+
+    def describe(self) -> dict[str, Any]:
+        return {"backend": self.backend, "model": self.model_name, "image_size": self.image_size,
+                "threshold": self.threshold, "has_area": self.has_area, "num_threads": self.num_threads}
+
+    # -------------------------------------------------------------- prediction
+    def preprocess(self, grid: OccupancyGrid | NDArray[np.uint8]) -> NDArray[np.float32]:
+        """The model image ``[S, S]`` of ``grid`` (the same preprocessing as training)."""
+        g = _check_grid(grid)
+        image, _ = map_to_model_image(g, size=self.image_size)
+        return image
+
+    def run_images(self, images: NDArray[np.float32]) -> tuple[NDArray[np.float32], NDArray[np.float32] | None]:
+        """``(p_explored [B], area_fraction [B] or None)`` of a batch of model images ``[B, 1, S, S]``."""
+        x = np.ascontiguousarray(images, dtype=np.float32)
+        if x.ndim != 4 or x.shape[1:] != (1, self.image_size, self.image_size):
+            raise ModelError(f"images: expected [B, 1, {self.image_size}, {self.image_size}], got {x.shape}")
+        if self.backend == "onnx":
+            outs = self._session.run(None, {"image": x})
+            p = np.asarray(outs[0], np.float32)
+            a = np.asarray(outs[1], np.float32) if self.has_area else None
+            return p, a
+        import torch
+
+        with self._lock, torch.inference_mode():
+            res = self._module(torch.from_numpy(x))
+        p = res[0].numpy().astype(np.float32)
+        a = res[1].numpy().astype(np.float32) if self.has_area else None
+        return p, a
+
+    def _prediction(self, p: float, a: float | None, latency_ms: float) -> Prediction:
+        area = None if a is None else float(min(1.0, max(0.0, a)))
+        return Prediction(p_explored=float(p), explored=bool(p >= self.threshold), area_fraction=area,
+                          threshold=self.threshold, latency_ms=latency_ms)
+
+    def predict(self, grid: OccupancyGrid | NDArray[np.uint8]) -> Prediction:
+        """The estimate for one partial map. Raises :class:`ModelError` when no cell is known."""
+        t0 = time.perf_counter()
+        image = self.preprocess(grid)
+        p, a = self.run_images(image[None, None])
+        ms = (time.perf_counter() - t0) * 1e3
+        return self._prediction(float(p[0]), None if a is None else float(a[0]), ms)
+
+    def predict_many(
+        self, grids: Iterable[OccupancyGrid | NDArray[np.uint8]], *, batch_size: int = 16
+    ) -> list[Prediction]:
+        """Estimates for several maps, run in batches; ``latency_ms`` is the per-map average."""
+        bs = check_int_at_least("batch_size", batch_size, 1, exc=ModelError)
+        items: Sequence[Any] = list(grids)
+        checked = [_check_grid(g, i) for i, g in enumerate(items)]
+        out: list[Prediction] = []
+        for start in range(0, len(checked), bs):
+            t0 = time.perf_counter()
+            chunk = checked[start : start + bs]
+            images = np.stack([map_to_model_image(g, size=self.image_size)[0] for g in chunk])[:, None]
+            p, a = self.run_images(images)
+            ms = (time.perf_counter() - t0) * 1e3 / len(chunk)
+            out.extend(self._prediction(float(p[i]), None if a is None else float(a[i]), ms)
+                       for i in range(len(chunk)))
+        return out

@@ -1,0 +1,381 @@
+"""Completeness networks: a registry of backbones with a classifier head, a regressor head or both.
+
+A :class:`CompletenessNet` takes a model image batch ``[B, 1, S, S]`` (values 0 obstacle,
+0.5 unknown, 1 free; see :func:`mapcomplete.grid.image.map_to_model_image`) and returns a dict:
+
+* ``"logits"`` ``[B, 2]`` — classifier C (index 1 = explored, 0 = not-explored;
+  ``p_explored = softmax(logits)[:, 1]``), present when the task is ``classifier`` or ``two-head``;
+* ``"area"`` ``[B]`` — regressor R (explored-area fraction A_t after a ReLU), present when the
+  task is ``regressor`` or ``two-head``.
+
+Inside ``forward`` the image is mapped to ``2x - 1`` (obstacle -1, unknown 0, free 1), so that
+the zero padding of the convolutions reads as "unknown". ``.backbone`` returns the last feature
+map ``[B, C, h, w]``: Grad-CAM hooks there.
+
+Backbones come from timm (``pretrained=False``: nothing is ever downloaded). ImageNet weights
+are read only from a local file the user names (``pretrained_path``); a 3-channel first
+convolution is summed over its input channels when ``in_chans=1``.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import torch
+from torch import nn
+
+from mapcomplete._registry import Registry
+from mapcomplete.errors import ConfigError, ModelError
+
+__all__ = [
+    "TASKS",
+    "EXPLORED_INDEX",
+    "NOT_EXPLORED_INDEX",
+    "ModelSpec",
+    "ModelConfig",
+    "MODELS",
+    "Backbone",
+    "TimmBackbone",
+    "TinyBackbone",
+    "CompletenessNet",
+    "create_model",
+    "model_from_config",
+    "load_pretrained_weights",
+]
+
+#: The three kinds of network: classifier C, regressor R, or one backbone with both heads.
+TASKS: tuple[str, ...] = ("classifier", "regressor", "two-head")
+#: Class indices of the classifier's two logits.
+NOT_EXPLORED_INDEX = 0
+EXPLORED_INDEX = 1
+
+_MIN_IMAGE_SIZE = 16
+
+
+class Backbone(nn.Module):
+    """A feature extractor: ``forward(x [B, in_chans, S, S]) -> [B, C, h, w]``.
+
+    ``freeze_groups()`` lists the parameter groups in input order: the stem first, then one
+    entry per block (stage); ``freeze_blocks=N`` freezes the stem and the first N blocks.
+    """
+
+    out_channels: int
+    first_conv: str  # state-dict key prefix of the first convolution, e.g. "conv_stem"
+
+    def freeze_groups(self) -> list[nn.Module]:
+        raise NotImplementedError
+
+
+class TimmBackbone(Backbone):
+    """A timm model without its classifier and pooling; ``forward`` is its ``forward_features``."""
+
+    def __init__(self, timm_name: str, *, in_chans: int) -> None:
+        super().__init__()
+        import timm
+
+        self.timm_name = timm_name
+        self.body = timm.create_model(
+            timm_name, pretrained=False, num_classes=0, global_pool="", in_chans=in_chans
+        )
+        cfg = getattr(self.body, "pretrained_cfg", {}) or {}
+        self.first_conv = str(cfg.get("first_conv", "conv_stem"))
+        self.classifier_key = str(cfg.get("classifier", "classifier"))
+        with torch.no_grad():
+            was_training = self.body.training
+            self.body.eval()
+            out = self.body.forward_features(torch.zeros(1, in_chans, 64, 64))
+            self.body.train(was_training)
+        self.out_channels = int(out.shape[1])
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        out: torch.Tensor = self.body.forward_features(x)
+        return out
+
+    def freeze_groups(self) -> list[nn.Module]:
+        b = self.body
+        if hasattr(b, "blocks"):  # EfficientNet, MobileNetV3
+            stem = nn.ModuleList([b.conv_stem, b.bn1])
+            return [stem, *list(b.blocks)]
+        if hasattr(b, "layer1"):  # ResNet
+            stem = nn.ModuleList([b.conv1, b.bn1])
+            return [stem, b.layer1, b.layer2, b.layer3, b.layer4]
+        raise ModelError(f"backbone {self.timm_name!r}: freezing is not supported")
+
+
+def _conv_bn_relu(c_in: int, c_out: int, stride: int) -> nn.Sequential:
+    return nn.Sequential(
+        nn.Conv2d(c_in, c_out, 3, stride=stride, padding=1, bias=False),
+        nn.BatchNorm2d(c_out),
+        nn.ReLU(inplace=True),
+    )
+
+
+class TinyBackbone(Backbone):
+    """A four-stage CNN of about 25 k parameters, for tests and quick experiments."""
+
+    def __init__(self, *, in_chans: int, widths: Sequence[int] = (8, 16, 32, 64)) -> None:
+        super().__init__()
+        self.stem = _conv_bn_relu(in_chans, widths[0], 2)
+        self.blocks = nn.Sequential(
+            *[_conv_bn_relu(widths[max(0, i - 1)], w, 2 if i else 1) for i, w in enumerate(widths)]
+        )
+        self.first_conv = "stem.0"
+        self.classifier_key = "classifier"
+        self.out_channels = int(widths[-1])
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        out: torch.Tensor = self.blocks(self.stem(x))
+        return out
+
+    def freeze_groups(self) -> list[nn.Module]:
+        return [self.stem, *list(self.blocks)]
+
+
+@dataclass(frozen=True)
+class ModelSpec:
+    """A registered backbone: how to build it and what it is."""
+
+    name: str
+    build: Callable[[int], Backbone]  # in_chans -> backbone
+    description: str
+    reference: bool = False
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """Everything needed to rebuild a :class:`CompletenessNet` (saved in every checkpoint)."""
+
+    name: str
+    task: str
+    image_size: int
+    in_chans: int = 1
+    freeze_blocks: int = 0
+    dropout: float = 0.0
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], *, source: str = "checkpoint") -> ModelConfig:
+        try:
+            return cls(
+                name=str(data["name"]),
+                task=str(data["task"]),
+                image_size=int(data["image_size"]),
+                in_chans=int(data.get("in_chans", 1)),
+                freeze_blocks=int(data.get("freeze_blocks", 0)),
+                dropout=float(data.get("dropout", 0.0)),
+            )
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ModelError(f"{source}: bad model configuration {data!r}: {exc}") from None
+
+
+MODELS: Registry[ModelSpec] = Registry("model")
+
+
+def _timm(name: str, description: str, *, reference: bool = False) -> None:
+    MODELS.add(
+        name,
+        ModelSpec(
+            name=name,
+            build=lambda in_chans: TimmBackbone(name, in_chans=in_chans),
+            description=description,
+            reference=reference,
+        ),
+    )
+
+
+_timm("efficientnet_b1", "EfficientNet-B1 (timm), the reference backbone, 6.5 M parameters",
+      reference=True)
+_timm("efficientnet_b0", "EfficientNet-B0 (timm), 4.0 M parameters")
+_timm("mobilenetv3_large_100", "MobileNetV3-Large 1.0 (timm), 4.2 M parameters")
+_timm("mobilenetv3_small_100", "MobileNetV3-Small 1.0 (timm), 1.5 M parameters")
+_timm("mobilenetv3_small_050", "MobileNetV3-Small 0.5 (timm), 0.57 M parameters")
+_timm("resnet10t", "ResNet-10-T (timm), 4.9 M parameters")
+_timm("resnet18", "ResNet-18 (timm), 11.2 M parameters")
+MODELS.add(
+    "tiny",
+    ModelSpec(name="tiny", build=lambda in_chans: TinyBackbone(in_chans=in_chans),
+              description="four-stage custom CNN, about 25 k parameters (tests, quick experiments)"),
+)
+
+
+class CompletenessNet(nn.Module):
+    """Backbone + global average pooling + classifier head and/or regressor head."""
+
+    def __init__(self, backbone: Backbone, config: ModelConfig) -> None:
+        super().__init__()
+        self.config = config
+        self.backbone = backbone
+        self.pool = nn.AdaptiveAvgPool2d(1)
+        self.dropout = nn.Dropout(config.dropout)
+        c = backbone.out_channels
+        self.cls_head: nn.Linear | None = (
+            nn.Linear(c, 2) if config.task in ("classifier", "two-head") else None
+        )
+        self.reg_head: nn.Sequential | None = None
+        if config.task in ("regressor", "two-head"):
+            lin = nn.Linear(c, 1)
+            nn.init.constant_(lin.bias, 0.5)  # start inside [0, 1], away from the dead ReLU side
+            self.reg_head = nn.Sequential(lin, nn.ReLU())
+        self._frozen: list[nn.Module] = []
+
+    @property
+    def task(self) -> str:
+        return self.config.task
+
+    @property
+    def image_size(self) -> int:
+        return self.config.image_size
+
+    def freeze(self, n_blocks: int) -> None:
+        """Freeze the stem and the first ``n_blocks`` blocks (0: nothing frozen)."""
+        groups = self.backbone.freeze_groups()
+        if not 0 <= n_blocks <= len(groups) - 1:
+            raise ConfigError(
+                f"freeze_blocks: expected 0..{len(groups) - 1} for {self.config.name!r} "
+                f"(it has {len(groups) - 1} blocks), got {n_blocks}"
+            )
+        self._frozen = groups[: n_blocks + 1] if n_blocks > 0 else []
+        for g in self._frozen:
+            for p in g.parameters():
+                p.requires_grad_(False)
+        self.train(self.training)
+
+    def train(self, mode: bool = True) -> CompletenessNet:
+        super().train(mode)
+        for g in self._frozen:  # frozen layers keep their batch-norm statistics (as Keras does)
+            g.eval()
+        return self
+
+    def features(self, x: torch.Tensor) -> torch.Tensor:
+        """The backbone's last feature map ``[B, C, h, w]`` of a ``[B, 1|in_chans, S, S]`` batch."""
+        if x.ndim != 4:
+            raise ModelError(f"input: expected [B, C, S, S], got shape {tuple(x.shape)}")
+        if x.shape[1] == 1 and self.config.in_chans == 3:
+            x = x.expand(-1, 3, -1, -1)
+        elif x.shape[1] != self.config.in_chans:
+            raise ModelError(
+                f"input: expected 1 or {self.config.in_chans} channels, got {x.shape[1]}"
+            )
+        out: torch.Tensor = self.backbone(x * 2.0 - 1.0)
+        return out
+
+    def head(self, features: torch.Tensor) -> dict[str, torch.Tensor]:
+        v = self.dropout(torch.flatten(self.pool(features), 1))
+        out: dict[str, torch.Tensor] = {}
+        if self.cls_head is not None:
+            out["logits"] = self.cls_head(v)
+        if self.reg_head is not None:
+            out["area"] = self.reg_head(v).squeeze(1)
+        return out
+
+    def forward(self, x: torch.Tensor) -> dict[str, torch.Tensor]:
+        return self.head(self.features(x))
+
+
+def _read_state_dict(path: Path) -> dict[str, torch.Tensor]:
+    if not path.is_file():
+        raise ModelError(f"{path}: pretrained weights file not found")
+    try:
+        if path.suffix == ".safetensors":
+            from safetensors.torch import load_file
+
+            obj: Any = load_file(str(path))
+        else:
+            obj = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # torch/safetensors raise many types on bad files
+        raise ModelError(f"{path}: cannot read pretrained weights: {exc}") from None
+    for key in ("state_dict", "model", "model_state_dict"):
+        if isinstance(obj, dict) and isinstance(obj.get(key), dict):
+            obj = obj[key]
+    if not isinstance(obj, dict) or not all(isinstance(v, torch.Tensor) for v in obj.values()):
+        raise ModelError(f"{path}: expected a state dict of tensors (a timm/PyTorch checkpoint)")
+    return {k.removeprefix("module."): v for k, v in obj.items()}
+
+
+def load_pretrained_weights(backbone: Backbone, path: str | os.PathLike[str], *, in_chans: int) -> None:
+    """Load a local ImageNet checkpoint of the same architecture into ``backbone``.
+
+    The checkpoint's classifier is dropped; a 3-channel first convolution is summed over its
+    input channels when ``in_chans=1``. Raises :class:`ModelError` when weights are missing
+    or have the wrong shape.
+    """
+    p = Path(path)
+    state = _read_state_dict(p)
+    target: nn.Module = backbone.body if isinstance(backbone, TimmBackbone) else backbone
+    own = target.state_dict()
+    cls_prefix = getattr(backbone, "classifier_key", "classifier") + "."
+    state = {k: v for k, v in state.items() if not k.startswith(cls_prefix)}
+    conv_key = f"{backbone.first_conv}.weight"
+    if conv_key in state and state[conv_key].ndim == 4:
+        w = state[conv_key]
+        if w.shape[1] == 3 and in_chans == 1:
+            state[conv_key] = w.sum(dim=1, keepdim=True)
+        elif w.shape[1] == 1 and in_chans == 3:
+            state[conv_key] = w.repeat(1, 3, 1, 1) / 3.0
+    missing = sorted(set(own) - set(state))
+    unexpected = sorted(set(state) - set(own))
+    if missing or unexpected:
+        raise ModelError(
+            f"{p}: does not fit the backbone: {len(missing)} missing weights "
+            f"{missing[:3]}, {len(unexpected)} unexpected {unexpected[:3]}"
+        )
+    bad = [k for k in own if tuple(own[k].shape) != tuple(state[k].shape)]
+    if bad:
+        k = bad[0]
+        raise ModelError(
+            f"{p}: {len(bad)} weights have the wrong shape, e.g. {k}: "
+            f"{tuple(state[k].shape)} instead of {tuple(own[k].shape)}"
+        )
+    target.load_state_dict(state, strict=True)
+
+
+def create_model(
+    name: str,
+    *,
+    task: str,
+    image_size: int,
+    in_chans: int = 1,
+    pretrained_path: str | os.PathLike[str] | None = None,
+    freeze_blocks: int = 0,
+    dropout: float = 0.0,
+) -> CompletenessNet:
+    """Build a :class:`CompletenessNet` over the registered backbone ``name``.
+
+    ``task``: ``"classifier"``, ``"regressor"`` or ``"two-head"``; ``image_size``: side of the
+    model image in pixels; ``in_chans``: 1, or 3 (the 1-channel image is replicated);
+    ``pretrained_path``: a local state dict of the same timm architecture;
+    ``freeze_blocks``: freeze the stem and the first N blocks (0: train everything).
+    """
+    spec = MODELS.get(name)
+    if task not in TASKS:
+        raise ConfigError(f"task: expected one of {', '.join(TASKS)}, got {task!r}")
+    if isinstance(image_size, bool) or not isinstance(image_size, int) or image_size < _MIN_IMAGE_SIZE:
+        raise ConfigError(f"image_size: expected an integer >= {_MIN_IMAGE_SIZE}, got {image_size!r}")
+    if in_chans not in (1, 3):
+        raise ConfigError(f"in_chans: expected 1 or 3, got {in_chans!r}")
+    if isinstance(freeze_blocks, bool) or not isinstance(freeze_blocks, int) or freeze_blocks < 0:
+        raise ConfigError(f"freeze_blocks: expected an integer >= 0, got {freeze_blocks!r}")
+    if not 0.0 <= float(dropout) < 1.0:
+        raise ConfigError(f"dropout: expected a number in [0, 1), got {dropout!r}")
+    backbone = spec.build(in_chans)
+    if pretrained_path is not None:
+        load_pretrained_weights(backbone, pretrained_path, in_chans=in_chans)
+    config = ModelConfig(name=name, task=task, image_size=image_size, in_chans=in_chans,
+                         freeze_blocks=freeze_blocks, dropout=float(dropout))
+    net = CompletenessNet(backbone, config)
+    if freeze_blocks:
+        net.freeze(freeze_blocks)
+    return net
+
+
+def model_from_config(config: ModelConfig) -> CompletenessNet:
+    """An untrained network of ``config`` (weights are loaded by the caller)."""
+    return create_model(config.name, task=config.task, image_size=config.image_size,
+                        in_chans=config.in_chans, freeze_blocks=config.freeze_blocks,
+                        dropout=config.dropout)
