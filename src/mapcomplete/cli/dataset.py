@@ -1,0 +1,142 @@
+"""``mapcomplete dataset build|info``: build a labelled data set of partial maps, print its card."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+from mapcomplete.cli.common import print_json
+
+ORDER = 40
+
+
+def register(sub: Any) -> None:
+    p = sub.add_parser("dataset", help="build a labelled data set of partial maps, or describe one",
+                       description="Build a labelled data set of partial maps from environments and "
+                                   "simulated explorations, or print a data set's card.")
+    dsub = p.add_subparsers(dest="dataset_command", metavar="SUBCOMMAND")
+    p.set_defaults(func=lambda args: _usage(p))
+
+    b = dsub.add_parser(
+        "build",
+        help="explore environments in simulation and label every snapshot",
+        description="Explore every environment of --envs K times with the nearest-frontier simulator, "
+                    "keep the snapshots up to the baseline end T, label them from the full map and write "
+                    "DATA/{manifest.csv,metadata.json,runs/ENV/run_KKK.npz}. Interrupted builds resume "
+                    "when the same command is run again.",
+    )
+    b.add_argument("--envs", required=True, metavar="DIR", help="directory of environments (NAME.yaml/.pgm/.json)")
+    b.add_argument("--runs-per-env", required=True, type=int, metavar="K", help="exploration runs per environment")
+    b.add_argument("--out", required=True, metavar="DATA", help="data set directory (created or resumed)")
+    b.add_argument("--protocol", choices=("batch", "online"), default="batch",
+                   help="batch: a snapshot every 600 s; online: every 30 s (default: batch)")
+    b.add_argument("--snapshot-every", type=float, default=None, metavar="S",
+                   help="seconds between snapshots (default: from --protocol)")
+    b.add_argument("--workers", type=int, default=None, metavar="N", help="processes (default: all CPUs)")
+    b.add_argument("--seed", type=int, default=0, metavar="S", help="base seed of the run seeds (default 0)")
+    b.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="Dask scheduler address (tcp://host:8786): run the build on that cluster")
+    b.add_argument("--max-time", type=float, default=None, metavar="S",
+                   help="simulated seconds at most per run (default: the simulator's max_time_s)")
+    b.add_argument("--sim-config", default=None, metavar="FILE",
+                   help="YAML/JSON file of simulator parameters (SimConfig.to_dict() layout)")
+    b.add_argument("--alpha", type=float, default=None, help="label rule: A_t threshold (default 0.7)")
+    b.add_argument("--beta", type=float, default=None, metavar="M2",
+                   help="label rule: largest unexplored cluster threshold, m² (default 1.0)")
+    b.add_argument("--eps", type=float, default=None, metavar="M",
+                   help="label rule: DBSCAN radius, metres (default 1.5 cells)")
+    b.add_argument("--min-samples", type=int, default=None, metavar="N",
+                   help="label rule: DBSCAN min_samples (default 5)")
+    b.add_argument("--json", action="store_true", help="print the build report as one JSON object")
+    b.set_defaults(func=run_build)
+
+    i = dsub.add_parser("info", help="print a data set's card (counts, A_t histogram, runs per environment)",
+                        description="Print counts per class and split, the A_t histogram, runs per "
+                                    "environment and discarded runs of a data set.")
+    i.add_argument("data", metavar="DATA", help="data set directory")
+    i.add_argument("--json", action="store_true", help="print one JSON object")
+    i.add_argument("--samples", default=None, metavar="OUT.png",
+                   help="also render example maps of both classes with their labels")
+    i.add_argument("--per-class", type=int, default=4, metavar="N", help="examples per class (default 4)")
+    i.add_argument("--seed", type=int, default=0, help="seed of the choice of examples (default 0)")
+    i.set_defaults(func=run_info)
+
+
+def _usage(parser: argparse.ArgumentParser) -> int:
+    parser.print_help(sys.stderr)
+    return 2
+
+
+def _load_sim_config(path: str) -> dict[str, Any]:
+    import json
+    from pathlib import Path
+
+    import yaml
+
+    from mapcomplete.errors import ConfigError
+
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+        data = json.loads(text) if p.suffix.lower() == ".json" else yaml.safe_load(text)
+    except FileNotFoundError:
+        raise ConfigError(f"{p}: simulator config file not found") from None
+    except (OSError, ValueError, yaml.YAMLError) as exc:
+        raise ConfigError(f"{p}: cannot read simulator config: {exc}") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"{p}: expected a mapping of simulator parameters")
+    return data
+
+
+def run_build(args: argparse.Namespace) -> int:
+    from mapcomplete.cli.common import progress_enabled
+    from mapcomplete.dataset.build import build_dataset
+    from mapcomplete.dataset.labels import LabelRule
+
+    rule_kw = {k: v for k, v in (("alpha", args.alpha), ("beta_m2", args.beta), ("eps_m", args.eps),
+                                 ("min_samples", args.min_samples)) if v is not None}
+    report = build_dataset(
+        args.envs,
+        args.out,
+        runs_per_env=args.runs_per_env,
+        protocol=args.protocol,
+        snapshot_every_s=args.snapshot_every,
+        workers=args.workers,
+        seed=args.seed,
+        sim_config=_load_sim_config(args.sim_config) if args.sim_config else None,
+        max_time_s=args.max_time,
+        label_rule=LabelRule(**rule_kw),
+        scheduler_address=args.scheduler,
+        progress=progress_enabled(args),
+    )
+    if args.json:
+        print_json(report.to_dict())
+        return 0
+    print(f"{report.out_dir}: {report.n_snapshots} snapshots from {report.n_runs} runs of {report.n_envs} "
+          f"environments ({report.n_runs_built} built now, {report.n_runs_resumed} already there)")
+    print(f"  explored {report.n_explored}, not-explored {report.n_not_explored}; "
+          f"splits {', '.join(f'{k} {v}' for k, v in sorted(report.snapshots_per_split.items()))}")
+    print(f"  discarded runs {report.n_discarded} (rejected {report.n_rejected}); "
+          f"{report.wall_time_s:.1f} s, {report.runs_per_s:.2f} runs/s on {report.workers} worker(s) "
+          f"[{report.executor}]")
+    return 0
+
+
+def run_info(args: argparse.Namespace) -> int:
+    from mapcomplete.dataset.info import dataset_info, format_info
+    from mapcomplete.dataset.store import DatasetStore
+
+    store = DatasetStore(args.data)
+    info = dataset_info(store)
+    if args.samples:
+        from mapcomplete.dataset.render import render_samples
+
+        info["samples_png"] = str(render_samples(store, args.samples, per_class=args.per_class, seed=args.seed))
+    if args.json:
+        print_json(info)
+        return 0
+    sys.stdout.write(format_info(info))
+    if args.samples:
+        print(f"  samples      {info['samples_png']}")
+    return 0
