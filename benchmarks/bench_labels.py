@@ -1,0 +1,97 @@
+"""Labelling speed: ms per snapshot on a ~1,000 m² environment at 0.05 m/cell.
+
+Uses a generated environment when ``mapcomplete.envs.generate_environment`` is available,
+otherwise a synthetic floor plan (a grid of 5 m rooms with doors). Partial maps are the full
+map with unknown blobs (rooms and corners) cut out, like snapshots late in a run.
+
+    python benchmarks/bench_labels.py [--repeats 50] [--method grid|sklearn]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from _common import emit
+from mapcomplete.dataset.labels import LabelRule
+from mapcomplete.grid import Cell
+
+
+def synthetic_floor_plan(*, width_m: float, height_m: float, resolution_m: float, room_m: float = 5.0) -> np.ndarray:
+    rows, cols = round(height_m / resolution_m), round(width_m / resolution_m)
+    cells = np.full((rows + 2, cols + 2), int(Cell.OCCUPIED), np.uint8)
+    cells[1:-1, 1:-1] = int(Cell.FREE)
+    step = round(room_m / resolution_m)
+    door = round(1.0 / resolution_m)
+    for r in range(step, rows, step):
+        cells[r, :] = int(Cell.OCCUPIED)
+        for c in range(step // 2, cols, step):
+            cells[r, c : c + door] = int(Cell.FREE)
+    for c in range(step, cols, step):
+        cells[:, c] = int(Cell.OCCUPIED)
+        for r in range(step // 2, rows, step):
+            cells[r : r + door, c] = int(Cell.FREE)
+    return cells
+
+
+def partial_maps(full: np.ndarray, rng: np.random.Generator, n: int) -> list[np.ndarray]:
+    out = []
+    rows, cols = full.shape
+    for _ in range(n):
+        p = full.copy()
+        for _ in range(int(rng.integers(5, 40))):  # small corners and a few rooms
+            h, w = rng.integers(2, 120, size=2)
+            r0, c0 = rng.integers(0, rows - h), rng.integers(0, cols - w)
+            p[r0 : r0 + h, c0 : c0 + w] = int(Cell.UNKNOWN)
+        out.append(p)
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--repeats", type=int, default=50)
+    ap.add_argument("--method", choices=("grid", "sklearn"), default="grid")
+    args = ap.parse_args()
+    res = 0.05
+    source = "synthetic"
+    try:
+        from mapcomplete.envs import generate_environment  # type: ignore[attr-defined]
+
+        env = generate_environment(size="large", rng=np.random.default_rng(0))
+        full = env.grid.cells.copy()
+        res = env.resolution_m
+        source = "generate_environment(size='large')"
+    except (ImportError, TypeError, ValueError):
+        full = synthetic_floor_plan(width_m=40.0, height_m=25.0, resolution_m=res)
+    truth = full == int(Cell.FREE)
+    rng = np.random.default_rng(1)
+    maps = partial_maps(full, rng, args.repeats)
+    rule = LabelRule()
+    rule.label(maps[0], truth, resolution_m=res, method=args.method)  # numba compile / cache load
+    times = []
+    for p in maps:
+        t0 = time.perf_counter()
+        rule.label(p, truth, resolution_m=res, method=args.method)
+        times.append(time.perf_counter() - t0)
+    ms = np.array(times) * 1e3
+    emit(
+        "labels",
+        {
+            "source": source,
+            "method": args.method,
+            "resolution_m": res,
+            "grid_shape": list(full.shape),
+            "truth_free_m2": float(truth.sum() * res * res),
+            "snapshots": len(maps),
+            "ms_per_snapshot_mean": float(ms.mean()),
+            "ms_per_snapshot_median": float(np.median(ms)),
+            "ms_per_snapshot_p95": float(np.percentile(ms, 95)),
+            "target_ms": 20.0,
+        },
+    )
+
+
+if __name__ == "__main__":
+    main()
