@@ -1,0 +1,243 @@
+"""The ROS 2 node: subscribe to ``/map``, publish how complete the map is.
+
+rclpy is imported when a :class:`CompletenessNode` is made, not when this module
+is imported; without it a :class:`~mapcomplete.ros2.core.Ros2UnavailableError`
+says to source the ROS 2 set-up. Run it with ``python -m mapcomplete.ros2``
+(see ``docs/ros.md``).
+
+Parameters (``--ros-args -p NAME:=VALUE``):
+
+=====================  ==========  ==========================================================
+``model_path``         ``""``      model file or directory; empty: the shipped model
+``threshold``          ``0.5``     theta: ``explored`` is ``p_explored >= threshold``
+``rate_hz``            ``1.0``     evaluations per second at most (the newest map each time)
+``map_topic``          ``/map``    ``nav_msgs/OccupancyGrid`` input
+``map_durability``     volatile    ``volatile`` or ``transient_local`` (latched map servers)
+``criterion``          ``cnn``     stopping criterion spec, e.g. ``cnn-conservative:k=3``
+``occupied_pct``       ``65``      map values >= this are obstacles
+``free_pct``           ``25``      map values 0..this are free
+``saliency``           ``true``    publish the saliency image (only while someone listens)
+``saliency_encoding``  ``rgb8``    ``rgb8`` (heat over the map) or ``mono8`` (heat only)
+=====================  ==========  ==========================================================
+
+Published topics (relative to the node, default ``/mapcomplete/...``):
+``~/p_explored`` and ``~/area_fraction`` (``std_msgs/Float32``), ``~/explored``
+and ``~/stop`` (``std_msgs/Bool``; ``stop`` latches once the criterion says
+stop), ``~/completeness`` (``std_msgs/String``, one JSON object with every
+figure) and ``~/saliency`` (``sensor_msgs/Image``).
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+from mapcomplete.errors import ConfigError, GridError, MapCompleteError
+from mapcomplete.grid import OccupancyGrid
+from mapcomplete.ros2.core import (
+    IMAGE_ENCODINGS,
+    CompletenessSample,
+    EstimatorLike,
+    StopMonitor,
+    evaluate_map_msg,
+    image_fields,
+    make_criterion,
+    require_rclpy,
+    saliency_image,
+)
+
+__all__ = ["CompletenessNode", "DEFAULT_PARAMETERS", "NodeSettings"]
+
+#: The node's parameters and their defaults.
+DEFAULT_PARAMETERS: dict[str, Any] = {
+    "model_path": "",
+    "threshold": 0.5,
+    "rate_hz": 1.0,
+    "map_topic": "/map",
+    "map_durability": "volatile",
+    "criterion": "cnn",
+    "occupied_pct": 65,
+    "free_pct": 25,
+    "saliency": True,
+    "saliency_encoding": "rgb8",
+}
+
+
+class NodeSettings:
+    """The node's parameters, checked (pure Python: tested without rclpy)."""
+
+    def __init__(self, values: dict[str, Any]) -> None:
+        unknown = sorted(set(values) - set(DEFAULT_PARAMETERS))
+        if unknown:
+            raise ConfigError(f"unknown node parameter(s) {', '.join(unknown)}; valid: {', '.join(DEFAULT_PARAMETERS)}")
+        v = {**DEFAULT_PARAMETERS, **values}
+        self.model_path = str(v["model_path"])
+        self.threshold = float(v["threshold"])
+        if not 0.0 < self.threshold <= 1.0:
+            raise ConfigError(f"parameter threshold: expected a value in (0, 1], got {v['threshold']!r}")
+        self.rate_hz = float(v["rate_hz"])
+        if not self.rate_hz > 0.0:
+            raise ConfigError(f"parameter rate_hz: expected a rate > 0 Hz, got {v['rate_hz']!r}")
+        self.map_topic = str(v["map_topic"])
+        self.map_durability = str(v["map_durability"])
+        if self.map_durability not in ("volatile", "transient_local"):
+            raise ConfigError(
+                f"parameter map_durability: expected 'volatile' or 'transient_local', got {self.map_durability!r}"
+            )
+        self.criterion = str(v["criterion"])
+        make_criterion(self.criterion, threshold=self.threshold)  # fail early on a bad spec
+        self.occupied_pct = int(v["occupied_pct"])
+        self.free_pct = int(v["free_pct"])
+        if not 0 <= self.free_pct < self.occupied_pct <= 100:
+            raise ConfigError(
+                f"parameters free_pct/occupied_pct: need 0 <= free_pct < occupied_pct <= 100, "
+                f"got {self.free_pct}, {self.occupied_pct}"
+            )
+        self.saliency = bool(v["saliency"])
+        self.saliency_encoding = str(v["saliency_encoding"])
+        if self.saliency_encoding not in IMAGE_ENCODINGS:
+            raise ConfigError(
+                f"parameter saliency_encoding: expected one of {', '.join(IMAGE_ENCODINGS)}, "
+                f"got {self.saliency_encoding!r}"
+            )
+
+
+def completeness_json(sample: CompletenessSample, *, stop: bool, criterion: str) -> str:
+    """The ``~/completeness`` message text: every figure of ``sample`` plus the stop flag."""
+    return json.dumps({**sample.to_dict(), "stop": bool(stop), "criterion": criterion}, sort_keys=True)
+
+
+class CompletenessNode:
+    """A ROS 2 node (held in :attr:`node`) that evaluates ``/map`` with a completeness model.
+
+    ``parameters`` override :data:`DEFAULT_PARAMETERS` (ROS parameters given on
+    the command line override both); ``estimator`` replaces loading
+    ``model_path`` (anything with ``predict(grid)``). ``rclpy.init()`` must
+    have been called. Raises ``Ros2UnavailableError`` when rclpy is missing.
+    """
+
+    def __init__(
+        self,
+        *,
+        node_name: str = "mapcomplete",
+        parameters: dict[str, Any] | None = None,
+        estimator: EstimatorLike | None = None,
+    ) -> None:
+        rclpy = require_rclpy("rclpy")
+        qos = require_rclpy("rclpy.qos")
+        self._std = require_rclpy("std_msgs.msg")
+        self._sensor = require_rclpy("sensor_msgs.msg")
+        nav = require_rclpy("nav_msgs.msg")
+        self.node: Any = rclpy.create_node(node_name)
+        base = {**DEFAULT_PARAMETERS, **(parameters or {})}
+        for name, default in base.items():
+            self.node.declare_parameter(name, default)
+        self.settings = NodeSettings({k: self.node.get_parameter(k).value for k in base})
+        s = self.settings
+        if estimator is None:
+            from mapcomplete.model.infer import CompletenessEstimator
+
+            estimator = CompletenessEstimator.load(s.model_path or None, threshold=s.threshold)
+        self.estimator: EstimatorLike = estimator
+        self.monitor = StopMonitor(make_criterion(s.criterion, threshold=s.threshold))
+        durability = (
+            qos.DurabilityPolicy.TRANSIENT_LOCAL if s.map_durability == "transient_local"
+            else qos.DurabilityPolicy.VOLATILE
+        )
+        map_qos = qos.QoSProfile(depth=1, reliability=qos.ReliabilityPolicy.RELIABLE, durability=durability)
+        latched = qos.QoSProfile(depth=1, reliability=qos.ReliabilityPolicy.RELIABLE,
+                                 durability=qos.DurabilityPolicy.TRANSIENT_LOCAL)
+        self.pub_p = self.node.create_publisher(self._std.Float32, "~/p_explored", 10)
+        self.pub_area = self.node.create_publisher(self._std.Float32, "~/area_fraction", 10)
+        self.pub_explored = self.node.create_publisher(self._std.Bool, "~/explored", 10)
+        self.pub_stop = self.node.create_publisher(self._std.Bool, "~/stop", latched)
+        self.pub_json = self.node.create_publisher(self._std.String, "~/completeness", 10)
+        self.pub_saliency = self.node.create_publisher(self._sensor.Image, "~/saliency", 1)
+        self._latest: Any = None
+        self._fresh = False
+        self.last_sample: CompletenessSample | None = None
+        self.node.create_subscription(nav.OccupancyGrid, s.map_topic, self._on_map, map_qos)
+        self.node.create_timer(1.0 / s.rate_hz, self._on_timer)
+        self.node.get_logger().info(
+            f"mapcomplete: listening on {s.map_topic}, evaluating at most {s.rate_hz:g} Hz, "
+            f"criterion {self.monitor.criterion.label}"
+        )
+
+    # ------------------------------------------------------------ callbacks
+    def _on_map(self, msg: Any) -> None:
+        self._latest = msg
+        self._fresh = True
+
+    def _on_timer(self) -> None:
+        if not self._fresh:
+            return
+        self._fresh = False
+        try:
+            self.process(self._latest)
+        except MapCompleteError as exc:
+            self.node.get_logger().warning(f"mapcomplete: map skipped: {exc}")
+
+    def process(self, msg: Any) -> CompletenessSample:
+        """Evaluate one ``nav_msgs/OccupancyGrid`` message and publish the results."""
+        s = self.settings
+        grid, sample = evaluate_map_msg(self.estimator, msg, occupied_pct=s.occupied_pct, free_pct=s.free_pct,
+                                        source=s.map_topic)
+        try:
+            stop = self.monitor.observe(sample, grid)
+        except ConfigError:  # time went backwards (a bag restarted, sim time reset): start over
+            self.node.get_logger().warning("mapcomplete: map time went backwards; restarting the criterion")
+            self.monitor = StopMonitor(make_criterion(s.criterion, threshold=s.threshold))
+            stop = self.monitor.observe(sample, grid)
+        self.pub_p.publish(self._std.Float32(data=sample.p_explored))
+        self.pub_area.publish(self._std.Float32(data=sample.area_fraction))
+        self.pub_explored.publish(self._std.Bool(data=sample.explored))
+        self.pub_stop.publish(self._std.Bool(data=bool(stop)))
+        self.pub_json.publish(self._std.String(
+            data=completeness_json(sample, stop=stop, criterion=self.monitor.criterion.label)))
+        if s.saliency and self.pub_saliency.get_subscription_count() > 0:
+            self._publish_saliency(msg, grid)
+        self.last_sample = sample
+        return sample
+
+    def _publish_saliency(self, msg: Any, grid: OccupancyGrid) -> None:
+        from mapcomplete.model.saliency import saliency_heat
+
+        try:
+            heat = saliency_heat(self.estimator, grid)[0]
+        except GridError as exc:  # e.g. a map with no known cell yet
+            self.node.get_logger().debug(f"mapcomplete: no saliency: {exc}")
+            return
+        pixels = saliency_image(grid, heat, encoding=self.settings.saliency_encoding)
+        image = self._sensor.Image(**image_fields(pixels, encoding=self.settings.saliency_encoding))
+        image.header = msg.header
+        self.pub_saliency.publish(image)
+
+    def destroy(self) -> None:
+        self.node.destroy_node()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m mapcomplete.ros2 [--ros-args ...]``: run the node until Ctrl-C. Exit 2 on a user error."""
+    import sys
+
+    try:
+        rclpy = require_rclpy("rclpy")
+    except MapCompleteError as exc:
+        sys.stderr.write(f"error: {exc}\n")
+        return 2
+    rclpy.init(args=argv if argv is not None else sys.argv)
+    node: CompletenessNode | None = None
+    try:
+        node = CompletenessNode()
+        rclpy.spin(node.node)
+    except MapCompleteError as exc:
+        sys.stderr.write(f"error: {exc}\n")
+        return 2
+    except KeyboardInterrupt:
+        pass
+    finally:
+        if node is not None:
+            node.destroy()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return 0

@@ -1,0 +1,176 @@
+"""Offline replay: what the node would have published for a recorded run.
+
+:func:`open_source` reads a bag (ROS 1 ``.bag``, ROS 2 bag directory,
+``.db3``/``.mcap`` file) or a directory of saved maps as :class:`TimedMap`
+items; :func:`replay` evaluates them (all, or one every ``every_s`` seconds of
+recorded time) with the same code as the node and runs a stopping criterion
+over the results; :func:`write_timeseries_csv` writes the table.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import os
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from mapcomplete._io import atomic_write_text
+from mapcomplete.errors import BagError, ConfigError
+from mapcomplete.mapio.rosbag import TimedMap, is_bag_path, read_occupancy_grids
+from mapcomplete.mapio.sequence import read_map_sequence
+from mapcomplete.ros2.core import (
+    CompletenessSample,
+    EstimatorLike,
+    RateGate,
+    StopMonitor,
+    evaluate_grid,
+    make_criterion,
+)
+from mapcomplete.stopping import Criterion
+
+__all__ = ["CSV_COLUMNS", "ReplayResult", "open_source", "replay", "write_timeseries_csv"]
+
+#: Columns of ``timeseries.csv``.
+CSV_COLUMNS = ("stamp_s", "t_rel_s", "p_explored", "area_fraction", "explored", "known_m2", "latency_ms", "source")
+
+
+def open_source(
+    source: str | os.PathLike[str], *, topic: str = "/map", period_s: float | None = None
+) -> tuple[str, Iterator[TimedMap]]:
+    """``(kind, maps)`` of a bag or a directory of saved maps; ``kind`` is ``"bag"`` or ``"directory"``.
+
+    A directory with ``metadata.yaml`` is a ROS 2 bag, any other directory a map
+    sequence (:func:`mapcomplete.mapio.sequence.read_map_sequence`, ``period_s``
+    applies); a file must be a ``.bag``, ``.db3`` or ``.mcap``.
+    """
+    path = Path(source)
+    if not path.exists():
+        raise BagError(f"{path}: file not found")
+    if is_bag_path(path):
+        if period_s is not None:
+            raise ConfigError(f"{path}: period_s applies to directories of saved maps, not to bags")
+        return "bag", read_occupancy_grids(path, topic=topic)
+    if path.is_dir():
+        return "directory", iter(read_map_sequence(path, period_s=period_s))
+    raise BagError(
+        f"{path}: not a bag or a directory of maps; expected a ROS 1 .bag, a ROS 2 bag directory, "
+        "a .db3/.mcap file or a directory of map_saver .yaml / .npz maps"
+    )
+
+
+@dataclass
+class ReplayResult:
+    """The evaluated maps in time order and when the criterion stopped.
+
+    ``stop_index`` indexes ``samples`` (``None``: the criterion never stopped);
+    ``n_maps`` counts every map read, ``samples`` only the evaluated ones.
+    """
+
+    samples: list[CompletenessSample]
+    criterion: str
+    n_maps: int
+    stop_index: int | None = None
+    every_s: float | None = None
+    settings: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def start_s(self) -> float:
+        return self.samples[0].stamp_s if self.samples else 0.0
+
+    @property
+    def stop_sample(self) -> CompletenessSample | None:
+        return None if self.stop_index is None else self.samples[self.stop_index]
+
+    @property
+    def stop_t_rel_s(self) -> float | None:
+        s = self.stop_sample
+        return None if s is None else s.stamp_s - self.start_s
+
+    @property
+    def end_t_rel_s(self) -> float:
+        return self.samples[-1].stamp_s - self.start_s if self.samples else 0.0
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-friendly figures: counts, the stop time (absolute and relative) and its sample."""
+        stop = self.stop_sample
+        return {
+            "criterion": self.criterion,
+            "n_maps": self.n_maps,
+            "n_evaluated": len(self.samples),
+            "every_s": self.every_s,
+            "start_stamp_s": self.start_s,
+            "end_t_rel_s": self.end_t_rel_s,
+            "stopped": stop is not None,
+            "stop_index": self.stop_index,
+            "stop_stamp_s": None if stop is None else stop.stamp_s,
+            "stop_t_rel_s": self.stop_t_rel_s,
+            "stop_p_explored": None if stop is None else stop.p_explored,
+            "stop_area_fraction": None if stop is None else stop.area_fraction,
+            "final_p_explored": self.samples[-1].p_explored if self.samples else None,
+            "final_area_fraction": self.samples[-1].area_fraction if self.samples else None,
+            "mean_latency_ms": (sum(s.latency_ms for s in self.samples) / len(self.samples)) if self.samples else None,
+            **self.settings,
+        }
+
+
+def replay(
+    maps: Iterable[TimedMap],
+    estimator: EstimatorLike,
+    *,
+    criterion: str | Criterion = "cnn",
+    threshold: float | None = None,
+    every_s: float | None = None,
+    on_sample: Callable[[CompletenessSample], None] | None = None,
+) -> ReplayResult:
+    """Evaluate ``maps`` in order with ``estimator`` and run ``criterion`` over the results.
+
+    ``every_s`` keeps one map every that many seconds of recorded time (the
+    first map always); ``criterion`` is a name/spec for
+    :func:`mapcomplete.ros2.core.make_criterion` (a bare ``cnn`` takes
+    ``theta = threshold``) or a criterion. Stamps must not decrease. Raises
+    :class:`BagError` when there is no map at all.
+    """
+    crit = make_criterion(criterion, threshold=threshold)
+    monitor = StopMonitor(crit)
+    gate = RateGate(every_s)
+    samples: list[CompletenessSample] = []
+    n_maps = 0
+    last_s: float | None = None
+    for m in maps:
+        n_maps += 1
+        if last_s is not None and m.stamp_s < last_s:
+            raise BagError(
+                f"{m.source or 'map'}: time stamp {m.stamp_s:.3f} s is before the previous map's "
+                f"({last_s:.3f} s); the recording is out of order"
+            )
+        last_s = m.stamp_s
+        if not gate.due(m.stamp_s):
+            continue
+        sample = evaluate_grid(estimator, m.grid, stamp_s=m.stamp_s, source=m.source)
+        monitor.observe(sample, m.grid)
+        samples.append(sample)
+        if on_sample is not None:
+            on_sample(sample)
+    if not samples:
+        raise BagError("no maps to replay (the topic or directory holds no map)")
+    return ReplayResult(samples=samples, criterion=crit.label, n_maps=n_maps,
+                        stop_index=monitor.stop_index, every_s=gate.every_s)
+
+
+def write_timeseries_csv(result: ReplayResult, path: str | os.PathLike[str]) -> Path:
+    """Write ``result.samples`` to ``path`` as CSV with :data:`CSV_COLUMNS` (atomically)."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(CSV_COLUMNS)
+    t0 = result.start_s
+    for s in result.samples:
+        w.writerow([
+            f"{s.stamp_s:.9f}", f"{s.stamp_s - t0:.9f}", f"{s.p_explored:.6f}", f"{s.area_fraction:.6f}",
+            int(s.explored), f"{s.known_m2:.6f}", f"{s.latency_ms:.3f}", s.source,
+        ])
+    target = Path(path)
+    atomic_write_text(target, buf.getvalue())
+    return target
