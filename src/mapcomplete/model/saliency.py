@@ -60,6 +60,7 @@ if TYPE_CHECKING:
 __all__ = [
     "NOT_EXPLORED_INDEX",
     "SaliencyTarget",
+    "SALIENCY_TARGETS",
     "SaliencyResult",
     "grad_cam",
     "saliency_heat",
@@ -73,7 +74,7 @@ NOT_EXPLORED_INDEX = 0
 EXPLORED_INDEX = 1
 
 SaliencyTarget = Literal["class_logit", "log_odds"]
-_TARGETS = ("class_logit", "log_odds")
+SALIENCY_TARGETS = ("class_logit", "log_odds")
 
 
 @dataclass(frozen=True, eq=False)
@@ -176,8 +177,8 @@ def grad_cam(
     """
     import torch
 
-    if target not in _TARGETS:
-        raise ModelError(f"target: expected one of {list(_TARGETS)}, got {target!r}")
+    if target not in SALIENCY_TARGETS:
+        raise ModelError(f"target: expected one of {list(SALIENCY_TARGETS)}, got {target!r}")
     owner = threading.get_ident()
     captured: list[torch.Tensor] = []
 
