@@ -1,0 +1,237 @@
+"""Data set build: labels on disk, resume after kill -9, Dask == local, refusals, discard rule, CLI."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from mapcomplete.cli.main import main
+from mapcomplete.dataset.build import build_dataset, run_seed
+from mapcomplete.dataset.labels import label_snapshot
+from mapcomplete.dataset.store import DatasetStore, read_manifest, read_metadata, read_run
+from mapcomplete.envs import Environment, load_environment, save_environment
+from mapcomplete.errors import DatasetError
+from mapcomplete.grid import Cell, OccupancyGrid, Pose2D
+
+pytest.importorskip("mapcomplete.sim", reason="simulator not importable")
+from mapcomplete.sim import run_exploration  # noqa: E402,F401  (fails loudly if the API is missing)
+
+RES_M = 0.1
+MAX_TIME_S = 240.0
+EVERY_S = 30.0
+RUNS = 2
+
+
+def _two_rooms(name: str, width_m: float, height_m: float, wall_at: float) -> Environment:
+    """A walled rectangle cut in two by a wall with a 0.8 m door; origin off zero on purpose."""
+    rows, cols = round(height_m / RES_M) + 2, round(width_m / RES_M) + 2
+    cells = np.zeros((rows + 4, cols + 4), np.uint8)  # a margin of void around the building
+    b = cells[2:-2, 2:-2]
+    b[:] = int(Cell.OCCUPIED)
+    b[1:-1, 1:-1] = int(Cell.FREE)
+    wc = round(wall_at * cols)
+    b[:, wc] = int(Cell.OCCUPIED)
+    b[rows // 2 - 4 : rows // 2 + 4, wc] = int(Cell.FREE)
+    grid = OccupancyGrid(cells, RES_M, Pose2D(-1.0, 2.0, 0.0))
+    x, y = grid.cell_to_world(2 + rows // 3, 2 + wc // 2)
+    return Environment(name=name, grid=grid, start=Pose2D(float(x), float(y), 0.0), metadata={"family": "test"})
+
+
+@pytest.fixture(scope="module")
+def envs_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    d = tmp_path_factory.mktemp("envs")
+    save_environment(_two_rooms("env_a", 4.0, 3.0, 0.5), d)
+    save_environment(_two_rooms("env_b", 5.0, 2.5, 0.4), d)
+    save_environment(_two_rooms("env_c", 3.0, 3.5, 0.6), d)
+    return d
+
+
+def _build(envs: Path, out: Path, **kw: Any) -> Any:
+    args: dict[str, Any] = {
+        "runs_per_env": RUNS,
+        "protocol": "online",
+        "snapshot_every_s": EVERY_S,
+        "workers": 1,
+        "seed": 5,
+        "max_time_s": MAX_TIME_S,
+        "progress": False,
+    }
+    args.update(kw)
+    return build_dataset(envs, out, **args)
+
+
+@pytest.fixture(scope="module")
+def reference(envs_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("data") / "ref"
+    report = _build(envs_dir, out)
+    assert report.n_runs == 3 * RUNS
+    assert report.n_runs_built == 3 * RUNS
+    return out
+
+
+def _run_files(data: Path) -> list[Path]:
+    return sorted((data / "runs").glob("*/run_*.npz"))
+
+
+def _same_run_files(a: Path, b: Path) -> None:
+    fa, fb = _run_files(a), _run_files(b)
+    assert [p.relative_to(a) for p in fa] == [p.relative_to(b) for p in fb]
+    for pa, pb in zip(fa, fb):
+        ra, rb = read_run(pa), read_run(pb)
+        for name in ("cells", "times_s", "poses", "distance_m", "n_frontiers", "area_fraction",
+                     "largest_cluster_m2", "explored"):
+            np.testing.assert_array_equal(getattr(ra, name), getattr(rb, name), err_msg=f"{pa}: {name}")
+        assert (ra.seed, ra.T_s, ra.origin, ra.extra) == (rb.seed, rb.T_s, rb.origin, rb.extra)
+        assert ra.t_bar_s == rb.t_bar_s or (math.isnan(ra.t_bar_s) and math.isnan(rb.t_bar_s))
+
+
+def test_stored_labels_match_the_rule(reference: Path, envs_dir: Path) -> None:
+    rows = read_manifest(reference)
+    meta = read_metadata(reference)
+    assert meta["counts"]["snapshots"] == len(rows) > 0
+    assert meta["params"]["snapshot_every_s"] == EVERY_S
+    assert meta["params"]["sim_config"]["max_time_s"] == MAX_TIME_S
+    assert meta["label_rule"]["alpha"] == 0.7 and meta["label_rule"]["beta_m2"] == 1.0
+    assert {"mapcomplete", "simulator", "generator"} <= set(meta["versions"])
+    store = DatasetStore(reference)
+    for env_name in ("env_a", "env_b", "env_c"):
+        env = load_environment(envs_dir / f"{env_name}.yaml")
+        r0, r1, c0, c1 = env.grid.known_bbox()  # type: ignore[misc]
+        truth = env.free_mask[r0:r1, c0:c1]
+        for k in range(RUNS):
+            rec = store.run(f"runs/{env_name}/run_{k:03d}.npz")
+            assert rec.seed == run_seed(5, env_name, k, rec.extra["attempt"])
+            assert rec.cells.shape[1:] == (r1 - r0, c1 - c0)  # cropped to the map's extent
+            assert rec.origin == env.grid.crop(r0, r1, c0, c1).origin
+            assert (rec.times_s <= rec.T_s + 1e-6).all()
+            assert np.all(np.diff(rec.times_s) > 0)
+            for i in range(rec.n_snapshots):
+                lab = label_snapshot(rec.cells[i], truth, resolution_m=RES_M)
+                assert (lab.area_fraction, lab.largest_cluster_m2, lab.explored) == (
+                    rec.area_fraction[i], rec.largest_cluster_m2[i], rec.explored[i])
+            first = np.flatnonzero(rec.explored)
+            if first.size:
+                assert rec.t_bar_s == rec.times_s[first[0]]
+            else:
+                assert math.isnan(rec.t_bar_s)
+    # splits by environment: every snapshot of an environment in the same, single split
+    by_env: dict[str, set[str]] = {}
+    for r in rows:
+        by_env.setdefault(r.env, set()).add(r.split)
+    assert all(len(s) == 1 for s in by_env.values())
+    assert {next(iter(s)) for s in by_env.values()} == {"train", "val", "test"}
+    assert meta["splits"] == {e: next(iter(s)) for e, s in by_env.items()}
+
+
+def test_resume_after_kill_gives_the_same_data_set(reference: Path, envs_dir: Path, tmp_path: Path) -> None:
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "mapcomplete", "-q", "dataset", "build", "--envs", str(envs_dir),
+           "--runs-per-env", str(RUNS), "--out", str(out), "--protocol", "online", "--snapshot-every",
+           str(EVERY_S), "--workers", "1", "--seed", "5", "--max-time", str(MAX_TIME_S)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 120.0
+    try:
+        while not _run_files(out) and time.monotonic() < deadline and proc.poll() is None:
+            time.sleep(0.02)
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        proc.wait()
+    written = _run_files(out)
+    assert proc.returncode == -signal.SIGKILL, proc.stderr.read().decode() if proc.stderr else ""
+    assert 1 <= len(written) < 3 * RUNS  # killed in the middle of the build
+    assert not (out / "manifest.csv").exists()
+    report = _build(envs_dir, out)
+    assert report.n_runs_resumed == len(written)
+    assert report.n_runs_built == 3 * RUNS - len(written)
+    assert (out / "manifest.csv").read_bytes() == (reference / "manifest.csv").read_bytes()
+    assert read_metadata(out) == read_metadata(reference)
+    _same_run_files(out, reference)
+    assert not list(out.rglob("*.tmp"))
+    # a finished build run again builds nothing and changes nothing
+    again = _build(envs_dir, out)
+    assert again.n_runs_built == 0
+    assert (out / "manifest.csv").read_bytes() == (reference / "manifest.csv").read_bytes()
+
+
+def test_dask_local_cluster_build_equals_local_build(reference: Path, envs_dir: Path, tmp_path: Path) -> None:
+    distributed = pytest.importorskip("dask.distributed")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
+                                  dashboard_address=None) as cluster:
+        report = _build(envs_dir, tmp_path / "dask", scheduler_address=cluster.scheduler_address)
+    assert report.executor.startswith("dask:")
+    assert (tmp_path / "dask" / "manifest.csv").read_bytes() == (reference / "manifest.csv").read_bytes()
+    _same_run_files(tmp_path / "dask", reference)
+
+
+def test_other_parameters_into_an_existing_build_are_refused(reference: Path, envs_dir: Path) -> None:
+    before = (reference / "manifest.csv").read_bytes()
+    with pytest.raises(DatasetError, match="runs_per_env: stored 2, requested 3"):
+        _build(envs_dir, reference, runs_per_env=3)
+    with pytest.raises(DatasetError, match="seed"):
+        _build(envs_dir, reference, seed=6)
+    with pytest.raises(DatasetError, match="max_time_s"):
+        _build(envs_dir, reference, max_time_s=MAX_TIME_S + 1)
+    assert (reference / "manifest.csv").read_bytes() == before
+
+
+def test_refusals_and_bad_arguments(envs_dir: Path, tmp_path: Path) -> None:
+    (tmp_path / "busy").mkdir()
+    (tmp_path / "busy" / "notes.txt").write_text("mine")
+    with pytest.raises(DatasetError, match="not empty"):
+        _build(envs_dir, tmp_path / "busy")
+    with pytest.raises(DatasetError, match="protocol"):
+        _build(envs_dir, tmp_path / "x", protocol="weekly")
+    with pytest.raises(DatasetError, match="runs_per_env"):
+        _build(envs_dir, tmp_path / "x", runs_per_env=0)
+    with pytest.raises(DatasetError, match="no environment"):
+        _build(tmp_path / "busy", tmp_path / "x")
+    assert not (tmp_path / "x").exists()
+
+
+def test_runs_stopped_too_early_are_discarded_and_replaced(envs_dir: Path, tmp_path: Path) -> None:
+    from mapcomplete.sim import SimConfig
+
+    # A baseline that fires at its first check (any two maps count as "similar"), long
+    # before the map is complete: every attempt is discarded.
+    cfg = SimConfig().to_dict()
+    cfg["baseline"] = {**cfg["baseline"], "window_s": 10.0, "check_every_s": 10.0, "threshold": 1e12}
+    report = _build(envs_dir, tmp_path / "early", sim_config=cfg, runs_per_env=1, max_attempts=2)
+    meta = read_metadata(tmp_path / "early")
+    assert report.n_rejected == meta["counts"]["rejected_runs"] == 3
+    assert report.n_discarded == meta["counts"]["discarded_runs"] == 6  # 2 attempts x 3 runs
+    assert [d["attempt"] for d in meta["discarded_runs"]] == [0, 0, 0]
+    assert all(d["A_T"] < 0.98 for d in meta["discarded_runs"])
+    assert read_manifest(tmp_path / "early") == []  # rejected runs give no rows
+
+
+def test_dataset_info_end_to_end(reference: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    png = tmp_path / "samples.png"
+    assert main(["dataset", "info", str(reference), "--json", "--samples", str(png), "--per-class", "2"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    rows = read_manifest(reference)
+    assert info["n_snapshots"] == len(rows)
+    assert info["classes"]["explored"] == sum(r.explored for r in rows)
+    assert info["classes"]["not-explored"] == sum(not r.explored for r in rows)
+    assert sum(info["area_fraction_histogram"]["counts"]) == len(rows)
+    assert info["runs_per_env"] == {"env_a": RUNS, "env_b": RUNS, "env_c": RUNS}
+    assert sum(c["snapshots"] for c in info["splits"].values()) == len(rows)
+    assert info["discarded_runs"] == read_metadata(reference)["counts"]["discarded_runs"]
+    from PIL import Image
+
+    with Image.open(png) as im:
+        assert im.format == "PNG" and im.size[0] > 100
+    assert main(["dataset", "info", str(reference)]) == 0
+    text = capsys.readouterr().out
+    assert "A_t histogram" in text and "env_b" in text
+    assert main(["dataset", "info", str(tmp_path / "nothing")]) == 2
+    assert "error:" in capsys.readouterr().err
