@@ -121,7 +121,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from mapcomplete.model.infer import CompletenessEstimator
     from mapcomplete.model.saliency import compute_saliency
-    from mapcomplete.sim import find_frontiers
+    from mapcomplete.sim.frontiers import find_frontiers
 
     torch.set_num_threads(args.threads)
     store = DatasetStore(args.data)

@@ -302,7 +302,7 @@ def compute_saliency(
     )
     regions = extract_regions(heat, g, threshold=region_threshold, min_area_m2=min_region_m2)
     if frontiers is None:
-        from mapcomplete.sim import find_frontiers
+        from mapcomplete.sim.frontiers import find_frontiers
 
         kwargs: dict[str, Any] = {"resolution_m": g.resolution_m}
         if frontier_min_size_m is not None:
