@@ -169,28 +169,28 @@ def test_clock_bag_and_zero_header_stamp(tmp_path: Path) -> None:
 
 def test_bag_errors(tmp_path: Path) -> None:
     with pytest.raises(BagError, match="missing.bag: file not found"):
-        list(read_occupancy_grids(tmp_path / "missing.bag"))
+        read_occupancy_grids(tmp_path / "missing.bag")
     junk = tmp_path / "junk.bag"
     junk.write_bytes(b"this is not a bag\n")
     with pytest.raises(BagError, match="junk.bag: cannot read bag"):
-        list(read_occupancy_grids(junk))
+        read_occupancy_grids(junk)
     text = tmp_path / "notes.txt"
     text.write_text("hello")
     with pytest.raises(BagError, match="notes.txt: not a bag file"):
-        list(read_occupancy_grids(text))
+        read_occupancy_grids(text)
     with pytest.raises(BagError, match="not a ROS 2 bag"):
-        list(read_occupancy_grids(tmp_path))
+        read_occupancy_grids(tmp_path)
 
     path = write_occupancy_grid_bag(tmp_path / "b.bag", _maps(), topic="/slam/map", version=1)
     with pytest.raises(BagError, match=r"no topic '/map'; topics in the bag: /slam/map \(nav_msgs/msg/OccupancyGrid\)"):
-        list(read_occupancy_grids(path, topic="/map"))
+        read_occupancy_grids(path, topic="/map")
 
     other = tmp_path / "other"
     with Writer2(other, version=8, storage_plugin=StoragePlugin.MCAP) as w:
         conn = w.add_connection("/map", "std_msgs/msg/Float32", typestore=ROS2)
         w.write(conn, 1, ROS2.serialize_cdr(ROS2.types["std_msgs/msg/Float32"](data=1.0), "std_msgs/msg/Float32"))
     with pytest.raises(BagError, match="topic '/map' carries std_msgs/msg/Float32, not nav_msgs/msg/OccupancyGrid"):
-        list(read_occupancy_grids(other))
+        read_occupancy_grids(other)
 
 
 def test_write_errors(tmp_path: Path) -> None:

@@ -60,7 +60,7 @@ OCCUPANCY_GRID_TYPE = "nav_msgs/msg/OccupancyGrid"
 #: ROS 2 storage plugins :func:`write_occupancy_grid_bag` can write.
 ROS2_STORAGES = ("sqlite3", "mcap")
 #: ROS 2 bag format version written (8: Jazzy and later read it; rosbags reads 1..9).
-ROS2_BAG_VERSION = 8
+ROS2_BAG_VERSION: Literal[8, 9] = 8
 #: Largest roll or pitch (radians) accepted in a map origin; a map is planar.
 MAX_TILT_RAD = 1e-3
 _BAG_FILE_SUFFIXES = (".bag", ".db3", ".mcap")
@@ -303,18 +303,24 @@ def read_occupancy_grids(
     recording time when that stamp is zero); ``clock="bag"`` with the recording
     time. Raises :class:`BagError` naming the file when it is missing or not a
     bag, when ``topic`` is absent (the message lists the topics there) or
-    carries another message type, or when a message cannot be decoded.
+    carries another message type (at the call), or when a message cannot be
+    decoded (while iterating).
     """
     path = Path(bag_path)
     if clock not in ("header", "bag"):
         raise BagError(f"clock: expected 'header' or 'bag', got {clock!r}")
+    # Check now, so that a bad path or topic fails at the call, not at the first next().
+    topics = bag_topics(path)
+    if topic not in topics:
+        raise BagError(f"{path}: no topic {topic!r}; topics in the bag: {_topic_list(topics)}")
+    if topics[topic] != OCCUPANCY_GRID_TYPE:
+        raise BagError(f"{path}: topic {topic!r} carries {topics[topic]}, not {OCCUPANCY_GRID_TYPE}")
+    return _iter_grids(path, topic=topic, clock=clock, occupied_pct=occupied_pct, free_pct=free_pct)
+
+
+def _iter_grids(path: Path, *, topic: str, clock: str, occupied_pct: int, free_pct: int) -> Iterator[TimedMap]:
     bag = _OpenBag(path)
     try:
-        topics = bag.topics()
-        if topic not in topics:
-            raise BagError(f"{path}: no topic {topic!r}; topics in the bag: {_topic_list(topics)}")
-        if topics[topic] != OCCUPANCY_GRID_TYPE:
-            raise BagError(f"{path}: topic {topic!r} carries {topics[topic]}, not {OCCUPANCY_GRID_TYPE}")
         reader = bag.reader
         conns = [c for c in reader.connections if c.topic == topic]
         for index, (conn, bag_time_ns, raw) in enumerate(reader.messages(connections=conns)):

@@ -71,7 +71,7 @@ class PredictionLike(Protocol):
     @property
     def p_explored(self) -> float: ...
     @property
-    def area_fraction(self) -> float: ...
+    def area_fraction(self) -> float | None: ...
     @property
     def explored(self) -> bool: ...
     @property
@@ -90,14 +90,15 @@ class CompletenessSample:
 
     ``stamp_s`` is the map's time stamp (s), ``p_explored`` the model's probability
     of *explored*, ``explored`` whether ``p_explored >= threshold``,
-    ``area_fraction`` the estimate Â of the explored-area fraction, ``known_m2``
+    ``area_fraction`` the estimate Â of the explored-area fraction (``None`` when the
+    model has no area head), ``known_m2``
     the map's free + occupied area (m²), ``latency_ms`` the wall time of the
     evaluation (ms), ``source`` where the map came from.
     """
 
     stamp_s: float
     p_explored: float
-    area_fraction: float
+    area_fraction: float | None
     explored: bool
     threshold: float
     known_m2: float
@@ -118,8 +119,8 @@ def evaluate_grid(
     pred = estimator.predict(grid)
     latency_ms = (time.perf_counter() - t0) * 1e3
     p = float(pred.p_explored)
-    area = float(pred.area_fraction)
-    if not (math.isfinite(p) and math.isfinite(area)):
+    area = None if pred.area_fraction is None else float(pred.area_fraction)
+    if not (math.isfinite(p) and (area is None or math.isfinite(area))):
         raise MapCompleteError(f"{source or 'map'}: the model returned non-finite figures ({p}, {area})")
     return CompletenessSample(
         stamp_s=float(stamp_s),
@@ -212,8 +213,9 @@ class StopMonitor:
                 f"{sample.source or 'map'}: time stamp {sample.stamp_s:.3f} s is before the first map "
                 f"({self.start_s:.3f} s)"
             )
+        area = None if sample.area_fraction is None else max(sample.area_fraction, 0.0)
         obs = CriterionInput(time_s=t_rel, grid=grid, p_explored=min(max(sample.p_explored, 0.0), 1.0),
-                             area_estimate=max(sample.area_fraction, 0.0))
+                             area_estimate=area)
         stop = self.criterion.observe(obs)
         if stop and self.stop_sample is None:
             self.stop_sample = sample

@@ -15,7 +15,7 @@ import os
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from mapcomplete._io import atomic_write_text
 from mapcomplete.errors import BagError, ConfigError
@@ -38,21 +38,26 @@ CSV_COLUMNS = ("stamp_s", "t_rel_s", "p_explored", "area_fraction", "explored", 
 
 
 def open_source(
-    source: str | os.PathLike[str], *, topic: str = "/map", period_s: float | None = None
+    source: str | os.PathLike[str],
+    *,
+    topic: str = "/map",
+    period_s: float | None = None,
+    clock: Literal["header", "bag"] = "header",
 ) -> tuple[str, Iterator[TimedMap]]:
     """``(kind, maps)`` of a bag or a directory of saved maps; ``kind`` is ``"bag"`` or ``"directory"``.
 
     A directory with ``metadata.yaml`` is a ROS 2 bag, any other directory a map
     sequence (:func:`mapcomplete.mapio.sequence.read_map_sequence`, ``period_s``
-    applies); a file must be a ``.bag``, ``.db3`` or ``.mcap``.
+    applies); a file must be a ``.bag``, ``.db3`` or ``.mcap``. ``topic`` and
+    ``clock`` apply to bags (:func:`mapcomplete.mapio.rosbag.read_occupancy_grids`).
     """
     path = Path(source)
     if not path.exists():
         raise BagError(f"{path}: file not found")
     if is_bag_path(path):
         if period_s is not None:
-            raise ConfigError(f"{path}: period_s applies to directories of saved maps, not to bags")
-        return "bag", read_occupancy_grids(path, topic=topic)
+            raise ConfigError(f"{path}: period_s (--period-s) applies to directories of saved maps, not to bags")
+        return "bag", read_occupancy_grids(path, topic=topic, clock=clock)
     if path.is_dir():
         return "directory", iter(read_map_sequence(path, period_s=period_s))
     raise BagError(
@@ -66,12 +71,14 @@ class ReplayResult:
     """The evaluated maps in time order and when the criterion stopped.
 
     ``stop_index`` indexes ``samples`` (``None``: the criterion never stopped);
-    ``n_maps`` counts every map read, ``samples`` only the evaluated ones.
+    ``n_maps`` counts every map read, ``samples`` only the evaluated ones;
+    ``n_empty`` the maps skipped because no cell was known yet.
     """
 
     samples: list[CompletenessSample]
     criterion: str
     n_maps: int
+    n_empty: int = 0
     stop_index: int | None = None
     every_s: float | None = None
     settings: dict[str, Any] = field(default_factory=dict)
@@ -100,6 +107,7 @@ class ReplayResult:
             "criterion": self.criterion,
             "n_maps": self.n_maps,
             "n_evaluated": len(self.samples),
+            "n_empty": self.n_empty,
             "every_s": self.every_s,
             "start_stamp_s": self.start_s,
             "end_t_rel_s": self.end_t_rel_s,
@@ -130,14 +138,16 @@ def replay(
     ``every_s`` keeps one map every that many seconds of recorded time (the
     first map always); ``criterion`` is a name/spec for
     :func:`mapcomplete.ros2.core.make_criterion` (a bare ``cnn`` takes
-    ``theta = threshold``) or a criterion. Stamps must not decrease. Raises
-    :class:`BagError` when there is no map at all.
+    ``theta = threshold``) or a criterion. Maps with no known cell (a SLAM map
+    just started) are skipped. Stamps must not decrease. Raises
+    :class:`BagError` when no map can be evaluated.
     """
     crit = make_criterion(criterion, threshold=threshold)
     monitor = StopMonitor(crit)
     gate = RateGate(every_s)
     samples: list[CompletenessSample] = []
     n_maps = 0
+    n_empty = 0
     last_s: float | None = None
     for m in maps:
         n_maps += 1
@@ -147,6 +157,9 @@ def replay(
                 f"({last_s:.3f} s); the recording is out of order"
             )
         last_s = m.stamp_s
+        if not m.grid.known_mask.any():
+            n_empty += 1
+            continue
         if not gate.due(m.stamp_s):
             continue
         sample = evaluate_grid(estimator, m.grid, stamp_s=m.stamp_s, source=m.source)
@@ -155,8 +168,9 @@ def replay(
         if on_sample is not None:
             on_sample(sample)
     if not samples:
-        raise BagError("no maps to replay (the topic or directory holds no map)")
-    return ReplayResult(samples=samples, criterion=crit.label, n_maps=n_maps,
+        what = f"all {n_maps} maps are empty (no known cell)" if n_maps else "the topic or directory holds no map"
+        raise BagError(f"no maps to replay: {what}")
+    return ReplayResult(samples=samples, criterion=crit.label, n_maps=n_maps, n_empty=n_empty,
                         stop_index=monitor.stop_index, every_s=gate.every_s)
 
 
@@ -168,7 +182,8 @@ def write_timeseries_csv(result: ReplayResult, path: str | os.PathLike[str]) -> 
     t0 = result.start_s
     for s in result.samples:
         w.writerow([
-            f"{s.stamp_s:.9f}", f"{s.stamp_s - t0:.9f}", f"{s.p_explored:.6f}", f"{s.area_fraction:.6f}",
+            f"{s.stamp_s:.9f}", f"{s.stamp_s - t0:.9f}", f"{s.p_explored:.6f}",
+            "" if s.area_fraction is None else f"{s.area_fraction:.6f}",
             int(s.explored), f"{s.known_m2:.6f}", f"{s.latency_ms:.3f}", s.source,
         ])
     target = Path(path)

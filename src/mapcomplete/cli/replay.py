@@ -1,0 +1,138 @@
+"""``mapcomplete replay SOURCE``: completeness over time of a recorded run, and when it would stop.
+
+SOURCE is a ROS 1 ``.bag``, a ROS 2 bag (directory, ``.db3`` or ``.mcap``) or a
+directory of saved maps (map_saver YAML + PGM, or ``.npz``). Every
+``nav_msgs/OccupancyGrid`` on ``--topic`` (or every saved map) is evaluated,
+or one every ``--every-s`` seconds of recorded time, and the stopping
+criterion runs over the results. Writes ``OUT/timeseries.csv``,
+``OUT/timeseries.png`` and ``OUT/replay.json``.
+
+Exit codes: 0 done (whether or not the criterion stopped: see ``stopped``), 2 user error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import sys
+from pathlib import Path
+from typing import Any
+
+from mapcomplete.cli.common import print_json, progress_enabled
+
+ORDER = 60
+
+
+def register(sub: Any) -> None:
+    p = sub.add_parser(
+        "replay", help="completeness over time of a rosbag or a directory of saved maps",
+        description="Evaluate every map of a recorded run (ROS 1 .bag, ROS 2 bag directory / .db3 / .mcap, "
+                    "or a directory of map_saver .yaml or .npz maps) and report when the stopping "
+                    "criterion would have stopped. Writes timeseries.csv, timeseries.png and replay.json.",
+    )
+    p.add_argument("source", metavar="SOURCE", help="bag file or directory, or a directory of saved maps")
+    p.add_argument("--topic", default="/map", help="nav_msgs/OccupancyGrid topic in the bag (default /map)")
+    p.add_argument("--model", default=None, metavar="M", help="model file or directory (default: the shipped model)")
+    p.add_argument("--threshold", type=float, default=None, metavar="T",
+                   help="theta: p_explored at or above which a map is explored (default 0.5); also the "
+                        "theta of a bare --criterion cnn / cnn-conservative")
+    p.add_argument("--criterion", default="cnn", metavar="SPEC",
+                   help="stopping criterion NAME[:KEY=VALUE...], e.g. cnn, cnn-conservative:k=3, "
+                        "frontiers, entropy:window_s=300 (default cnn)")
+    p.add_argument("--every-s", type=float, default=None, metavar="S",
+                   help="evaluate one map every S seconds of recorded time (default: every map)")
+    p.add_argument("--period-s", type=float, default=None, metavar="S",
+                   help="directories only: maps are S seconds apart (default: times from the file names "
+                        "or modification times)")
+    p.add_argument("--clock", choices=("header", "bag"), default="header",
+                   help="bags only: time stamp of a map: its header stamp (default) or recording time")
+    p.add_argument("--out", required=True, metavar="OUT_DIR", help="folder for timeseries.csv/.png, replay.json")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from mapcomplete._io import atomic_write_json
+    from mapcomplete.model.infer import CompletenessEstimator
+    from mapcomplete.ros2.replay import open_source, replay, write_timeseries_csv
+
+    out = Path(args.out)
+    kind, maps = open_source(args.source, topic=args.topic, period_s=args.period_s, clock=args.clock)
+    load_kw: dict[str, Any] = {} if args.threshold is None else {"threshold": args.threshold}
+    estimator = CompletenessEstimator.load(args.model, **load_kw)
+    bar = tqdm(desc="replay", unit="map", file=sys.stderr, disable=not progress_enabled(args))
+
+    def tick(_sample: Any) -> None:
+        bar.update(1)
+
+    try:
+        result = replay(maps, estimator, criterion=args.criterion, threshold=args.threshold,
+                        every_s=args.every_s, on_sample=tick)
+    finally:
+        bar.close()
+    csv_path = write_timeseries_csv(result, out / "timeseries.csv")
+    png_path = out / "timeseries.png"
+    plot_timeseries(result, png_path, title=Path(args.source).name)
+    summary = {
+        "source": str(args.source),
+        "source_kind": kind,
+        "topic": args.topic if kind == "bag" else None,
+        "model": estimator.describe(),
+        "threshold": estimator.threshold,
+        **result.summary(),
+        "files": {"csv": str(csv_path), "png": str(png_path), "json": str(out / "replay.json")},
+    }
+    atomic_write_json(out / "replay.json", summary)
+    if args.json:
+        print_json(summary)
+        return 0
+    print(f"{args.source}: {result.n_maps} maps, {len(result.samples)} evaluated "
+          f"({result.end_t_rel_s:.1f} s of recording), criterion {result.criterion}")
+    stop = result.stop_sample
+    if stop is None:
+        print("  the criterion never stopped")
+    else:
+        area = "n/a" if stop.area_fraction is None else f"{stop.area_fraction:.3f}"
+        print(f"  stop at t = {result.stop_t_rel_s:.1f} s (stamp {stop.stamp_s:.3f} s, map {stop.source}): "
+              f"p_explored {stop.p_explored:.3f}, estimated area fraction {area}")
+    last = result.samples[-1]
+    last_area = "n/a" if last.area_fraction is None else f"{last.area_fraction:.3f}"
+    print(f"  last map: p_explored {last.p_explored:.3f}, estimated area fraction {last_area}")
+    print(f"  wrote {csv_path}, {png_path}, {out / 'replay.json'}")
+    return 0
+
+
+def plot_timeseries(result: Any, path: Path, *, title: str = "") -> Path:
+    """p_explored and Â over recorded time, theta and the stop time marked (PNG, written atomically)."""
+    from matplotlib.figure import Figure
+
+    from mapcomplete._io import atomic_write_bytes
+
+    t0 = result.start_s
+    minutes = result.end_t_rel_s > 600.0
+    scale = 60.0 if minutes else 1.0
+    t = [(s.stamp_s - t0) / scale for s in result.samples]
+    fig = Figure(figsize=(8.0, 4.0), dpi=110)
+    ax = fig.add_subplot(1, 1, 1)
+    ax.plot(t, [s.p_explored for s in result.samples], "-o", ms=3, color="tab:blue", label="p_explored")
+    if all(s.area_fraction is not None for s in result.samples):
+        ax.plot(t, [s.area_fraction for s in result.samples], "-s", ms=3, color="tab:green",
+                label="Â (estimated area fraction)")
+    theta = result.samples[0].threshold
+    ax.axhline(theta, color="tab:blue", ls=":", lw=1, label=f"θ = {theta:g}")
+    stop = result.stop_t_rel_s
+    if stop is not None:
+        ax.axvline(stop / scale, color="tab:red", lw=1.5, label=f"stop ({result.criterion}) at {stop / scale:.1f}")
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_xlabel("time since first map (min)" if minutes else "time since first map (s)")
+    ax.set_ylabel("probability / fraction")
+    ax.set_title(title or "replay")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right", fontsize=8)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    atomic_write_bytes(path, buf.getvalue())
+    return path
