@@ -1,0 +1,423 @@
+"""Compiled inner loops of the simulator (numba, ``cache=True``).
+
+Conventions: positions are in *cell units* of the grid frame (``u = x_local /
+resolution`` along columns, ``v = y_local / resolution`` along rows), so cell
+``(row, col)`` covers ``[col, col+1) x [row, row+1)``. Cell state values are the
+:class:`~mapcomplete.grid.Cell` integers, passed in as the module constants below.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+
+import numba
+import numpy as np
+
+from mapcomplete.grid import Cell
+
+UNKNOWN = int(Cell.UNKNOWN)
+FREE = int(Cell.FREE)
+OCCUPIED = int(Cell.OCCUPIED)
+
+# indices into the ``stats`` int64 array kept by the mapper
+ST_KNOWN_TRUTH_FREE = 0  # known cells that are free in the ground truth
+ST_KNOWN = 1  # known cells
+ST_R0 = 2  # bounding box of known cells, half-open
+ST_R1 = 3
+ST_C0 = 4
+ST_C1 = 5
+ST_CHANGED = 6  # cells whose state changed during the last scan
+N_STATS = 7
+
+_SQRT2 = math.sqrt(2.0)
+
+
+@numba.njit(cache=True, nogil=True)
+def cast_beams(truth, u0, v0, yaw, offsets, max_range_cells, pass_through, ranges, hits):  # pragma: no cover
+    """Ray-cast every beam in the full map (OCCUPIED stops a beam).
+
+    Writes the true range (cell units) into ``ranges`` and whether an obstacle was hit
+    within range into ``hits``. A beam flagged in ``pass_through`` goes through the
+    first obstacle it meets; its range is then that of the next obstacle.
+    """
+    rows, cols = truth.shape
+    for k in range(offsets.shape[0]):
+        a = yaw + offsets[k]
+        dx = math.cos(a)
+        dy = math.sin(a)
+        c = int(math.floor(u0))
+        r = int(math.floor(v0))
+        step_c = 1 if dx > 0 else -1
+        step_r = 1 if dy > 0 else -1
+        if dx != 0.0:
+            t_dc = abs(1.0 / dx)
+            nb = (c + 1 - u0) if dx > 0 else (u0 - c)
+            t_c = nb * t_dc
+        else:
+            t_dc = math.inf
+            t_c = math.inf
+        if dy != 0.0:
+            t_dr = abs(1.0 / dy)
+            nb = (r + 1 - v0) if dy > 0 else (v0 - r)
+            t_r = nb * t_dr
+        else:
+            t_dr = math.inf
+            t_r = math.inf
+        passes = 1 if pass_through[k] else 0
+        hit = False
+        t = 0.0
+        while True:
+            if t_c < t_r:
+                t = t_c
+                t_c += t_dc
+                c += step_c
+            else:
+                t = t_r
+                t_r += t_dr
+                r += step_r
+            if t > max_range_cells:
+                break
+            if r < 0 or r >= rows or c < 0 or c >= cols:
+                break
+            if truth[r, c] == OCCUPIED:
+                if passes > 0:
+                    passes -= 1
+                    continue
+                hit = True
+                break
+        if hit:
+            ranges[k] = t
+            hits[k] = True
+        else:
+            ranges[k] = max_range_cells
+            hits[k] = False
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _is_frontier(cells, r, c):  # pragma: no cover
+    rows, cols = cells.shape
+    if cells[r, c] != FREE:
+        return False
+    if r > 0 and cells[r - 1, c] == UNKNOWN:
+        return True
+    if r + 1 < rows and cells[r + 1, c] == UNKNOWN:
+        return True
+    if c > 0 and cells[r, c - 1] == UNKNOWN:
+        return True
+    if c + 1 < cols and cells[r, c + 1] == UNKNOWN:
+        return True
+    return False
+
+
+@numba.njit(cache=True, nogil=True)
+def _refresh_frontier(cells, frontier, r, c):  # pragma: no cover
+    rows, cols = cells.shape
+    frontier[r, c] = _is_frontier(cells, r, c)
+    if r > 0:
+        frontier[r - 1, c] = _is_frontier(cells, r - 1, c)
+    if r + 1 < rows:
+        frontier[r + 1, c] = _is_frontier(cells, r + 1, c)
+    if c > 0:
+        frontier[r, c - 1] = _is_frontier(cells, r, c - 1)
+    if c + 1 < cols:
+        frontier[r, c + 1] = _is_frontier(cells, r, c + 1)
+
+
+@numba.njit(cache=True, nogil=True)
+def _stamp(infl, r, c, disc, delta):  # pragma: no cover
+    rows, cols = infl.shape
+    for k in range(disc.shape[0]):
+        rr = r + disc[k, 0]
+        cc = c + disc[k, 1]
+        if 0 <= rr < rows and 0 <= cc < cols:
+            infl[rr, cc] += delta
+
+
+@numba.njit(cache=True, nogil=True)
+def _update_cell(cells, logodds, truth, infl, frontier, disc, stats, r, c, delta, lo_min, lo_max,
+                 occ_thr):  # pragma: no cover
+    lo = logodds[r, c] + delta
+    if lo < lo_min:
+        lo = lo_min
+    elif lo > lo_max:
+        lo = lo_max
+    logodds[r, c] = lo
+    old = cells[r, c]
+    new = OCCUPIED if lo > occ_thr else FREE
+    if new == old:
+        return
+    cells[r, c] = new
+    stats[ST_CHANGED] += 1
+    if old == UNKNOWN:
+        stats[ST_KNOWN] += 1
+        if truth[r, c] == FREE:
+            stats[ST_KNOWN_TRUTH_FREE] += 1
+        if r < stats[ST_R0]:
+            stats[ST_R0] = r
+        if r + 1 > stats[ST_R1]:
+            stats[ST_R1] = r + 1
+        if c < stats[ST_C0]:
+            stats[ST_C0] = c
+        if c + 1 > stats[ST_C1]:
+            stats[ST_C1] = c + 1
+    if new == OCCUPIED:
+        _stamp(infl, r, c, disc, 1)
+    elif old == OCCUPIED:
+        _stamp(infl, r, c, disc, -1)
+    _refresh_frontier(cells, frontier, r, c)
+
+
+@numba.njit(cache=True, nogil=True)
+def integrate_scan(cells, logodds, truth, infl, frontier, disc, stats, u0, v0, yaw, offsets, ranges,
+                   hits, valid, pass_range, max_range_cells, clear_on_no_return, lo_free, lo_occ,
+                   lo_min, lo_max, occ_thr):  # pragma: no cover
+    """Log-odds update of every valid beam, measured from the (estimated) pose ``u0, v0, yaw``.
+
+    Cells crossed before the end point get ``lo_free``; the end cell of a beam that hit
+    an obstacle gets ``lo_occ``; a beam with no return clears up to max range when
+    ``clear_on_no_return``. Cells within one cell of ``pass_range[k]`` (>= 0 for beams
+    that went through glass) are left alone. Keeps ``cells``, the inflation counts
+    ``infl``, the ``frontier`` mask and ``stats`` in step with the log-odds.
+    """
+    rows, cols = cells.shape
+    stats[ST_CHANGED] = 0
+    for k in range(offsets.shape[0]):
+        if not valid[k]:
+            continue
+        hit = hits[k]
+        if not hit and not clear_on_no_return:
+            continue
+        rng = ranges[k] if hit else max_range_cells
+        a = yaw + offsets[k]
+        dx = math.cos(a)
+        dy = math.sin(a)
+        c = int(math.floor(u0))
+        r = int(math.floor(v0))
+        end_c = int(math.floor(u0 + dx * rng))
+        end_r = int(math.floor(v0 + dy * rng))
+        pr = pass_range[k]
+        step_c = 1 if dx > 0 else -1
+        step_r = 1 if dy > 0 else -1
+        if dx != 0.0:
+            t_dc = abs(1.0 / dx)
+            nb = (c + 1 - u0) if dx > 0 else (u0 - c)
+            t_c = nb * t_dc
+        else:
+            t_dc = math.inf
+            t_c = math.inf
+        if dy != 0.0:
+            t_dr = abs(1.0 / dy)
+            nb = (r + 1 - v0) if dy > 0 else (v0 - r)
+            t_r = nb * t_dr
+        else:
+            t_dr = math.inf
+            t_r = math.inf
+        t = 0.0
+        while True:
+            if r < 0 or r >= rows or c < 0 or c >= cols:
+                break
+            at_end = (r == end_r and c == end_c) or t >= rng
+            if at_end:
+                if hit:
+                    _update_cell(cells, logodds, truth, infl, frontier, disc, stats, r, c, lo_occ,
+                                 lo_min, lo_max, occ_thr)
+                break
+            if not (pr >= 0.0 and abs(t - pr) <= 1.5):
+                _update_cell(cells, logodds, truth, infl, frontier, disc, stats, r, c, lo_free,
+                             lo_min, lo_max, occ_thr)
+            if t_c < t_r:
+                t = t_c
+                t_c += t_dc
+                c += step_c
+            else:
+                t = t_r
+                t_r += t_dr
+                r += step_r
+
+
+@numba.njit(cache=True, nogil=True)
+def frontier_mask(cells):  # pragma: no cover
+    """Boolean mask of FREE cells with a 4-neighbour that is UNKNOWN (inside the grid)."""
+    rows, cols = cells.shape
+    out = np.zeros((rows, cols), np.bool_)
+    for r in range(rows):
+        for c in range(cols):
+            out[r, c] = _is_frontier(cells, r, c)
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def group_frontiers(mask):  # pragma: no cover
+    """Group the True cells of ``mask`` with 8-connectivity.
+
+    Returns ``(rows, cols, starts)``: the cells of group ``g`` are
+    ``rows[starts[g]:starts[g+1]]``; groups are numbered in raster order of their first
+    cell and each group's cells in breadth-first order from it.
+    """
+    nr, nc = mask.shape
+    n = 0
+    for r in range(nr):
+        for c in range(nc):
+            if mask[r, c]:
+                n += 1
+    out_r = np.empty(n, np.int64)
+    out_c = np.empty(n, np.int64)
+    starts = np.empty(n + 1, np.int64)
+    seen = np.zeros((nr, nc), np.bool_)
+    k = 0
+    g = 0
+    for r in range(nr):
+        for c in range(nc):
+            if not mask[r, c] or seen[r, c]:
+                continue
+            starts[g] = k
+            g += 1
+            seen[r, c] = True
+            out_r[k] = r
+            out_c[k] = c
+            head = k
+            k += 1
+            while head < k:
+                cr = out_r[head]
+                cc = out_c[head]
+                head += 1
+                for dr in range(-1, 2):
+                    for dc in range(-1, 2):
+                        rr = cr + dr
+                        cc2 = cc + dc
+                        if 0 <= rr < nr and 0 <= cc2 < nc and mask[rr, cc2] and not seen[rr, cc2]:
+                            seen[rr, cc2] = True
+                            out_r[k] = rr
+                            out_c[k] = cc2
+                            k += 1
+    starts[g] = k
+    return out_r, out_c, starts[: g + 1].copy()
+
+
+@numba.njit(cache=True, nogil=True)
+def dijkstra(trav, escape, start_r, start_c, resolution_m, escape_m, targets, stop_after,
+             stop_slack_m):  # pragma: no cover
+    """Shortest 8-connected path lengths (metres) from ``(start_r, start_c)``.
+
+    A cell may be entered when ``trav`` is True, or when ``escape`` is True and the
+    current cell is closer than ``escape_m`` to the start (so a robot that finds
+    itself too close to a wall can still leave). Diagonal moves need both orthogonal
+    neighbours enterable (no corner cutting). Once ``stop_after`` cells with ``targets``
+    True are settled (``stop_after <= 0``: never), the search goes on only to distances
+    up to ``stop_slack_m`` beyond the last of them, then stops; cells not settled by
+    then are ``inf`` like unreachable ones.
+    """
+    nr, nc = trav.shape
+    dist = np.full((nr, nc), np.inf)
+    done = np.zeros((nr, nc), np.bool_)
+    dist[start_r, start_c] = 0.0
+    heap = [(0.0, start_r * nc + start_c)]
+    settled_targets = 0
+    stop_dist = np.inf
+    step = resolution_m
+    diag = resolution_m * _SQRT2
+    while len(heap) > 0:
+        d, idx = heapq.heappop(heap)
+        r = idx // nc
+        c = idx - r * nc
+        if done[r, c]:
+            continue
+        if d > stop_dist:
+            break
+        done[r, c] = True
+        if targets[r, c]:
+            settled_targets += 1
+            if stop_after > 0 and settled_targets == stop_after:
+                stop_dist = d + stop_slack_m
+        can_escape = d < escape_m
+        for dr in range(-1, 2):
+            for dc in range(-1, 2):
+                if dr == 0 and dc == 0:
+                    continue
+                rr = r + dr
+                cc = c + dc
+                if rr < 0 or rr >= nr or cc < 0 or cc >= nc or done[rr, cc]:
+                    continue
+                if not (trav[rr, cc] or (can_escape and escape[rr, cc])):
+                    continue
+                if dr != 0 and dc != 0:
+                    ok1 = trav[r + dr, c] or (can_escape and escape[r + dr, c])
+                    ok2 = trav[r, c + dc] or (can_escape and escape[r, c + dc])
+                    if not (ok1 and ok2):
+                        continue
+                    nd = d + diag
+                else:
+                    nd = d + step
+                if nd < dist[rr, cc]:
+                    dist[rr, cc] = nd
+                    heapq.heappush(heap, (nd, rr * nc + cc))
+    # cells pushed but not settled hold tentative (upper-bound) values; only settled
+    # cells are exact, so clear the rest when the search stopped early
+    if stop_after > 0:
+        for r in range(nr):
+            for c in range(nc):
+                if not done[r, c]:
+                    dist[r, c] = np.inf
+    return dist
+
+
+@numba.njit(cache=True, nogil=True)
+def descend(field, goal_r, goal_c):  # pragma: no cover
+    """Steepest descent on ``field`` from the goal to the cell where it is 0.
+
+    Returns the cells from the start to the goal, or an empty array when the
+    descent gets stuck (the caller turns that into an error).
+    """
+    nr, nc = field.shape
+    path_r = [goal_r]
+    path_c = [goal_c]
+    r = goal_r
+    c = goal_c
+    limit = nr * nc
+    while field[r, c] > 0.0:
+        best = field[r, c]
+        br = -1
+        bc = -1
+        for dr in range(-1, 2):
+            for dc in range(-1, 2):
+                if dr == 0 and dc == 0:
+                    continue
+                rr = r + dr
+                cc = c + dc
+                if 0 <= rr < nr and 0 <= cc < nc and field[rr, cc] < best:
+                    best = field[rr, cc]
+                    br = rr
+                    bc = cc
+        if br < 0 or len(path_r) > limit:
+            return np.empty((0, 2), np.int64)
+        r = br
+        c = bc
+        path_r.append(r)
+        path_c.append(c)
+    n = len(path_r)
+    out = np.empty((n, 2), np.int64)
+    for i in range(n):
+        out[i, 0] = path_r[n - 1 - i]
+        out[i, 1] = path_c[n - 1 - i]
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def nearest_occupied_cells(cells, r, c, radius_cells):  # pragma: no cover
+    """Distance (cells) from ``(r, c)`` to the nearest OCCUPIED cell within the window, else inf."""
+    nr, nc = cells.shape
+    best = np.inf
+    for dr in range(-radius_cells, radius_cells + 1):
+        rr = r + dr
+        if rr < 0 or rr >= nr:
+            continue
+        for dc in range(-radius_cells, radius_cells + 1):
+            cc = c + dc
+            if cc < 0 or cc >= nc:
+                continue
+            if cells[rr, cc] == OCCUPIED:
+                d = math.sqrt(dr * dr + dc * dc)
+                if d < best:
+                    best = d
+    return best

@@ -1,0 +1,516 @@
+"""The exploration simulator: a disc robot with a lidar explores an :class:`Environment`.
+
+Gymnasium-style: :meth:`ExplorationSim.reset` then :meth:`ExplorationSim.step`
+until ``terminated`` (no reachable frontier is left) or ``truncated`` (the time
+budget ``config.max_time_s`` is spent). One step is one motion chunk (a drive of
+``scan_every_m``, a turn of ``scan_every_rad`` or a pause of ``scan_period_s``)
+followed by one lidar scan and, when due, a new goal selection. Stopping criteria
+are not part of the simulator; they observe it (see :func:`run_exploration`).
+
+Frames: the partial map has the shape and origin of ``env.grid``. Internally the
+robot lives in the grid's local frame (metres from the corner of cell (0, 0));
+poses reported to callers are in the world frame of the map. The mapper integrates
+each scan at an *estimated* pose (the true pose plus a small, mean-reverting random
+walk) so that maps are slightly inconsistent like SLAM maps; reported poses are
+the true ones.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import weakref
+from collections.abc import Callable
+from functools import cached_property
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mapcomplete.envs import Environment
+from mapcomplete.errors import ConfigError, SimulationError
+from mapcomplete.grid import Cell, OccupancyGrid, Pose2D
+from mapcomplete.sim import _kernels as K
+from mapcomplete.sim.config import SimConfig
+from mapcomplete.sim.frontiers import Frontier, group_frontier_mask
+from mapcomplete.sim.planning import disc_offsets
+from mapcomplete.sim.strategies import Strategy, make_strategy
+
+__all__ = ["Observation", "ExplorationSim"]
+
+_TRUTH_CLEARANCE: weakref.WeakKeyDictionary[Environment, NDArray[np.float32]] = weakref.WeakKeyDictionary()
+
+
+def _truth_clearance_m(env: Environment) -> NDArray[np.float32]:
+    """Distance from every cell to the nearest OCCUPIED cell of the full map, metres (cached)."""
+    cached = _TRUTH_CLEARANCE.get(env)
+    if cached is None:
+        from scipy import ndimage
+
+        occ = env.grid.cells == int(Cell.OCCUPIED)
+        if occ.any():
+            cached = (ndimage.distance_transform_edt(~occ) * env.grid.resolution_m).astype(np.float32)
+        else:
+            cached = np.full(env.grid.shape, np.inf, np.float32)
+        _TRUTH_CLEARANCE[env] = cached
+    return cached
+
+
+class Observation:
+    """What the robot knows after a step.
+
+    ``grid`` is the partial map (an :class:`OccupancyGrid` with the shape and frame of
+    ``env.grid``); ``pose`` the robot's world pose; ``time_s`` simulated time;
+    ``distance_m`` distance driven; ``frontiers`` the frontiers (>= the minimum size,
+    not blacklisted) found at the latest goal selection and ``n_frontiers`` their
+    number; ``area_fraction`` the known cells inside the ground-truth free space over
+    the number of ground-truth free cells.
+    """
+
+    def __init__(self, *, grid: OccupancyGrid | Callable[[], OccupancyGrid], pose: Pose2D, time_s: float,
+                 distance_m: float, frontiers: list[Frontier], area_fraction: float) -> None:
+        if isinstance(grid, OccupancyGrid):
+            self.__dict__["grid"] = grid
+        else:
+            self._grid_factory = grid
+        self.pose = pose
+        self.time_s = float(time_s)
+        self.distance_m = float(distance_m)
+        self.frontiers = frontiers
+        self.n_frontiers = len(frontiers)
+        self.area_fraction = float(area_fraction)
+
+    @cached_property
+    def grid(self) -> OccupancyGrid:
+        return self._grid_factory()
+
+    def __repr__(self) -> str:
+        return (f"Observation(time_s={self.time_s:.1f}, pose={self.pose.as_tuple()}, "
+                f"distance_m={self.distance_m:.2f}, n_frontiers={self.n_frontiers}, "
+                f"area_fraction={self.area_fraction:.4f})")
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+class ExplorationSim:
+    """Frontier-based exploration of ``env`` (see the module docstring).
+
+    ``strategy`` is a name in :data:`~mapcomplete.sim.strategies.STRATEGIES` (built
+    with ``strategy_kwargs``) or a strategy object.
+    """
+
+    def __init__(self, env: Environment, config: SimConfig | None = None, *,
+                 strategy: str | Strategy = "nearest", strategy_kwargs: dict[str, Any] | None = None) -> None:
+        if not isinstance(env, Environment):
+            raise SimulationError(f"env: expected an Environment, got {type(env).__name__}")
+        if config is None:
+            config = SimConfig()
+        if not isinstance(config, SimConfig):
+            raise ConfigError(f"config: expected a SimConfig, got {type(config).__name__}")
+        self.env = env
+        self.config = config
+        self.strategy = make_strategy(strategy, strategy_kwargs)
+        self.strategy_name = strategy if isinstance(strategy, str) else type(strategy).__name__
+        g = env.grid
+        self._res = g.resolution_m
+        self._truth = np.ascontiguousarray(g.cells)
+        self._n_truth_free = int(np.count_nonzero(self._truth == int(Cell.FREE)))
+        if self._n_truth_free == 0:
+            raise SimulationError(f"environment {env.name!r}: the map has no free cell")
+        sr, sc = g.world_to_cell(env.start.x, env.start.y)
+        if not (bool(g.contains(sr, sc)) and self._truth[int(sr), int(sc)] == int(Cell.FREE)):
+            raise SimulationError(f"environment {env.name!r}: start pose {env.start.as_tuple()} is not on a free cell")
+        lid = config.lidar
+        n = lid.n_beams
+        if lid.fov_rad >= 2.0 * math.pi - 1e-12:
+            self._offsets = np.arange(n, dtype=np.float64) * (2.0 * math.pi / n)
+        else:
+            self._offsets = np.linspace(-lid.fov_rad / 2.0, lid.fov_rad / 2.0, n)
+        self._max_range_cells = lid.max_range_m / self._res
+        mot = config.motion
+        self._disc = disc_offsets(mot.robot_radius_m / self._res)
+        self._slow_window = int(math.ceil((mot.robot_radius_m + mot.slowdown_distance_m) / self._res))
+        self._clearance = _truth_clearance_m(env)
+        self._rng: np.random.Generator | None = None
+        self.seed: int | None = None
+
+    # ------------------------------------------------------------------ frames
+    def _to_local(self, x: float, y: float, yaw: float) -> tuple[float, float, float]:
+        o = self.env.grid.origin
+        dx, dy = x - o.x, y - o.y
+        cy, sy = math.cos(o.yaw), math.sin(o.yaw)
+        return (cy * dx + sy * dy, -sy * dx + cy * dy, _wrap(yaw - o.yaw))
+
+    def _to_world(self, x: float, y: float, yaw: float) -> Pose2D:
+        o = self.env.grid.origin
+        cy, sy = math.cos(o.yaw), math.sin(o.yaw)
+        return Pose2D(o.x + cy * x - sy * y, o.y + sy * x + cy * y, _wrap(yaw + o.yaw))
+
+    # ------------------------------------------------------------------- state
+    @property
+    def time_s(self) -> float:
+        return self._time_s
+
+    @property
+    def distance_m(self) -> float:
+        return self._distance_m
+
+    @property
+    def pose(self) -> Pose2D:
+        return self._to_world(self._x, self._y, self._yaw)
+
+    @property
+    def area_fraction(self) -> float:
+        return float(self._stats[K.ST_KNOWN_TRUTH_FREE]) / self._n_truth_free
+
+    @property
+    def terminated(self) -> bool:
+        return self._terminated
+
+    @property
+    def frontiers(self) -> list[Frontier]:
+        return self._frontiers
+
+    @property
+    def cells(self) -> NDArray[np.uint8]:
+        """The live partial-map cells (read-only view; it changes with every step)."""
+        v = self._cells.view()
+        v.setflags(write=False)
+        return v
+
+    @property
+    def counters(self) -> dict[str, int]:
+        """Numbers of scans, goal selections, blacklisted goals and collisions so far."""
+        return dict(self._counters)
+
+    def grid(self) -> OccupancyGrid:
+        """A snapshot of the partial map as an :class:`OccupancyGrid` (a copy)."""
+        return OccupancyGrid(self._cells, self._res, self.env.grid.origin)
+
+    def observation(self) -> Observation:
+        return Observation(grid=self.grid(), pose=self.pose, time_s=self._time_s, distance_m=self._distance_m,
+                           frontiers=list(self._frontiers), area_fraction=self.area_fraction)
+
+    # ------------------------------------------------------------------- reset
+    def reset(self, *, seed: int | None) -> Observation:
+        """Start a new run from ``env.start`` with an empty map; ``seed`` fixes every random choice.
+
+        With ``seed=None`` a fresh seed is drawn and recorded in :attr:`seed`.
+        """
+        if seed is None:
+            seed = int(np.random.SeedSequence().generate_state(1)[0])
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+            raise SimulationError(f"seed: expected an integer >= 0 or None, got {seed!r}")
+        self.seed = int(seed)
+        self._rng = np.random.default_rng(self.seed)
+        self.strategy.reset(np.random.default_rng([self.seed, 1]))
+        shape = self._truth.shape
+        self._cells = np.zeros(shape, np.uint8)
+        self._logodds = np.zeros(shape, np.float32)
+        self._infl = np.zeros(shape, np.int32)
+        self._front = np.zeros(shape, np.bool_)
+        self._stats = np.zeros(K.N_STATS, np.int64)
+        self._stats[K.ST_R0] = shape[0]
+        self._stats[K.ST_C0] = shape[1]
+        s = self.env.start
+        self._x, self._y, self._yaw = self._to_local(s.x, s.y, s.yaw)
+        self._err = np.zeros(3)
+        self._time_s = 0.0
+        self._distance_m = 0.0
+        self._speed = 0.0
+        self._waypoints = np.zeros((0, 2))
+        self._wp = 0
+        self._goal_rc: tuple[int, int] | None = None
+        self._goal_reached = False
+        self._pause_s = 0.0
+        self._since_replan_s = 0.0
+        self._blacklist: list[tuple[int, int]] = []
+        self._frontiers: list[Frontier] = []
+        self._terminated = False
+        self._counters = {"scans": 0, "goal_selections": 0, "new_goals": 0, "blacklisted": 0, "collisions": 0}
+        self._timing = {"scan_s": 0.0, "replan_s": 0.0}
+        self._scan()
+        self._replan()
+        return self.observation()
+
+    # -------------------------------------------------------------------- step
+    def step(self) -> tuple[Observation, bool, bool, dict[str, Any]]:
+        """Advance one motion chunk and scan; returns ``(observation, terminated, truncated, info)``."""
+        self._advance()
+        obs = self.observation()
+        truncated = (not self._terminated) and self._time_s >= self.config.max_time_s
+        return obs, self._terminated, truncated, self.info()
+
+    def info(self) -> dict[str, Any]:
+        return {
+            "goal_rc": self._goal_rc,
+            "speed_m_s": self._speed,
+            "pose_error": self._err.tolist(),
+            **self._counters,
+        }
+
+    def _require_reset(self) -> None:
+        if self._rng is None:
+            raise SimulationError("ExplorationSim: call reset(seed=...) before step()")
+
+    def _advance(self) -> None:
+        """One motion chunk, one scan, then a goal selection when one is due."""
+        self._require_reset()
+        mot = self.config.motion
+        if self._terminated:
+            self._time_s += mot.scan_period_s  # idle: the map no longer changes
+            return
+        dt = 0.0
+        if self._pause_s > 0.0:
+            dt = min(self._pause_s, mot.scan_period_s)
+            self._pause_s -= dt
+        elif self._wp < len(self._waypoints):
+            dt = self._drive()
+        else:
+            dt = mot.scan_period_s
+            self._goal_reached = True
+        self._time_s += dt
+        self._since_replan_s += dt
+        self._scan()
+        due = (self._goal_rc is None or self._goal_reached or self._since_replan_s >= mot.replan_period_s
+               or not self._front[self._goal_rc])
+        if due and self._pause_s <= 0.0:
+            self._replan()
+
+    def _drive(self) -> float:
+        """Drive (or turn in place) toward the next waypoints; returns the time taken."""
+        mot = self.config.motion
+        tx, ty = self._waypoints[self._wp]
+        dx, dy = tx - self._x, ty - self._y
+        seg = math.hypot(dx, dy)
+        if seg < 1e-9:
+            self._wp += 1
+            return 1e-3
+        heading = math.atan2(dy, dx)
+        err = _wrap(heading - self._yaw)
+        if abs(err) > mot.turn_in_place_rad:
+            # stop, then turn in place by at most scan_every_rad
+            t_stop = self._speed / mot.accel_m_s2
+            self._speed = 0.0
+            turn = max(-mot.scan_every_rad, min(mot.scan_every_rad, err))
+            self._yaw = _wrap(self._yaw + turn)
+            return t_stop + abs(turn) / mot.turn_rate_rad_s
+        # drive up to scan_every_m along the waypoints
+        budget = mot.scan_every_m
+        t_total = 0.0
+        remaining_path = self._remaining_path_m()
+        while budget > 1e-9 and self._wp < len(self._waypoints):
+            tx, ty = self._waypoints[self._wp]
+            dx, dy = tx - self._x, ty - self._y
+            seg = math.hypot(dx, dy)
+            if seg < 1e-9:
+                self._wp += 1
+                continue
+            heading = math.atan2(dy, dx)
+            err = _wrap(heading - self._yaw)
+            if abs(err) > mot.turn_in_place_rad:
+                break
+            ds = min(seg, budget)
+            v_target = mot.max_speed_m_s * self._slowdown_factor()
+            v_brake = math.sqrt(2.0 * mot.accel_m_s2 * max(remaining_path - ds, 0.0))
+            v_acc = math.sqrt(self._speed * self._speed + 2.0 * mot.accel_m_s2 * ds)
+            v_dec = math.sqrt(max(self._speed * self._speed - 2.0 * mot.accel_m_s2 * ds, 0.0))
+            v_next = max(min(v_target, v_acc, v_brake), v_dec, 0.05 * mot.max_speed_m_s)
+            dt = 2.0 * ds / (self._speed + v_next)
+            dt = max(dt, abs(err) / mot.turn_rate_rad_s)
+            nx = self._x + dx / seg * ds
+            ny = self._y + dy / seg * ds
+            r, c = int(ny / self._res), int(nx / self._res)
+            if self._clearance[r, c] < 0.5 * mot.robot_radius_m:
+                # the map was wrong here: the robot is blocked, gives up the goal and recovers
+                self._counters["collisions"] += 1
+                self._speed = 0.0
+                self._blacklist_goal()
+                break
+            self._x, self._y, self._yaw = nx, ny, heading
+            self._speed = v_next
+            self._distance_m += ds
+            remaining_path -= ds
+            budget -= ds
+            t_total += dt
+            if ds >= seg - 1e-9:
+                self._wp += 1
+        if self._wp >= len(self._waypoints):
+            self._goal_reached = True
+            self._speed = 0.0
+        return max(t_total, 1e-3)
+
+    def _remaining_path_m(self) -> float:
+        if self._wp >= len(self._waypoints):
+            return 0.0
+        pts = self._waypoints[self._wp:]
+        first = math.hypot(pts[0, 0] - self._x, pts[0, 1] - self._y)
+        if len(pts) == 1:
+            return first
+        d = np.diff(pts, axis=0)
+        return first + float(np.sqrt((d * d).sum(axis=1)).sum())
+
+    def _slowdown_factor(self) -> float:
+        mot = self.config.motion
+        if mot.slowdown_distance_m <= 0.0:
+            return 1.0
+        r, c = int(self._y / self._res), int(self._x / self._res)
+        d_cells = K.nearest_occupied_cells(self._cells, r, c, self._slow_window)
+        edge_m = d_cells * self._res - mot.robot_radius_m
+        if edge_m >= mot.slowdown_distance_m:
+            return 1.0
+        f = mot.slowdown_speed_fraction
+        return f + (1.0 - f) * max(edge_m, 0.0) / mot.slowdown_distance_m
+
+    # -------------------------------------------------------------------- scan
+    def _scan(self) -> None:
+        t0 = time.perf_counter()
+        lid, mp = self.config.lidar, self.config.mapping
+        rng = self._rng
+        if rng is None:
+            raise SimulationError("ExplorationSim: call reset(seed=...) first")
+        n = self._offsets.shape[0]
+        u0, v0 = self._x / self._res, self._y / self._res
+        passes = rng.random(n) < lid.pass_through_prob if lid.pass_through_prob > 0 else np.zeros(n, np.bool_)
+        ranges = np.empty(n)
+        hits = np.empty(n, np.bool_)
+        K.cast_beams(self._truth, u0, v0, self._yaw, self._offsets, self._max_range_cells, passes, ranges, hits)
+        pass_range = np.full(n, -1.0)
+        if passes.any():
+            no_pass = np.zeros(n, np.bool_)
+            first = np.empty(n)
+            first_hit = np.empty(n, np.bool_)
+            K.cast_beams(self._truth, u0, v0, self._yaw, self._offsets, self._max_range_cells, no_pass, first,
+                         first_hit)
+            sel = passes & first_hit
+            pass_range[sel] = first[sel]
+        if lid.range_noise_sigma_m > 0:
+            ranges = ranges + rng.normal(0.0, lid.range_noise_sigma_m / self._res, n)
+            np.maximum(ranges, 0.0, out=ranges)
+        valid = rng.random(n) >= lid.dropout_prob
+        # pose error of the mapper: a mean-reverting random walk per scan
+        if mp.pose_noise_xy_m > 0 or mp.pose_noise_yaw_rad > 0:
+            sig = np.array([mp.pose_noise_xy_m, mp.pose_noise_xy_m, mp.pose_noise_yaw_rad])
+            self._err = mp.pose_error_keep * self._err + rng.normal(0.0, 1.0, 3) * sig
+        ex, ey, eyaw = self._err
+        K.integrate_scan(
+            self._cells, self._logodds, self._truth, self._infl, self._front, self._disc, self._stats,
+            u0 + ex / self._res, v0 + ey / self._res, self._yaw + eyaw, self._offsets, ranges, hits, valid,
+            pass_range, self._max_range_cells, lid.clear_on_no_return, mp.logodds_free, mp.logodds_occupied,
+            mp.logodds_min, mp.logodds_max, mp.occupied_threshold,
+        )
+        self._counters["scans"] += 1
+        self._timing["scan_s"] += time.perf_counter() - t0
+
+    # ---------------------------------------------------------------- planning
+    def _robot_rc(self) -> tuple[int, int]:
+        return int(self._y / self._res), int(self._x / self._res)
+
+    def _blacklist_goal(self) -> None:
+        if self._goal_rc is not None:
+            self._blacklist.append(self._goal_rc)
+            self._counters["blacklisted"] += 1
+        self._goal_rc = None
+        self._waypoints = np.zeros((0, 2))
+        self._wp = 0
+        self._pause_s += self.config.motion.recovery_s
+
+    def _is_blacklisted(self, f: Frontier) -> bool:
+        if not self._blacklist:
+            return False
+        rad = self.config.motion.blacklist_radius_m / self._res
+        bl = np.asarray(self._blacklist, np.float64)
+        d2 = ((f.cells[:, None, :].astype(np.float64) - bl[None, :, :]) ** 2).sum(axis=2)
+        return bool((d2 <= rad * rad).any())
+
+    def _replan(self) -> None:
+        """Find frontiers, plan to all of them from the robot, let the strategy choose, set the path."""
+        t0 = time.perf_counter()
+        mot = self.config.motion
+        self._counters["goal_selections"] += 1
+        self._since_replan_s = 0.0
+        # a goal reached while its frontier is still there cannot be observed: blacklist it
+        if self._goal_reached and self._goal_rc is not None and self._front[self._goal_rc]:
+            self._blacklist_goal()
+        self._goal_reached = False
+        st = self._stats
+        rows, cols = self._cells.shape
+        r0, r1 = max(0, int(st[K.ST_R0]) - 1), min(rows, int(st[K.ST_R1]) + 1)
+        c0, c1 = max(0, int(st[K.ST_C0]) - 1), min(cols, int(st[K.ST_C1]) + 1)
+        frontiers = group_frontier_mask(self._front[r0:r1, c0:c1], resolution_m=self._res,
+                                        min_size_m=self.config.frontiers.min_size_m, offset_rc=(r0, c0))
+        frontiers = [f for f in frontiers if not self._is_blacklisted(f)]
+        self._frontiers = frontiers
+        if not frontiers:
+            self._finish()
+            self._timing["replan_s"] += time.perf_counter() - t0
+            return
+        sub_cells = self._cells[r0:r1, c0:c1]
+        free = sub_cells == int(Cell.FREE)
+        trav = free & (self._infl[r0:r1, c0:c1] == 0)
+        # a frontier is reached through its traversable cells (those clear of obstacles)
+        targets = np.zeros(free.shape, np.bool_)
+        for f in frontiers:
+            targets[f.cells[:, 0] - r0, f.cells[:, 1] - c0] = True
+        targets &= trav
+        rr, rc = self._robot_rc()
+        nearest_only = bool(getattr(self.strategy, "nearest_only", False))
+        slack = float(getattr(self.strategy, "tie_tolerance_m", 0.0)) if nearest_only else 0.0
+        escape_m = mot.robot_radius_m + 2.0 * self._res
+        field = K.dijkstra(trav, free, rr - r0, rc - c0, self._res, escape_m, targets,
+                           1 if nearest_only else int(targets.sum()), slack)
+        dists = np.empty(len(frontiers))
+        best_cells: list[tuple[int, int]] = []
+        for i, f in enumerate(frontiers):
+            lr, lc = f.cells[:, 0] - r0, f.cells[:, 1] - c0
+            d = np.where(trav[lr, lc], field[lr, lc], np.inf)
+            k = int(np.argmin(d))
+            dists[i] = d[k]
+            best_cells.append((int(f.cells[k, 0]), int(f.cells[k, 1])))
+        reachable = np.flatnonzero(np.isfinite(dists))
+        if reachable.size == 0:
+            self._finish()
+            self._timing["replan_s"] += time.perf_counter() - t0
+            return
+        cand = [frontiers[i] for i in reachable]
+        obs = Observation(grid=self.grid, pose=self.pose, time_s=self._time_s, distance_m=self._distance_m,
+                          frontiers=frontiers, area_fraction=self.area_fraction)
+        choice = self.strategy.select(cand, dists[reachable], obs)
+        if not (isinstance(choice, (int, np.integer)) and 0 <= int(choice) < len(cand)):
+            raise SimulationError(f"strategy {self.strategy_name!r} returned {choice!r}, not an index "
+                                  f"into {len(cand)} frontiers")
+        idx = int(reachable[int(choice)])
+        goal = best_cells[idx]
+        path = K.descend(field, goal[0] - r0, goal[1] - c0)
+        if path.shape[0] == 0:
+            raise SimulationError("planner: no descent along a finite distance field (internal error)")
+        path = path + np.array([r0, c0])
+        old = self._goal_rc
+        if old is None or math.hypot(goal[0] - old[0], goal[1] - old[1]) * self._res > 1.0:
+            self._pause_s += mot.plan_pause_s
+            self._counters["new_goals"] += 1
+        self._goal_rc = goal
+        self._set_path(path)
+        self._timing["replan_s"] += time.perf_counter() - t0
+
+    def _set_path(self, path: NDArray[np.int64]) -> None:
+        step = max(1, int(round(self.config.motion.waypoint_spacing_m / self._res)))
+        idx = list(range(step, path.shape[0], step))
+        if not idx or idx[-1] != path.shape[0] - 1:
+            idx.append(path.shape[0] - 1)
+        pts = path[idx].astype(np.float64)
+        self._waypoints = np.stack([(pts[:, 1] + 0.5) * self._res, (pts[:, 0] + 0.5) * self._res], axis=1)
+        self._wp = 0
+        if path.shape[0] <= 1:
+            self._waypoints = np.zeros((0, 2))
+            self._goal_reached = True
+
+    def _finish(self) -> None:
+        self._terminated = True
+        self._goal_rc = None
+        self._waypoints = np.zeros((0, 2))
+        self._wp = 0
+        self._speed = 0.0
+        self._pause_s = 0.0

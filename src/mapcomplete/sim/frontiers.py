@@ -1,0 +1,84 @@
+"""Frontiers: FREE cells 4-adjacent to UNKNOWN cells, grouped with 8-connectivity."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mapcomplete._validation import check_positive_finite
+from mapcomplete.errors import GridError
+from mapcomplete.grid import OccupancyGrid, as_cells
+from mapcomplete.sim import _kernels
+
+__all__ = ["Frontier", "find_frontiers", "frontier_mask", "group_frontier_mask"]
+
+
+@dataclass(frozen=True, eq=False)
+class Frontier:
+    """One frontier.
+
+    ``cells`` is an ``(N, 2)`` int64 array of (row, col); ``goal`` is the frontier cell
+    closest to the frontier's centroid; ``size_m`` is ``N * resolution_m`` (the length
+    measure of explore_lite).
+    """
+
+    cells: NDArray[np.int64]
+    goal: tuple[int, int]
+    size_m: float
+
+    @property
+    def n_cells(self) -> int:
+        return int(self.cells.shape[0])
+
+    @property
+    def centroid_rc(self) -> tuple[float, float]:
+        """Mean (row, col) of the frontier cells (fractional)."""
+        m = self.cells.mean(axis=0)
+        return (float(m[0]), float(m[1]))
+
+
+def frontier_mask(cells: Any) -> NDArray[np.bool_]:
+    """[rows, cols] bool: FREE cells with an UNKNOWN 4-neighbour (cells outside the grid do not count)."""
+    arr = cells.cells if isinstance(cells, OccupancyGrid) else as_cells(cells)
+    return _kernels.frontier_mask(arr)
+
+
+def group_frontier_mask(mask: NDArray[np.bool_], *, resolution_m: float, min_size_m: float,
+                        offset_rc: tuple[int, int] = (0, 0)) -> list[Frontier]:
+    """Group a frontier mask into :class:`Frontier` objects of at least ``min_size_m``.
+
+    ``offset_rc`` is added to every cell (for masks cut out of a larger grid).
+    """
+    rows, cols, starts = _kernels.group_frontiers(np.ascontiguousarray(mask, dtype=np.bool_))
+    out: list[Frontier] = []
+    min_cells = min_size_m / resolution_m - 1e-9
+    r_off, c_off = offset_rc
+    for g in range(starts.shape[0] - 1):
+        a, b = int(starts[g]), int(starts[g + 1])
+        n = b - a
+        if n < min_cells:
+            continue
+        rc = np.empty((n, 2), np.int64)
+        rc[:, 0] = rows[a:b] + r_off
+        rc[:, 1] = cols[a:b] + c_off
+        centre = rc.mean(axis=0)
+        k = int(np.argmin(((rc - centre) ** 2).sum(axis=1)))
+        out.append(Frontier(cells=rc, goal=(int(rc[k, 0]), int(rc[k, 1])), size_m=n * resolution_m))
+    return out
+
+
+def find_frontiers(cells: Any, *, resolution_m: float, min_size_m: float = 0.6) -> list[Frontier]:
+    """Every frontier of a map of :class:`~mapcomplete.grid.Cell` values.
+
+    ``cells`` is an :class:`OccupancyGrid` or a 2-D array of Cell values. A frontier
+    cell is a FREE cell with an UNKNOWN 4-neighbour; frontier cells are grouped with
+    8-connectivity and groups with fewer than ``min_size_m / resolution_m`` cells are
+    dropped. Order: raster order of each frontier's first cell.
+    """
+    res = check_positive_finite("resolution_m", resolution_m)
+    if isinstance(min_size_m, bool) or not isinstance(min_size_m, (int, float)) or not min_size_m >= 0:
+        raise GridError(f"min_size_m: expected a number >= 0, got {min_size_m!r}")
+    return group_frontier_mask(frontier_mask(cells), resolution_m=res, min_size_m=float(min_size_m))

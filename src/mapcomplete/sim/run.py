@@ -1,0 +1,333 @@
+"""Whole exploration runs: snapshots, the reference end times, and their files.
+
+:func:`run_exploration` drives an :class:`~mapcomplete.sim.explorer.ExplorationSim`
+until no reachable frontier is left (``T_frontiers_s``) or the time budget is spent,
+taking a :class:`Snapshot` at t = 0, every ``snapshot_every_s`` and at the end. An
+``observer`` sees every snapshot as it is taken and stops the run by returning True
+(this is how online stopping criteria watch a run).
+
+The baseline end time ``T_baseline_s`` (the reference's stopping rule) is computed
+on an internal history of the map every ``config.baseline.check_every_s``,
+independently of the snapshots; see :class:`~mapcomplete.sim.config.BaselineConfig`.
+
+Files written by :func:`save_run` into ``RUN_DIR``::
+
+    snapshots.npz   cells [n, rows, cols] uint8 (cropped to the known extent of the
+                    environment's map), crop (row0, col0), shape (full rows, cols),
+                    resolution_m, origin (x, y, yaw of the full map), times_s, poses [n, 3],
+                    distance_m, n_frontiers, area_fraction, trajectory [N, 3] (x_m, y_m, t_s)
+    summary.json    seed, sim_time_s, wall_time_s, distance_m, final_area_fraction,
+                    snapshots, T_frontiers_s, T_baseline_s, baseline, config, ...
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import time
+import zipfile
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mapcomplete._io import atomic_save_npz, atomic_write_json
+from mapcomplete._version import __version__
+from mapcomplete.envs import Environment
+from mapcomplete.errors import SimulationError
+from mapcomplete.grid import MODEL_VALUE, Cell, OccupancyGrid, Pose2D, as_cells
+from mapcomplete.sim.config import BaselineConfig, SimConfig
+from mapcomplete.sim.explorer import ExplorationSim
+from mapcomplete.sim.strategies import Strategy
+
+__all__ = [
+    "Snapshot",
+    "ExplorationRun",
+    "run_exploration",
+    "save_run",
+    "load_run",
+    "map_difference_norm",
+    "BaselineTracker",
+    "RUN_FORMAT_VERSION",
+]
+
+RUN_FORMAT_VERSION = 1
+_LUT = np.array([MODEL_VALUE[Cell(v)] for v in range(len(Cell))], np.float64)
+
+
+@dataclass(frozen=True, eq=False)
+class Snapshot:
+    """The state of a run at one moment (``grid`` in the frame of ``env.grid``)."""
+
+    time_s: float
+    grid: OccupancyGrid
+    pose: Pose2D
+    distance_m: float
+    n_frontiers: int
+    area_fraction: float
+
+
+@dataclass(eq=False)
+class ExplorationRun:
+    """Snapshots, the trajectory ``[N, 3]`` (x_m, y_m, t_s, one row per step) and a summary."""
+
+    snapshots: list[Snapshot]
+    trajectory: NDArray[np.float64]
+    summary: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def seed(self) -> int:
+        return int(self.summary["seed"])
+
+    @property
+    def times_s(self) -> NDArray[np.float64]:
+        return np.array([s.time_s for s in self.snapshots], np.float64)
+
+
+def map_difference_norm(a: NDArray[np.uint8], b: NDArray[np.uint8], *, resolution_m: float,
+                        norm: str = "l2") -> float:
+    """Norm of the difference of the model images (0/0.5/1) of two cell arrays of one shape.
+
+    ``"l2"``: ``resolution_m * ||diff||_2`` (metres); ``"l1"``: ``resolution_m² * ||diff||_1`` (m²).
+    """
+    if a.shape != b.shape:
+        raise SimulationError(f"map_difference_norm: shapes differ, {a.shape} vs {b.shape}")
+    d = _LUT[a] - _LUT[b]
+    if norm == "l2":
+        return float(resolution_m * math.sqrt(float(np.dot(d.ravel(), d.ravel()))))
+    if norm == "l1":
+        return float(resolution_m * resolution_m * np.abs(d).sum())
+    raise SimulationError(f"map_difference_norm: norm must be 'l1' or 'l2', got {norm!r}")
+
+
+class BaselineTracker:
+    """The reference's baseline: the map now vs. ``window_s`` ago, checked every ``check_every_s``.
+
+    :meth:`record` is called with the cells at check times ``k * check_every_s``;
+    it keeps only the window of history the rule needs. ``fired_s`` is the first
+    check time ``t >= window_s`` with a difference below the threshold.
+    """
+
+    def __init__(self, config: BaselineConfig, *, resolution_m: float) -> None:
+        self.config = config
+        self.resolution_m = resolution_m
+        self._lag = int(round(config.window_s / config.check_every_s))
+        self._history: deque[NDArray[np.uint8]] = deque(maxlen=self._lag + 1)
+        self.next_check_s = 0.0
+        self.fired_s: float | None = None
+        self.norms: list[tuple[float, float]] = []
+
+    def record(self, t_s: float, cells: NDArray[np.uint8]) -> bool:
+        """Record the map at check time ``t_s``; returns True when the baseline fires now."""
+        self._history.append(cells.copy())
+        self.next_check_s = t_s + self.config.check_every_s
+        if len(self._history) <= self._lag or self.fired_s is not None:
+            return False
+        value = map_difference_norm(self._history[-1], self._history[0], resolution_m=self.resolution_m,
+                                    norm=self.config.norm)
+        self.norms.append((t_s, value))
+        if value < self.config.threshold:
+            self.fired_s = t_s
+            return True
+        return False
+
+    def finish_idle(self, t_end_s: float, cells: NDArray[np.uint8]) -> float:
+        """Baseline time if the robot stays idle from ``t_end_s`` with the map ``cells``."""
+        t = self.next_check_s
+        while self.fired_s is None:
+            if self.record(t, cells) or len(self.norms) > 10 * self._lag + 10:
+                break
+            t = self.next_check_s
+        if self.fired_s is None:  # cannot happen: an unchanged map gives a zero difference
+            raise SimulationError("baseline did not fire on an unchanging map (internal error)")
+        return self.fired_s
+
+
+def run_exploration(
+    env: Environment,
+    config: SimConfig | None = None,
+    *,
+    seed: int,
+    snapshot_every_s: float = 600.0,
+    strategy: str | Strategy = "nearest",
+    strategy_kwargs: dict[str, Any] | None = None,
+    observer: Callable[[Snapshot], bool | None] | None = None,
+    progress: Callable[[float], None] | None = None,
+) -> ExplorationRun:
+    """Explore ``env`` until no reachable frontier is left, the budget is spent, or ``observer`` says stop.
+
+    Snapshots are taken at the first step at or after t = 0, ``snapshot_every_s``,
+    2 ``snapshot_every_s``, ... and at the final state. ``progress(time_s)`` is called
+    after every step (for progress bars). ``T_baseline_s`` in the summary is the time
+    the baseline rule fires; if exploration ends first, the map stays fixed and it is
+    the time the rule would fire with the robot idle. It is None only when the run was
+    stopped by the observer or the budget before the rule fired.
+    """
+    if isinstance(snapshot_every_s, bool) or not isinstance(snapshot_every_s, (int, float)) \
+            or not (snapshot_every_s > 0 and math.isfinite(snapshot_every_s)):
+        raise SimulationError(f"snapshot_every_s: expected a positive number of seconds, got {snapshot_every_s!r}")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise SimulationError(f"seed: expected an integer >= 0, got {seed!r}")
+    wall0 = time.perf_counter()
+    sim = ExplorationSim(env, config, strategy=strategy, strategy_kwargs=strategy_kwargs)
+    cfg = sim.config
+    sim.reset(seed=int(seed))
+    baseline = BaselineTracker(cfg.baseline, resolution_m=env.grid.resolution_m)
+    snapshots: list[Snapshot] = []
+    traj: list[tuple[float, float, float]] = []
+
+    def take() -> bool:
+        snap = Snapshot(time_s=sim.time_s, grid=sim.grid(), pose=sim.pose, distance_m=sim.distance_m,
+                        n_frontiers=len(sim.frontiers), area_fraction=sim.area_fraction)
+        snapshots.append(snap)
+        return bool(observer(snap)) if observer is not None else False
+
+    def track() -> None:
+        p = sim.pose
+        traj.append((p.x, p.y, sim.time_s))
+        while sim.time_s >= baseline.next_check_s and not sim.terminated:
+            baseline.record(baseline.next_check_s, sim.cells)
+
+    track()
+    stopped_by_observer = take()
+    next_snap = float(snapshot_every_s)
+    truncated = False
+    while not stopped_by_observer and not sim.terminated:
+        sim._advance()
+        track()
+        if progress is not None:
+            progress(sim.time_s)
+        truncated = sim.time_s >= cfg.max_time_s and not sim.terminated
+        if sim.time_s >= next_snap and not (sim.terminated or truncated):
+            while next_snap <= sim.time_s:
+                next_snap += float(snapshot_every_s)
+            stopped_by_observer = take()
+        if truncated:
+            break
+    if not stopped_by_observer:
+        last = snapshots[-1]
+        if last.time_s != sim.time_s or last.distance_m != sim.distance_m:
+            stopped_by_observer = take()
+    t_end = sim.time_s
+    t_frontiers = t_end if sim.terminated else None
+    if baseline.fired_s is None and sim.terminated:
+        t_baseline: float | None = baseline.finish_idle(t_end, sim.cells)
+    else:
+        t_baseline = baseline.fired_s
+    wall = time.perf_counter() - wall0
+    end_reason = "no_frontiers" if sim.terminated else "time_budget" if truncated else "observer"
+    summary: dict[str, Any] = {
+        "format_version": RUN_FORMAT_VERSION,
+        "mapcomplete_version": __version__,
+        "env": env.name,
+        "seed": int(seed),
+        "strategy": sim.strategy_name,
+        "strategy_kwargs": {k: v for k, v in (strategy_kwargs or {}).items() if not callable(v)},
+        "end_reason": end_reason,
+        "sim_time_s": t_end,
+        "wall_time_s": wall,
+        "speedup": t_end / wall if wall > 0 else None,
+        "distance_m": sim.distance_m,
+        "final_area_fraction": sim.area_fraction,
+        "snapshots": len(snapshots),
+        "snapshot_every_s": float(snapshot_every_s),
+        "T_frontiers_s": t_frontiers,
+        "T_baseline_s": t_baseline,
+        "baseline": dataclasses.asdict(cfg.baseline) | {"norm_units": "m" if cfg.baseline.norm == "l2" else "m2"},
+        "free_area_m2": env.free_area_m2,
+        "counters": sim.counters,
+        "scan_wall_s": sim._timing["scan_s"],
+        "replan_wall_s": sim._timing["replan_s"],
+        "config": cfg.to_dict(),
+    }
+    return ExplorationRun(snapshots=snapshots, trajectory=np.array(traj, np.float64).reshape(-1, 3),
+                          summary=summary)
+
+
+# ---------------------------------------------------------------------- files
+def _crop_box(grid: OccupancyGrid) -> tuple[int, int, int, int]:
+    box = grid.known_bbox()
+    if box is None:
+        return (0, grid.height, 0, grid.width)
+    return box
+
+
+def save_run(run: ExplorationRun, out_dir: str | os.PathLike[str], *, env: Environment | None = None) -> Path:
+    """Write ``snapshots.npz`` and ``summary.json`` into ``out_dir`` (atomically); returns the folder.
+
+    Snapshots are cropped to the known extent of ``env.grid`` when ``env`` is given,
+    else to the union of the snapshots' known extents.
+    """
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise SimulationError(f"{out}: exists and is not a directory")
+    if not run.snapshots:
+        raise SimulationError("save_run: the run has no snapshot")
+    first = run.snapshots[0].grid
+    if env is not None:
+        r0, r1, c0, c1 = _crop_box(env.grid)
+    else:
+        boxes = np.array([_crop_box(s.grid) for s in run.snapshots])
+        r0, r1 = int(boxes[:, 0].min()), int(boxes[:, 1].max())
+        c0, c1 = int(boxes[:, 2].min()), int(boxes[:, 3].max())
+    cells = np.stack([s.grid.cells[r0:r1, c0:c1] for s in run.snapshots]).astype(np.uint8)
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_save_npz(
+        out / "snapshots.npz",
+        format_version=np.int64(RUN_FORMAT_VERSION),
+        cells=cells,
+        crop=np.array([r0, c0], np.int64),
+        shape=np.array(first.shape, np.int64),
+        resolution_m=np.float64(first.resolution_m),
+        origin=np.array(first.origin.as_tuple(), np.float64),
+        times_s=run.times_s,
+        poses=np.array([s.pose.as_tuple() for s in run.snapshots], np.float64).reshape(-1, 3),
+        distance_m=np.array([s.distance_m for s in run.snapshots], np.float64),
+        n_frontiers=np.array([s.n_frontiers for s in run.snapshots], np.int64),
+        area_fraction=np.array([s.area_fraction for s in run.snapshots], np.float64),
+        trajectory=np.asarray(run.trajectory, np.float64).reshape(-1, 3),
+    )
+    atomic_write_json(out / "summary.json", run.summary)
+    return out
+
+
+def load_run(run_dir: str | os.PathLike[str]) -> ExplorationRun:
+    """Read a run written by :func:`save_run` (snapshots back in the full map frame)."""
+    d = Path(run_dir)
+    npz, js = d / "snapshots.npz", d / "summary.json"
+    try:
+        summary = json.loads(js.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise SimulationError(f"{js}: run summary not found") from None
+    except (OSError, ValueError) as exc:
+        raise SimulationError(f"{js}: cannot read run summary: {exc}") from None
+    try:
+        with np.load(npz, allow_pickle=False) as z:
+            cells = z["cells"]
+            r0, c0 = (int(v) for v in z["crop"])
+            rows, cols = (int(v) for v in z["shape"])
+            res = float(z["resolution_m"])
+            origin = Pose2D(*(float(v) for v in z["origin"]))
+            times, poses = z["times_s"], z["poses"]
+            dist, nf, af = z["distance_m"], z["n_frontiers"], z["area_fraction"]
+            traj = z["trajectory"]
+    except FileNotFoundError:
+        raise SimulationError(f"{npz}: snapshot file not found") from None
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile, EOFError) as exc:
+        raise SimulationError(f"{npz}: cannot read snapshots: {exc}") from None
+    if cells.ndim != 3 or r0 + cells.shape[1] > rows or c0 + cells.shape[2] > cols:
+        raise SimulationError(f"{npz}: cells of shape {cells.shape} do not fit the map shape {(rows, cols)}")
+    snaps = []
+    for i in range(cells.shape[0]):
+        full = np.zeros((rows, cols), np.uint8)
+        full[r0 : r0 + cells.shape[1], c0 : c0 + cells.shape[2]] = as_cells(cells[i], name=f"{npz}: cells[{i}]")
+        snaps.append(Snapshot(time_s=float(times[i]), grid=OccupancyGrid(full, res, origin),
+                              pose=Pose2D(*(float(v) for v in poses[i])), distance_m=float(dist[i]),
+                              n_frontiers=int(nf[i]), area_fraction=float(af[i])))
+    return ExplorationRun(snapshots=snaps, trajectory=np.asarray(traj, np.float64), summary=summary)
