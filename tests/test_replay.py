@@ -1,0 +1,191 @@
+"""``mapcomplete replay`` end to end on real ROS 1 / ROS 2 bags and map directories, with a tiny model."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from mapcomplete.cli.main import main
+from mapcomplete.errors import BagError, ConfigError
+from mapcomplete.grid import Cell, OccupancyGrid, Pose2D
+from mapcomplete.mapio import save_npz, save_ros_map
+from mapcomplete.mapio.rosbag import TimedMap, write_occupancy_grid_bag
+from mapcomplete.ros2.replay import CSV_COLUMNS, open_source, replay, write_timeseries_csv
+
+torch = pytest.importorskip("torch")
+
+F, O = int(Cell.FREE), int(Cell.OCCUPIED)
+T0_S = 1_000.0
+PERIOD_S = 30.0
+
+
+def _exploration() -> list[TimedMap]:
+    """Six snapshots of a 20 x 24 room being explored from its left side, 30 s apart."""
+    maps = []
+    for i in range(6):
+        cells = np.zeros((20, 24), np.uint8)
+        right = 4 + 4 * i  # known columns grow
+        cells[1:19, 1:right] = F
+        cells[0, :right] = O
+        cells[19, :right] = O
+        cells[:, 0] = O
+        if i == 5:
+            cells[:, 23] = O
+        maps.append(TimedMap(T0_S + PERIOD_S * i, OccupancyGrid(cells, 0.05, Pose2D(-0.6, -0.5, 0.0))))
+    return maps
+
+
+@pytest.fixture(scope="module")
+def model_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    from mapcomplete.model.checkpoint import save_checkpoint
+    from mapcomplete.model.nets import create_model
+
+    torch.manual_seed(0)
+    net = create_model("tiny", task="two-head", image_size=32)
+    d = tmp_path_factory.mktemp("model")
+    save_checkpoint(d / "model.pt", net)
+    return d
+
+
+@pytest.fixture(scope="module")
+def estimator(model_dir: Path):
+    from mapcomplete.model.infer import CompletenessEstimator
+
+    return CompletenessEstimator.load(model_dir, threshold=0.5)
+
+
+@pytest.fixture(scope="module")
+def sources(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    root = tmp_path_factory.mktemp("sources")
+    maps = _exploration()
+    out = {
+        "ros1": write_occupancy_grid_bag(root / "run.bag", maps, version=1),
+        "ros2_sqlite3": write_occupancy_grid_bag(root / "run_sqlite", maps, version=2, storage="sqlite3"),
+        "ros2_mcap": write_occupancy_grid_bag(root / "run_mcap", maps, version=2, storage="mcap"),
+    }
+    seq = root / "maps"
+    for i, m in enumerate(maps):
+        stamp = int(m.stamp_s) + 1_718_000_000  # map_saver_cli -f map_$(date +%s)
+        if i % 2:
+            save_npz(m.grid, seq / f"map_{stamp}.npz")
+        else:
+            save_ros_map(m.grid, seq / f"map_{stamp}.yaml")
+    out["directory"] = seq
+    return out
+
+
+def _first_at_or_above(values: list[float], theta: float) -> int | None:
+    return next((i for i, v in enumerate(values) if v >= theta), None)
+
+
+@pytest.mark.parametrize("kind", ["ros1", "ros2_sqlite3", "ros2_mcap", "directory"])
+def test_replay_every_source_gives_the_direct_predictions(kind: str, sources, estimator) -> None:
+    direct = [estimator.predict(m.grid) for m in _exploration()]
+    p = [d.p_explored for d in direct]
+    theta = max(p)  # the first map at the maximum stops it
+    _, maps = open_source(sources[kind])
+    result = replay(maps, estimator, criterion=f"cnn:theta={theta!r}")
+    assert result.n_maps == 6 and len(result.samples) == 6
+    t_rel = [s.stamp_s - result.start_s for s in result.samples]
+    assert t_rel == pytest.approx([0.0, 30.0, 60.0, 90.0, 120.0, 150.0])
+    assert [s.p_explored for s in result.samples] == pytest.approx(p, abs=1e-6)
+    assert [s.area_fraction for s in result.samples] == pytest.approx([d.area_fraction for d in direct], abs=1e-6)
+    assert [s.known_m2 for s in result.samples] == pytest.approx(
+        [m.grid.count(Cell.FREE) * 0.0025 + m.grid.count(Cell.OCCUPIED) * 0.0025 for m in _exploration()])
+    want = _first_at_or_above(p, theta)
+    assert want == int(np.argmax(p))
+    assert result.stop_index == want
+    assert result.stop_t_rel_s == pytest.approx(PERIOD_S * want)
+    # Model-independent criteria on the same source: the room is closed (no frontier) only
+    # in the last map; a 90 s budget is used up at the fourth map.
+    _, maps = open_source(sources[kind])
+    assert replay(maps, estimator, criterion="frontiers").stop_index == 5
+    _, maps = open_source(sources[kind])
+    assert replay(maps, estimator, criterion="time-budget:budget_s=90").stop_t_rel_s == pytest.approx(90.0)
+
+
+def test_every_s_and_the_stop_rules(sources, estimator) -> None:
+    _, maps = open_source(sources["ros1"])
+    result = replay(maps, estimator, criterion="cnn", threshold=0.01, every_s=60.0)
+    # Stamps 0, 30, ..., 150 s: one every 60 s keeps 0, 60 and 120.
+    assert [s.stamp_s - T0_S for s in result.samples] == pytest.approx([0.0, 60.0, 120.0])
+    assert result.n_maps == 6
+    assert result.stop_index == 0  # theta 0.01: the first map already counts as explored
+    assert result.criterion == "cnn(theta=0.01)"
+    _, maps = open_source(sources["ros1"])
+    result = replay(maps, estimator, criterion="cnn-conservative:k=3:theta=0.01")
+    assert result.stop_index == 2  # three consecutive maps above theta
+    _, maps = open_source(sources["ros1"])
+    assert replay(maps, estimator, criterion="cnn:theta=1.0").stop_index is None
+    with pytest.raises(ConfigError, match="ground truth"):
+        replay(_exploration(), estimator, criterion="oracle")
+
+
+def test_empty_and_out_of_order_maps(estimator) -> None:
+    empty = TimedMap(0.0, OccupancyGrid.unknown((4, 4), 0.05))
+    full = _exploration()
+    result = replay([empty, *full[:2]], estimator)
+    assert (result.n_maps, result.n_empty, len(result.samples)) == (3, 1, 2)
+    with pytest.raises(BagError, match="all 1 maps are empty"):
+        replay([empty], estimator)
+    with pytest.raises(BagError, match="before the previous map"):
+        replay([full[1], full[0]], estimator)
+
+
+def test_csv_written(tmp_path: Path, estimator) -> None:
+    result = replay(_exploration()[:3], estimator)
+    path = write_timeseries_csv(result, tmp_path / "t.csv")
+    with path.open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert tuple(rows[0]) == CSV_COLUMNS
+    assert [float(r["t_rel_s"]) for r in rows] == [0.0, 30.0, 60.0]
+    assert [float(r["stamp_s"]) for r in rows] == [1000.0, 1030.0, 1060.0]
+    assert [r["explored"] for r in rows] == [str(int(s.explored)) for s in result.samples]
+    assert float(rows[1]["p_explored"]) == pytest.approx(result.samples[1].p_explored, abs=1e-6)
+
+
+def test_cli_replay_bag(tmp_path: Path, sources, model_dir: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "out"
+    rc = main(["replay", str(sources["ros2_mcap"]), "--model", str(model_dir), "--threshold", "0.01",
+               "--out", str(out), "--json"])
+    assert rc == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["source_kind"] == "bag" and summary["topic"] == "/map"
+    assert summary["n_maps"] == 6 and summary["n_evaluated"] == 6
+    assert summary["stopped"] is True and summary["stop_index"] == 0 and summary["stop_t_rel_s"] == 0.0
+    assert summary["criterion"] == "cnn(theta=0.01)" and summary["threshold"] == 0.01
+    assert json.loads((out / "replay.json").read_text())["stop_stamp_s"] == pytest.approx(T0_S)
+    with Image.open(out / "timeseries.png") as img:
+        assert img.format == "PNG" and img.width > 400
+    rows = (out / "timeseries.csv").read_text().splitlines()
+    assert len(rows) == 7 and rows[0].startswith("stamp_s,t_rel_s,p_explored,area_fraction,explored,known_m2")
+
+
+def test_cli_replay_directory_text(tmp_path: Path, sources, model_dir: Path,
+                                   capsys: pytest.CaptureFixture[str]) -> None:
+    rc = main(["replay", str(sources["directory"]), "--model", str(model_dir), "--criterion", "cnn:theta=1.0",
+               "--every-s", "90", "--out", str(tmp_path / "o")])
+    assert rc == 0
+    text = capsys.readouterr().out
+    assert "6 maps, 2 evaluated" in text and "never stopped" in text
+
+
+def test_cli_replay_errors(tmp_path: Path, sources, model_dir: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = str(tmp_path / "o")
+    assert main(["replay", str(tmp_path / "none.bag"), "--model", str(model_dir), "--out", out]) == 2
+    assert "none.bag: file not found" in capsys.readouterr().err
+    assert main(["replay", str(sources["ros1"]), "--topic", "/scan", "--model", str(model_dir), "--out", out]) == 2
+    assert "no topic '/scan'; topics in the bag: /map (nav_msgs/msg/OccupancyGrid)" in capsys.readouterr().err
+    assert main(["replay", str(sources["ros1"]), "--period-s", "5", "--model", str(model_dir), "--out", out]) == 2
+    assert "--period-s" in capsys.readouterr().err
+    assert main(["replay", str(sources["ros1"]), "--criterion", "nope", "--model", str(model_dir), "--out", out]) == 2
+    assert "unknown stopping criterion 'nope'" in capsys.readouterr().err
+    (tmp_path / "empty").mkdir()
+    assert main(["replay", str(tmp_path / "empty"), "--model", str(model_dir), "--out", out]) == 2
+    assert "no saved maps here" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
