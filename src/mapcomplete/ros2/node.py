@@ -30,6 +30,7 @@ figure) and ``~/saliency`` (``sensor_msgs/Image``).
 from __future__ import annotations
 
 import json
+import math
 from typing import Any
 
 from mapcomplete.errors import ConfigError, GridError, MapCompleteError
@@ -63,6 +64,18 @@ DEFAULT_PARAMETERS: dict[str, Any] = {
 }
 
 
+def _number(name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ConfigError(f"parameter {name}: expected a number, got {value!r}")
+    return float(value)
+
+
+def _integer(name: str, value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ConfigError(f"parameter {name}: expected an integer, got {value!r}")
+    return value
+
+
 class NodeSettings:
     """The node's parameters, checked (pure Python: tested without rclpy)."""
 
@@ -72,10 +85,10 @@ class NodeSettings:
             raise ConfigError(f"unknown node parameter(s) {', '.join(unknown)}; valid: {', '.join(DEFAULT_PARAMETERS)}")
         v = {**DEFAULT_PARAMETERS, **values}
         self.model_path = str(v["model_path"])
-        self.threshold = float(v["threshold"])
+        self.threshold = _number("threshold", v["threshold"])
         if not 0.0 < self.threshold <= 1.0:
             raise ConfigError(f"parameter threshold: expected a value in (0, 1], got {v['threshold']!r}")
-        self.rate_hz = float(v["rate_hz"])
+        self.rate_hz = _number("rate_hz", v["rate_hz"])
         if not self.rate_hz > 0.0:
             raise ConfigError(f"parameter rate_hz: expected a rate > 0 Hz, got {v['rate_hz']!r}")
         self.map_topic = str(v["map_topic"])
@@ -85,9 +98,12 @@ class NodeSettings:
                 f"parameter map_durability: expected 'volatile' or 'transient_local', got {self.map_durability!r}"
             )
         self.criterion = str(v["criterion"])
-        make_criterion(self.criterion, threshold=self.threshold)  # fail early on a bad spec
-        self.occupied_pct = int(v["occupied_pct"])
-        self.free_pct = int(v["free_pct"])
+        try:
+            make_criterion(self.criterion, threshold=self.threshold)  # fail early on a bad spec
+        except MapCompleteError as exc:
+            raise ConfigError(f"parameter criterion: {exc}") from None
+        self.occupied_pct = _integer("occupied_pct", v["occupied_pct"])
+        self.free_pct = _integer("free_pct", v["free_pct"])
         if not 0 <= self.free_pct < self.occupied_pct <= 100:
             raise ConfigError(
                 f"parameters free_pct/occupied_pct: need 0 <= free_pct < occupied_pct <= 100, "
