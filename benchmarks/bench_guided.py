@@ -116,7 +116,7 @@ def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
 
 def markdown(summary: dict[str, Any]) -> str:
     def f(v: Any, unit: str) -> str:
-        return "–" if v is None else (f"{v / 60:.1f} min" if unit == "s" else f"{v:.0f} m")
+        return "–" if v is None else (f"{v:.0f} s" if unit == "s" else f"{v:.1f} m")
 
     lines = [
         f"| metric (mean over {summary['n_pairs']} runs) | nearest frontier | saliency-guided | "
@@ -130,7 +130,7 @@ def markdown(summary: dict[str, Any]) -> str:
         unit = "s" if m.endswith("_s") else "m"
         p = summary["guided_minus_nearest"][m]
         diff = "–" if p["mean_diff"] is None else (
-            f"{p['mean_diff'] / 60:+.1f} min" if unit == "s" else f"{p['mean_diff']:+.0f} m")
+            f"{p['mean_diff']:+.0f} s" if unit == "s" else f"{p['mean_diff']:+.1f} m")
         lines.append(
             f"| {names[m]} | {f(summary['nearest'][m], unit)} | {f(summary['saliency'][m], unit)} | {diff} | "
             f"{p['guided_better']} / {p['guided_worse']} of {p['n']} |"

@@ -11,6 +11,8 @@ Points scored, per map:
 * ``saliency_peak``: the cell of maximum Grad-CAM heat (a map with no heat misses);
 * ``top_region_centroid`` / ``top_region_peak``: centroid and hottest cell of the best region;
 * ``top_frontier``: the goal of the frontier ranked first by saliency;
+* the harder variant ``largest_cluster_hit_rate``: the point must lie within the
+  tolerance of the *largest* unexplored cluster (the one the label rule looks at);
 * baselines: ``random_frontier_cell`` (one frontier cell drawn with the seeded
   generator), ``random_frontier_cell_expected`` (the exact hit probability of that draw:
   the fraction of frontier cells that hit) and ``random_frontier_goal`` (one frontier's
@@ -74,21 +76,24 @@ def truth_free_in_frame(env: Environment, grid: OccupancyGrid) -> NDArray[np.boo
     return out
 
 
-def target_mask(
+def target_masks(
     grid: OccupancyGrid, truth_free: NDArray[np.bool_], rule: LabelRule, beta_m2: float
-) -> NDArray[np.bool_]:
-    """Cells of the unexplored DBSCAN clusters larger than ``beta_m2``."""
+) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
+    """Cells of the unexplored DBSCAN clusters larger than ``beta_m2``, and of the largest one."""
     res = grid.resolution_m
+    none = np.zeros(grid.shape, bool)
     unknown_free = truth_free & (grid.cells == int(Cell.UNKNOWN))
     if not unknown_free.any():
-        return np.zeros(grid.shape, bool)
+        return none, none
     labels = dbscan_grid_labels(unknown_free, eps_cells=rule.eps_for(res) / res, min_samples=rule.min_samples)
     n = int(labels.max()) + 1
     if n <= 0:
-        return np.zeros(grid.shape, bool)
+        return none, none
     sizes = np.bincount(labels[labels >= 0], minlength=n) * res * res
     big = np.flatnonzero(sizes > beta_m2)
-    return np.isin(labels, big)
+    if big.size == 0:
+        return none, none
+    return np.isin(labels, big), labels == int(np.argmax(sizes))
 
 
 def _hit(dist_m: NDArray[np.float64], grid: OccupancyGrid, x_m: float | None, y_m: float | None,
@@ -147,7 +152,8 @@ def main(argv: list[str] | None = None) -> int:
 
     envs: dict[str, Environment] = {}
     hits = dict.fromkeys(POINTS, 0)
-    expected_sum = 0.0
+    hits_largest = dict.fromkeys(("saliency_peak", "top_frontier", "random_frontier_cell"), 0)
+    expected_sum = expected_largest_sum = 0.0
     n_used = n_no_target = n_no_frontier = n_no_heat = 0
     dist_peak: list[float] = []
     t0 = time.perf_counter()
@@ -155,7 +161,7 @@ def main(argv: list[str] | None = None) -> int:
         if row.env not in envs:
             envs[row.env] = load_environment(envs_dir / f"{row.env}.yaml")
         grid = store.load_grid(row)
-        targets = target_mask(grid, truth_free_in_frame(envs[row.env], grid), rule, beta)
+        targets, largest = target_masks(grid, truth_free_in_frame(envs[row.env], grid), rule, beta)
         if not targets.any():
             n_no_target += 1
             continue
@@ -165,6 +171,7 @@ def main(argv: list[str] | None = None) -> int:
             continue
         n_used += 1
         dist = ndimage.distance_transform_edt(~targets) * grid.resolution_m
+        dist_largest = ndimage.distance_transform_edt(~largest) * grid.resolution_m
         res = compute_saliency(est, grid, target=args.target, frontiers=frontiers)
         if res.peak_x_m is None:
             n_no_heat += 1
@@ -184,9 +191,17 @@ def main(argv: list[str] | None = None) -> int:
             "random_frontier_cell": _hit(dist, grid, float(cx), float(cy), tol),
             "random_frontier_goal": _hit(dist, grid, float(gx), float(gy), tol),
         }
+        largest_hits = {
+            "saliency_peak": _hit(dist_largest, grid, res.peak_x_m, res.peak_y_m, tol),
+            "top_frontier": best is not None and _hit(dist_largest, grid, best.goal_x_m, best.goal_y_m, tol),
+            "random_frontier_cell": _hit(dist_largest, grid, float(cx), float(cy), tol),
+        }
         for k, v in point_hits.items():
             hits[k] += int(v)
+        for k, v in largest_hits.items():
+            hits_largest[k] += int(v)
         expected_sum += float((dist[all_cells[:, 0], all_cells[:, 1]] <= tol + 1e-9).mean())
+        expected_largest_sum += float((dist_largest[all_cells[:, 0], all_cells[:, 1]] <= tol + 1e-9).mean())
         if res.peak_x_m is not None:
             r, c = grid.world_to_cell(res.peak_x_m, res.peak_y_m)
             dist_peak.append(float(dist[int(r), int(c)]))
@@ -197,6 +212,8 @@ def main(argv: list[str] | None = None) -> int:
         "hit_rate": {k: hits[k] / n_used for k in POINTS},
         "hits": hits,
         "random_frontier_cell_expected": expected_sum / n_used,
+        "largest_cluster_hit_rate": {k: v / n_used for k, v in hits_largest.items()},
+        "largest_cluster_random_frontier_cell_expected": expected_largest_sum / n_used,
         "n_maps_scored": n_used,
         "n_not_explored_maps_drawn": len(rows),
         "n_skipped_no_target_cluster": n_no_target,
