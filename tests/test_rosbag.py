@@ -206,3 +206,17 @@ def test_write_errors(tmp_path: Path) -> None:
         write_occupancy_grid_bag(tmp_path / "y.bag", _maps(), version=1)
     with pytest.raises(BagError, match="expected TimedMap"):
         write_occupancy_grid_bag(tmp_path / "z", [_maps()[0].grid], version=2)  # type: ignore[list-item]
+
+
+def test_bad_message_in_a_bag_names_it(tmp_path: Path) -> None:
+    path = tmp_path / "bad"
+    good = msg_from_grid(_maps()[0].grid, stamp_s=1.0, typestore=ROS2)
+    bad = _msg(ROS2, data=[0, 101], width=2, height=1, sec=2)
+    with Writer2(path, version=8, storage_plugin=StoragePlugin.SQLITE3) as w:
+        conn = w.add_connection("/map", OCCUPANCY_GRID_TYPE, typestore=ROS2)
+        for i, m in enumerate((good, bad)):
+            w.write(conn, (1 + i) * 10**9, ROS2.serialize_cdr(m, OCCUPANCY_GRID_TYPE))
+    it = read_occupancy_grids(path)
+    assert next(it).stamp_s == 1.0
+    with pytest.raises(BagError, match=r"bad: /map message 1 \(bag time 2.000 s\): data: occupancy values must lie in -1..100"):
+        next(it)
