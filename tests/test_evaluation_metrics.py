@@ -206,3 +206,14 @@ def test_false_explored_area_gap() -> None:
     # FE: map 1 (run 0: first explored has A 0.9 -> 0.1), map 3 (run 1: none -> 1 - 0.7 = 0.3)
     assert false_explored_area_gap(runs, a, explored, p, theta=0.5) == pytest.approx(0.2)
     assert false_explored_area_gap(runs, a, explored, p, theta=0.95) is None
+
+
+def test_pareto_front() -> None:
+    # (time saved, area missed): A (0.4, 0.05), B (0.3, 0.01), C (0.3, 0.05) dominated by A and B,
+    # D (0.0, 0.0) on the front (nothing misses less), E (0.4, 0.05) ties A: neither dominates
+    ts = [0.4, 0.3, 0.3, 0.0, 0.4]
+    am = [0.05, 0.01, 0.05, 0.0, 0.05]
+    from mapcomplete.evaluation.metrics import pareto_front
+
+    assert pareto_front(ts, am) == [0, 1, 3, 4]
+    assert pareto_front([], []) == []

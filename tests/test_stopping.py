@@ -101,6 +101,8 @@ def test_parse_spec_and_label() -> None:
     c = parse_criterion_spec("cnn-conservative:k=3:area_threshold=0.9:combine=or")
     assert c.params == {"theta": 0.5, "k": 3, "area_threshold": 0.9, "combine": "or"}
     assert c.label == "cnn-conservative(theta=0.5, k=3, area_threshold=0.9, combine=or)"
+    assert c.short_label == "cnn-conservative(k=3, area_threshold=0.9, combine=or)"
+    assert parse_criterion_spec("cnn").short_label == "cnn"
     assert parse_criterion_spec("oracle").label == "oracle"
     with pytest.raises(ConfigError, match="expected KEY=VALUE"):
         parse_criterion_spec("cnn:0.8")
@@ -345,3 +347,10 @@ def test_other_criteria_ignore_the_truth() -> None:
     inputs = seq(T5, p=[0.1, 0.4, 0.6, 0.9, 0.3], area=[0.1] * 5)
     c = create_criterion("cnn")
     assert first_stop(c, inputs, truth=GroundTruth(t_bar_s=0.0)) == 2
+
+
+def test_conservative_area_rule_needs_the_area_estimate() -> None:
+    inputs = seq(T5[:2], p=[0.9, 0.9])
+    assert first_stop(create_criterion("cnn-conservative", k=2), inputs) == 1
+    with pytest.raises(EvaluationError, match="area estimate"):
+        first_stop(create_criterion("cnn-conservative", area_threshold=0.9), inputs)

@@ -45,6 +45,7 @@ __all__ = [
     "AreaBin",
     "area_error_bins",
     "false_explored_area_gap",
+    "pareto_front",
 ]
 
 _TIME_TOL_S = 1e-6
@@ -366,3 +367,18 @@ def area_error_bins(area_true: ArrayLike, area_estimate: ArrayLike, *, n_bins: i
             )
         )
     return out
+
+
+# ---------------------------------------------------------------- comparison
+def pareto_front(time_saved: ArrayLike, area_missed: ArrayLike) -> list[int]:
+    """Indices of the points no other point beats: more (or equal) time saved with less
+    (or equal) area missed, one of the two strictly. In input order."""
+    ts = _vector("time_saved", time_saved)
+    am = _vector("area_missed", area_missed)
+    _same_length(time_saved=ts, area_missed=am)
+    front = []
+    for i in range(ts.size):
+        dominated = (ts >= ts[i]) & (am <= am[i]) & ((ts > ts[i]) | (am < am[i]))
+        if not dominated.any():
+            front.append(i)
+    return front

@@ -127,7 +127,7 @@ class Criterion(abc.ABC):
     """Base class of every stopping criterion.
 
     Subclasses set ``name`` (the registry name), may set ``needs_model`` (inputs must
-    carry ``p_explored``/``area_estimate``) and ``uses_truth`` (only the oracle), and
+    carry ``p_explored``) and ``uses_truth`` (only the oracle), and
     implement :meth:`_observe` and :meth:`_reset_state`. :meth:`observe` checks that
     time does not go backwards and latches: once a criterion has stopped it keeps
     answering ``True`` until :meth:`reset`.
@@ -157,6 +157,14 @@ class Criterion(abc.ABC):
         return f"{self.name}({inner})" if inner else self.name
 
     @property
+    def short_label(self) -> str:
+        """Like :attr:`label` but only with the parameters that differ from their defaults."""
+        defaults = criterion_params(self.name) if self.name in CRITERIA else {}
+        changed = {k: v for k, v in self.params.items() if k not in defaults or defaults[k] != v}
+        inner = ", ".join(f"{k}={_fmt_param(v)}" for k, v in changed.items())
+        return f"{self.name}({inner})" if inner else self.name
+
+    @property
     def stopped(self) -> bool:
         """Whether :meth:`observe` has answered ``True`` since the last :meth:`reset`."""
         return self._stopped
@@ -182,10 +190,10 @@ class Criterion(abc.ABC):
                 f"{self.name}.observe: time went backwards ({obs.time_s:g} s after {self._last_time_s:g} s); "
                 "call reset() between runs"
             )
-        if self.needs_model and (obs.p_explored is None or obs.area_estimate is None):
+        if self.needs_model and obs.p_explored is None:
             raise EvaluationError(
                 f"criterion {self.name!r} needs model predictions: the input at t={obs.time_s:g} s has no "
-                "p_explored/area_estimate (pass a predictor)"
+                "p_explored (pass a predictor)"
             )
         if self.uses_truth and self._truth is None:
             raise EvaluationError(f"criterion {self.name!r} uses the ground truth: call reset(truth=...) first")

@@ -24,7 +24,7 @@ from collections import deque
 from typing import Any
 
 from mapcomplete._validation import check_fraction, check_int_at_least, check_positive_finite
-from mapcomplete.errors import ConfigError
+from mapcomplete.errors import ConfigError, EvaluationError
 from mapcomplete.grid import Cell, OccupancyGrid
 from mapcomplete.stopping.base import CRITERIA, Criterion, CriterionInput
 from mapcomplete.stopping.mapdiff import (
@@ -119,11 +119,16 @@ class ConservativeCnnCriterion(Criterion):
         self._run = 0
 
     def _observe(self, obs: CriterionInput) -> bool:
-        assert obs.p_explored is not None and obs.area_estimate is not None  # needs_model
+        assert obs.p_explored is not None  # checked by Criterion.observe (needs_model)
         self._run = self._run + 1 if obs.p_explored >= self.theta else 0
         consecutive = self._run >= self.k
         if self.area_threshold is None:
             return consecutive
+        if obs.area_estimate is None:
+            raise EvaluationError(
+                f"criterion {self.name!r} with area_threshold needs the model's area estimate: the input at "
+                f"t={obs.time_s:g} s has none (the model has no area regressor?)"
+            )
         area_ok = obs.area_estimate >= self.area_threshold
         return (consecutive and area_ok) if self.combine == "and" else (consecutive or area_ok)
 

@@ -1,0 +1,416 @@
+"""Run an evaluation: predict every map once, let every criterion observe every run.
+
+Protocols (the reference's two settings):
+
+* ``batch`` — the test split of a data set built with snapshots every 600 s;
+* ``online`` — a data set built with snapshots every 30 s. Each criterion observes
+  each run's snapshots in time order, one :class:`~mapcomplete.stopping.CriterionInput`
+  at a time. Criteria are causal (a decision at t uses only observations up to t), so
+  this gives the same stop as a criterion observing the running simulation, at the
+  snapshot period's resolution.
+
+Both work on any data set (generated or imported environments);
+:func:`simulate_dataset` builds one from a directory of environments first.
+The model is plugged in as a :data:`BatchPredictor`; :func:`estimator_predictor`
+adapts a :class:`mapcomplete.model.infer.CompletenessEstimator` (duck-typed, so this
+module does not import torch).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mapcomplete.dataset.store import DatasetStore, RunRecord
+from mapcomplete.errors import ConfigError, EvaluationError
+from mapcomplete.evaluation.metrics import (
+    AreaBin,
+    AreaErrorSummary,
+    Confusion,
+    RunStop,
+    area_error_bins,
+    area_error_by_env,
+    area_errors,
+    confusion,
+    false_explored_area_gap,
+    run_stop,
+    summarize_area_errors,
+)
+from mapcomplete.grid import OccupancyGrid
+from mapcomplete.stopping import (
+    Criterion,
+    CriterionInput,
+    GroundTruth,
+    first_stop,
+    parse_criterion_spec,
+)
+
+__all__ = [
+    "PROTOCOLS",
+    "PROTOCOL_SNAPSHOT_EVERY_S",
+    "DEFAULT_CRITERIA",
+    "DEFAULT_THETAS",
+    "BatchPredictor",
+    "estimator_predictor",
+    "MapTable",
+    "EvaluationResult",
+    "evaluate_dataset",
+    "simulate_dataset",
+    "make_criteria",
+]
+
+log = logging.getLogger(__name__)
+
+PROTOCOLS: tuple[str, ...] = ("batch", "online")
+#: The snapshot period each protocol expects, s (reference: 10 min and 30 s).
+PROTOCOL_SNAPSHOT_EVERY_S: dict[str, float] = {"batch": 600.0, "online": 30.0}
+#: The criteria compared by default (``NAME[:KEY=VALUE...]`` specs).
+DEFAULT_CRITERIA: tuple[str, ...] = (
+    "cnn",
+    "cnn:theta=0.8",
+    "cnn-conservative",
+    "baseline",
+    "frontiers",
+    "entropy",
+    "time-budget",
+    "oracle",
+)
+#: Classification thresholds of Table I.
+DEFAULT_THETAS: tuple[float, ...] = (0.5, 0.8)
+
+#: ``predict(grids) -> (p_explored [n], area_estimate [n] or None)``.
+BatchPredictor = Callable[[Sequence[OccupancyGrid]], tuple[NDArray[np.float64], NDArray[np.float64] | None]]
+
+
+def estimator_predictor(estimator: Any, *, batch_size: int = 16) -> BatchPredictor:
+    """Adapt an object with ``predict_many(grids, batch_size=...)`` (``CompletenessEstimator``).
+
+    A map without any known cell cannot be shown to the model; it is predicted
+    ``p_explored = 0`` (not explored) and ``Â = 0`` (nothing mapped) without calling it.
+    """
+    if not callable(getattr(estimator, "predict_many", None)):
+        raise EvaluationError(f"estimator: expected an object with predict_many(), got {type(estimator).__name__}")
+
+    def predict(grids: Sequence[OccupancyGrid]) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
+        n = len(grids)
+        p = np.zeros(n, np.float64)
+        a = np.zeros(n, np.float64)
+        has_area = True
+        known = [i for i, g in enumerate(grids) if g.known_mask.any()]
+        if known:
+            preds = estimator.predict_many([grids[i] for i in known], batch_size=batch_size)
+            for i, pr in zip(known, preds):
+                p[i] = float(pr.p_explored)
+                if pr.area_fraction is None:
+                    has_area = False
+                else:
+                    a[i] = float(pr.area_fraction)
+        return p, (a if has_area else None)
+
+    return predict
+
+
+def make_criteria(specs: Sequence[str | Criterion]) -> list[Criterion]:
+    """Criteria from ``NAME[:KEY=VALUE...]`` specs (or ready objects); labels must be unique."""
+    out = [s if isinstance(s, Criterion) else parse_criterion_spec(s) for s in specs]
+    if not out:
+        raise ConfigError("criteria: at least one criterion is required")
+    labels = [c.label for c in out]
+    dup = sorted({x for x in labels if labels.count(x) > 1})
+    if dup:
+        raise ConfigError(f"criteria: the same criterion is listed twice: {', '.join(dup)}")
+    return out
+
+
+@dataclass
+class MapTable:
+    """One row per evaluated map, in data set order (env, run, snapshot)."""
+
+    env: list[str]
+    run: NDArray[np.int64]
+    snapshot: NDArray[np.int64]
+    t_s: NDArray[np.float64]
+    area_fraction: NDArray[np.float64]
+    explored: NDArray[np.bool_]
+    p_explored: NDArray[np.float64]
+    area_estimate: NDArray[np.float64] | None  # None when the model has no area regressor
+
+    def __len__(self) -> int:
+        return len(self.env)
+
+    def run_keys(self) -> NDArray[np.int64]:
+        """An integer id per (env, run) pair, for grouping."""
+        keys = {k: i for i, k in enumerate(dict.fromkeys(zip(self.env, self.run.tolist())))}
+        return np.array([keys[k] for k in zip(self.env, self.run.tolist())], np.int64)
+
+
+@dataclass
+class EvaluationResult:
+    """Every figure of one evaluation (turned into report.md / metrics.json by :mod:`.report`)."""
+
+    protocol: str
+    source: dict[str, Any]
+    maps: MapTable
+    thetas: tuple[float, ...]
+    classification: dict[float, Confusion]
+    fe_area_gap: dict[float, float | None]
+    criteria: list[dict[str, Any]]
+    stops: dict[str, list[RunStop]]
+    primary: str | None  # label of the criterion shown in the Table II layout
+    area_overall: AreaErrorSummary | None
+    area_by_env: dict[str, AreaErrorSummary]
+    area_bins: list[AreaBin]
+    notes: list[str] = field(default_factory=list)
+    timing_s: dict[str, float] = field(default_factory=dict)
+    n_predicted: int = 0
+
+    @property
+    def envs(self) -> list[str]:
+        return sorted(set(self.maps.env))
+
+    @property
+    def n_runs(self) -> int:
+        return len(set(zip(self.maps.env, self.maps.run.tolist())))
+
+
+def _group_rows(store: DatasetStore, split: str | None) -> dict[str, list[int]]:
+    rows = store.rows(split)
+    if not rows:
+        have = ", ".join(store.splits()) or "(none)"
+        raise EvaluationError(f"{store.path}: no snapshot in split {split!r}; splits in the data set: {have}")
+    groups: dict[str, list[int]] = {}
+    for r in sorted(rows, key=lambda r: (r.env, r.run, r.snapshot)):
+        groups.setdefault(r.file, []).append(r.snapshot)
+    return groups
+
+
+def _check_protocol(protocol: str, store: DatasetStore, notes: list[str]) -> float | None:
+    if protocol not in PROTOCOLS:
+        raise EvaluationError(f"protocol: expected one of {', '.join(PROTOCOLS)}, got {protocol!r}")
+    params = store.metadata.get("params", {}) if isinstance(store.metadata.get("params"), dict) else {}
+    every = params.get("snapshot_every_s")
+    try:
+        every_s = float(every) if every is not None else None
+    except (TypeError, ValueError):
+        every_s = None
+    expected = PROTOCOL_SNAPSHOT_EVERY_S[protocol]
+    if every_s is None:
+        notes.append(f"The data set does not record its snapshot period; the {protocol} protocol expects "
+                     f"{expected:g} s.")
+    elif not math.isclose(every_s, expected, rel_tol=1e-6):
+        msg = (f"The data set's snapshots are {every_s:g} s apart, the {protocol} protocol expects {expected:g} s: "
+               "stop times are quantised to the data set's period.")
+        notes.append(msg)
+        log.warning("%s", msg)
+    return every_s
+
+
+def evaluate_dataset(
+    data: DatasetStore | str | os.PathLike[str],
+    predictor: BatchPredictor,
+    *,
+    protocol: str = "batch",
+    split: str | None = "test",
+    criteria: Sequence[str | Criterion] = DEFAULT_CRITERIA,
+    thetas: Sequence[float] = DEFAULT_THETAS,
+    n_bins: int = 10,
+    progress: bool = False,
+    extra: Sequence[DatasetStore | str | os.PathLike[str]] = (),
+) -> EvaluationResult:
+    """Evaluate ``predictor`` and ``criteria`` on the runs of ``split`` (``None``: all runs).
+
+    ``extra`` data sets (e.g. simulated from ``--envs`` environments) are evaluated with
+    all their runs and pooled with ``data``'s; environment names must not repeat across
+    data sets. Every map is predicted exactly once; every criterion observes every run.
+    """
+    store = data if isinstance(data, DatasetStore) else DatasetStore(data)
+    extras = [e if isinstance(e, DatasetStore) else DatasetStore(e) for e in extra]
+    notes: list[str] = []
+    every_s = _check_protocol(protocol, store, notes)
+    for e in extras:
+        _check_protocol(protocol, e, notes)
+    crits = make_criteria(criteria)
+    jobs: list[tuple[DatasetStore, str, list[int]]] = [
+        (store, f, s) for f, s in _group_rows(store, split).items()
+    ]
+    seen_envs = {store.run(f).env for _, f, _ in jobs}
+    for e in extras:
+        e_jobs = [(e, f, s) for f, s in _group_rows(e, None).items()]
+        e_envs = {e.run(f).env for _, f, _ in e_jobs}
+        clash = sorted(seen_envs & e_envs)
+        if clash:
+            raise EvaluationError(f"{e.path}: environment(s) {', '.join(clash)} also in another evaluated data set")
+        seen_envs |= e_envs
+        jobs.extend(e_jobs)
+    for th in thetas:
+        if isinstance(th, bool) or not isinstance(th, (int, float)) or not 0.0 < float(th) <= 1.0:
+            raise EvaluationError(f"thetas: expected thresholds in (0, 1], got {th!r}")
+
+    env_l: list[str] = []
+    run_l: list[int] = []
+    snap_l: list[int] = []
+    t_l: list[float] = []
+    a_l: list[float] = []
+    ex_l: list[bool] = []
+    p_l: list[float] = []
+    est_l: list[float] = []
+    has_area = True
+    stops: dict[str, list[RunStop]] = {c.label: [] for c in crits}
+    t_predict = t_crit = 0.0
+    n_predicted = 0
+    cache: dict[tuple[str, str, int], tuple[float, float | None]] = {}
+
+    from tqdm import tqdm
+
+    bar = tqdm(jobs, total=len(jobs), unit="run", desc=f"evaluate ({protocol})",
+               file=sys.stderr, disable=not progress, dynamic_ncols=True)
+    for st, file, snaps in bar:
+        rec: RunRecord = st.run(file)
+        idx = [i for i in snaps if 0 <= i < rec.n_snapshots]
+        if len(idx) != len(snaps):
+            raise EvaluationError(f"{st.path / file}: manifest lists snapshots the run file does not hold")
+        grids = [rec.grid(i) for i in idx]
+        where = str(st.path)
+        todo = [k for k, i in enumerate(idx) if (where, file, i) not in cache]
+        if todo:
+            t0 = time.perf_counter()
+            p, a = predictor([grids[k] for k in todo])
+            t_predict += time.perf_counter() - t0
+            p = np.asarray(p, np.float64)
+            if p.shape != (len(todo),) or (a is not None and np.asarray(a).shape != (len(todo),)):
+                raise EvaluationError(f"predictor: expected {len(todo)} predictions, got shape {p.shape}")
+            n_predicted += len(todo)
+            for j, k in enumerate(todo):
+                cache[(where, file, idx[k])] = (float(p[j]), None if a is None else float(np.asarray(a)[j]))
+        preds = [cache[(where, file, i)] for i in idx]
+        if any(pa[1] is None for pa in preds):
+            has_area = False
+        times = rec.times_s[idx]
+        areas = rec.area_fraction[idx]
+        inputs = [
+            CriterionInput(
+                time_s=float(times[k]),
+                grid=grids[k],
+                n_frontiers=int(rec.n_frontiers[i]),
+                p_explored=preds[k][0],
+                area_estimate=preds[k][1],
+            )
+            for k, i in enumerate(idx)
+        ]
+        t_bar = None if math.isnan(rec.t_bar_s) else float(rec.t_bar_s)
+        t0 = time.perf_counter()
+        for c in crits:
+            truth = GroundTruth(t_bar_s=t_bar) if c.uses_truth else None
+            stop = first_stop(c, inputs, truth=truth)
+            stops[c.label].append(
+                run_stop(env=rec.env, run=rec.run, times_s=times, area_fraction=areas, T_s=rec.T_s,
+                         t_bar_s=t_bar, stop_index=stop)
+            )
+        t_crit += time.perf_counter() - t0
+        for k, i in enumerate(idx):
+            env_l.append(rec.env)
+            run_l.append(rec.run)
+            snap_l.append(i)
+            t_l.append(float(times[k]))
+            a_l.append(float(areas[k]))
+            ex_l.append(bool(rec.explored[i]))
+            p_l.append(preds[k][0])
+            est_l.append(math.nan if preds[k][1] is None else float(preds[k][1]))  # type: ignore[arg-type]
+    bar.close()
+
+    maps = MapTable(
+        env=env_l,
+        run=np.array(run_l, np.int64),
+        snapshot=np.array(snap_l, np.int64),
+        t_s=np.array(t_l, np.float64),
+        area_fraction=np.array(a_l, np.float64),
+        explored=np.array(ex_l, np.bool_),
+        p_explored=np.array(p_l, np.float64),
+        area_estimate=np.array(est_l, np.float64) if has_area else None,
+    )
+    ths = tuple(float(t) for t in thetas)
+    classification = {th: confusion(maps.explored, maps.p_explored, theta=th) for th in ths}
+    keys = maps.run_keys()
+    gap = {th: false_explored_area_gap(keys, maps.area_fraction, maps.explored, maps.p_explored, theta=th)
+           for th in ths}
+    if maps.area_estimate is not None:
+        area_overall: AreaErrorSummary | None = summarize_area_errors(area_errors(maps.area_fraction,
+                                                                                  maps.area_estimate))
+        by_env = area_error_by_env(maps.env, maps.area_fraction, maps.area_estimate)
+        bins = area_error_bins(maps.area_fraction, maps.area_estimate, n_bins=n_bins)
+    else:
+        area_overall, by_env, bins = None, {}, []
+        notes.append("The model has no area regressor: no area-estimation figures.")
+    n_never = {label: sum(not s.fired for s in ss) for label, ss in stops.items()}
+    if any(n_never.values()):
+        notes.append("A criterion that never fires within a run is taken to stop at the run's end T "
+                     "(t̂ = T, time saved 0, area of the last snapshot): "
+                     + ", ".join(f"{k} in {v} run(s)" for k, v in n_never.items() if v) + ".")
+    n_no_bar = sum(1 for s in next(iter(stops.values())) if not s.t_bar_known)
+    if n_no_bar:
+        notes.append(f"{n_no_bar} run(s) have no snapshot labelled explored: their ideal stop is t̄ = T.")
+    primary = next((c.label for c in crits if c.name == "cnn" and c.params.get("theta") == 0.5), None)
+    if primary is None:
+        primary = next((c.label for c in crits if c.needs_model), None)
+    source = {
+        "data": str(store.path),
+        "split": split,
+        "extra_data": [str(e.path) for e in extras],
+        "snapshot_every_s": every_s,
+        "dataset_params": {k: store.metadata.get("params", {}).get(k)
+                           for k in ("protocol", "snapshot_every_s", "runs_per_env", "seed", "strategy")},
+        "dataset_seeds": store.metadata.get("seeds"),
+    }
+    return EvaluationResult(
+        protocol=protocol,
+        source=source,
+        maps=maps,
+        thetas=ths,
+        classification=classification,
+        fe_area_gap=gap,
+        criteria=[{"label": c.label, "short_label": c.short_label, "name": c.name, "params": c.params, "uses_truth": c.uses_truth,
+                   "needs_model": c.needs_model} for c in crits],
+        stops=stops,
+        primary=primary,
+        area_overall=area_overall,
+        area_by_env=by_env,
+        area_bins=bins,
+        notes=notes,
+        timing_s={"predict_s": t_predict, "criteria_s": t_crit},
+        n_predicted=n_predicted,
+    )
+
+
+def simulate_dataset(
+    envs_dir: str | os.PathLike[str],
+    out_dir: str | os.PathLike[str],
+    *,
+    protocol: str,
+    runs_per_env: int,
+    seed: int = 0,
+    workers: int | None = None,
+    progress: bool = False,
+) -> DatasetStore:
+    """Simulate ``runs_per_env`` explorations of every environment in ``envs_dir`` into ``out_dir``.
+
+    Uses the data set builder (same simulator, labels, baseline end T, deterministic
+    seeds, resumable), with the protocol's snapshot period. Evaluate the result with
+    ``split=None``: none of these environments is expected to be in the model's training set.
+    """
+    if protocol not in PROTOCOLS:
+        raise EvaluationError(f"protocol: expected one of {', '.join(PROTOCOLS)}, got {protocol!r}")
+    from mapcomplete.dataset.build import build_dataset
+
+    build_dataset(envs_dir, out_dir, runs_per_env=runs_per_env, protocol=protocol,  # type: ignore[arg-type]
+                  seed=seed, workers=workers, progress=progress)
+    return DatasetStore(Path(out_dir))
