@@ -124,7 +124,7 @@ def plot_timeseries(result: Any, path: Path, *, title: str = "") -> Path:
     ax.axhline(theta, color="tab:blue", ls=":", lw=1, label=f"θ = {theta:g}")
     stop = result.stop_t_rel_s
     if stop is not None:
-        ax.axvline(stop / scale, color="tab:red", lw=1.5, label=f"stop ({result.criterion}) at {stop / scale:.1f}")
+        ax.axvline(stop / scale, color="tab:red", lw=1.5, label=f"stop ({result.criterion}) at {stop / scale:.1f} {'min' if minutes else 's'}")
     ax.set_ylim(-0.02, 1.02)
     ax.set_xlabel("time since first map (min)" if minutes else "time since first map (s)")
     ax.set_ylabel("probability / fraction")
