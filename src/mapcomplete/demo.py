@@ -1,0 +1,250 @@
+"""``mapcomplete demo``: one exploration, the online stopping criterion, and what it saved.
+
+The demo explores an environment (the built-in office unless one is given),
+asks the completeness model about the map every ``snapshot_every_s`` seconds of
+simulated time, and lets a stopping criterion (``cnn`` at θ by default) decide
+when it would have stopped. The run itself continues to the end so that the
+stop can be compared with the reference baseline's end ``T`` and the ideal stop
+``t̄`` (first map labelled explored against the ground truth, which the
+criterion never sees).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import io
+import math
+import os
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mapcomplete._io import atomic_write_bytes, atomic_write_json
+from mapcomplete.dataset.labels import label_snapshot
+from mapcomplete.envs import Environment, builtin_environment, load_environment
+from mapcomplete.errors import ConfigError
+from mapcomplete.grid import Cell, OccupancyGrid
+from mapcomplete.sim import SimConfig, Snapshot, run_exploration
+from mapcomplete.stopping import create_criterion
+from mapcomplete.stopping.base import CriterionInput
+
+__all__ = ["DemoResult", "run_demo", "render_demo_figure"]
+
+
+@dataclass
+class DemoResult:
+    """Figures of one demo run; times in seconds of simulated exploration."""
+
+    env: str
+    seed: int
+    criterion: str
+    threshold: float
+    t_hat_s: float | None  # when the criterion stops (None: it never fired before T)
+    T_s: float  # reference baseline end
+    t_bar_s: float | None  # ideal stop (first explored map by the ground truth)
+    T_frontiers_s: float
+    time_saved_fraction: float | None  # (T - t_hat) / T
+    area_at_stop_true: float | None
+    area_at_stop_estimated: float | None
+    p_explored_at_stop: float | None
+    free_area_m2: float
+    n_maps: int
+    wall_time_s: float
+    model: str
+    figure: str | None = None
+    series: dict[str, list[float]] = field(default_factory=dict)
+
+    def to_dict(self, *, with_series: bool = False) -> dict[str, Any]:
+        d = asdict(self)
+        if not with_series:
+            d.pop("series")
+        return d
+
+
+def _resolve_env(env: str | os.PathLike[str] | Environment | None) -> Environment:
+    if env is None:
+        return builtin_environment("demo")
+    if isinstance(env, Environment):
+        return env
+    return load_environment(env)
+
+
+def run_demo(
+    *,
+    env: str | os.PathLike[str] | Environment | None = None,
+    seed: int = 0,
+    model: str | os.PathLike[str] | None = None,
+    threshold: float = 0.5,
+    criterion: str = "cnn",
+    snapshot_every_s: float = 30.0,
+    max_time_s: float | None = None,
+    out_dir: str | os.PathLike[str] | None = "demo_out",
+    progress: Callable[[float], None] | None = None,
+) -> DemoResult:
+    """Run the demo; writes ``demo.png`` and ``demo.json`` into ``out_dir`` (unless ``None``)."""
+    from mapcomplete.model.infer import CompletenessEstimator
+
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ConfigError(f"seed: expected an integer >= 0, got {seed!r}")
+    wall0 = time.perf_counter()
+    environment = _resolve_env(env)
+    estimator = CompletenessEstimator.load(model, threshold=threshold)
+    crit_params: dict[str, Any] = {"theta": threshold} if criterion in ("cnn", "cnn-conservative") else {}
+    crit = create_criterion(criterion, **crit_params)
+    crit.reset()
+    config = SimConfig() if max_time_s is None else dataclasses.replace(SimConfig(), max_time_s=float(max_time_s))
+
+    times: list[float] = []
+    p_series: list[float] = []
+    a_hat: list[float] = []
+    a_true: list[float] = []
+    explored_true: list[bool] = []
+    stop_index: list[int] = []
+    grids: list[OccupancyGrid] = []
+    truth = environment.free_mask
+
+    def observe(snap: Snapshot) -> None:
+        if not (snap.grid.known_mask.any()):
+            return
+        pred = estimator.predict(snap.grid)
+        label = label_snapshot(snap.grid.cells, truth, resolution_m=snap.grid.resolution_m)
+        times.append(snap.time_s)
+        p_series.append(pred.p_explored)
+        a_hat.append(math.nan if pred.area_fraction is None else pred.area_fraction)
+        a_true.append(label.area_fraction)
+        explored_true.append(label.explored)
+        grids.append(snap.grid)
+        if not stop_index and not crit.stopped:
+            obs = CriterionInput(time_s=snap.time_s, grid=snap.grid, n_frontiers=snap.n_frontiers,
+                                 p_explored=pred.p_explored, area_estimate=pred.area_fraction)
+            if crit.observe(obs):
+                stop_index.append(len(times) - 1)
+
+    run = run_exploration(environment, config, seed=seed, snapshot_every_s=snapshot_every_s,
+                          observer=observe, progress=progress)
+    summary = run.summary
+    T_s = summary.get("T_baseline_s")
+    if T_s is None:
+        T_s = float(summary["sim_time_s"])
+    T_s = float(T_s)
+    t_arr = np.asarray(times)
+    # The reference compares against a run that ends at T: stops after T do not count.
+    i_hat = stop_index[0] if stop_index and times[stop_index[0]] <= T_s else None
+    i_bar = next((i for i, e in enumerate(explored_true) if e and times[i] <= T_s), None)
+    t_hat = None if i_hat is None else float(t_arr[i_hat])
+    result = DemoResult(
+        env=environment.name,
+        seed=seed,
+        criterion=crit.label,
+        threshold=threshold,
+        t_hat_s=t_hat,
+        T_s=T_s,
+        t_bar_s=None if i_bar is None else float(t_arr[i_bar]),
+        T_frontiers_s=float(summary["T_frontiers_s"]) if summary.get("T_frontiers_s") is not None else math.nan,
+        time_saved_fraction=None if t_hat is None or T_s <= 0 else (T_s - t_hat) / T_s,
+        area_at_stop_true=None if i_hat is None else a_true[i_hat],
+        area_at_stop_estimated=None if i_hat is None or math.isnan(a_hat[i_hat]) else a_hat[i_hat],
+        p_explored_at_stop=None if i_hat is None else p_series[i_hat],
+        free_area_m2=environment.free_area_m2,
+        n_maps=len(times),
+        wall_time_s=0.0,
+        model=str(estimator.source),
+        series={"t_s": times, "p_explored": p_series, "area_estimate": a_hat, "area_true": a_true},
+    )
+    if out_dir is not None:
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        stop_grid = grids[i_hat] if i_hat is not None else grids[-1]
+        from mapcomplete.model.saliency import compute_saliency
+
+        sal = compute_saliency(estimator, stop_grid)
+        fig_path = render_demo_figure(result, stop_grid, sal.heat, out / "demo.png")
+        result.figure = str(fig_path)
+    result.wall_time_s = time.perf_counter() - wall0
+    if out_dir is not None:
+        atomic_write_json(Path(out_dir) / "demo.json", {**result.to_dict(with_series=True),
+                                                       "sim_summary": _jsonable(summary)})
+    return result
+
+
+def _jsonable(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    return obj
+
+
+def _map_rgb(grid: OccupancyGrid) -> NDArray[np.float32]:
+    base = np.empty(grid.shape + (3,), np.float32)
+    base[grid.cells == int(Cell.UNKNOWN)] = 0.62
+    base[grid.cells == int(Cell.FREE)] = 1.0
+    base[grid.cells == int(Cell.OCCUPIED)] = 0.08
+    return base
+
+
+def render_demo_figure(
+    result: DemoResult, grid: OccupancyGrid, heat: NDArray[np.float32], out_png: str | os.PathLike[str]
+) -> Path:
+    """Two panels: the map at the stop with the saliency over it; p_explored and Â over time."""
+    from matplotlib import colormaps
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    box = grid.known_bbox()
+    if box is None:
+        raise ConfigError("render_demo_figure: the map has no known cell")
+    m = 4
+    r0, r1 = max(0, box[0] - m), min(grid.height, box[1] + m)
+    c0, c1 = max(0, box[2] - m), min(grid.width, box[3] + m)
+    g = grid.crop(r0, r1, c0, c1)
+    h = np.clip(heat[r0:r1, c0:c1], 0.0, 1.0)
+    overlay = colormaps["inferno"](h).astype(np.float32)
+    overlay[..., 3] = 0.6 * h
+    w_m, h_m = g.extent_m
+    extent = (g.origin.x, g.origin.x + w_m, g.origin.y, g.origin.y + h_m)
+
+    fig = Figure(figsize=(13.0, 5.2), dpi=110)
+    FigureCanvasAgg(fig)
+    ax0 = fig.add_subplot(1, 2, 1)
+    ax0.imshow(_map_rgb(g), origin="lower", extent=extent, interpolation="nearest")
+    ax0.imshow(overlay, origin="lower", extent=extent, interpolation="nearest")
+    when = "stop" if result.t_hat_s is not None else "end (criterion never fired)"
+    t_show = result.t_hat_s if result.t_hat_s is not None else result.series["t_s"][-1]
+    ax0.set_title(f"{result.env}: map at the {when}, t = {t_show / 60:.1f} min\n"
+                  "heat = Grad-CAM of 'not-explored'", fontsize=10)
+    ax0.set_xlabel("x (m)")
+    ax0.set_ylabel("y (m)")
+
+    ax1 = fig.add_subplot(1, 2, 2)
+    t_min = np.asarray(result.series["t_s"]) / 60.0
+    ax1.plot(t_min, result.series["p_explored"], color="tab:blue", label="p_explored (model)")
+    ax1.plot(t_min, result.series["area_estimate"], color="tab:orange", label="Â_t (model)")
+    ax1.plot(t_min, result.series["area_true"], color="tab:orange", ls=":", label="A_t (ground truth)")
+    ax1.axhline(result.threshold, color="tab:blue", ls=":", lw=0.8)
+    marks = [(result.t_hat_s, "t̂ (stop)", "tab:green"), (result.t_bar_s, "t̄ (ideal)", "tab:purple"),
+             (result.T_s, "T (baseline)", "tab:red")]
+    for t, name, colour in marks:
+        if t is not None:
+            ax1.axvline(t / 60.0, color=colour, ls="--", lw=1.2, label=f"{name} = {t / 60:.1f} min")
+    ax1.set_ylim(-0.02, 1.05)
+    ax1.set_xlabel("exploration time (min)")
+    saved = "" if result.time_saved_fraction is None else f", {100 * result.time_saved_fraction:.0f} % saved"
+    ax1.set_title(f"online stopping with {result.criterion}{saved}", fontsize=10)
+    ax1.legend(loc="lower right", fontsize=8)
+    ax1.grid(alpha=0.3)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    out = Path(out_png)
+    atomic_write_bytes(out, buf.getvalue())
+    return out
