@@ -84,6 +84,14 @@ class TimmBackbone(Backbone):
         cfg = getattr(self.body, "pretrained_cfg", {}) or {}
         self.first_conv = str(cfg.get("first_conv", "conv_stem"))
         self.classifier_key = str(cfg.get("classifier", "classifier"))
+        self.dropped_prefixes: tuple[str, ...] = ()
+        if type(self.body).__name__ == "MobileNetV3":
+            # its conv_head works on the pooled vector (forward_head), not on the feature map:
+            # unused here, so drop it (a pretrained checkpoint's head weights are skipped too)
+            self.body.conv_head = nn.Identity()
+            self.body.norm_head = nn.Identity()
+            self.body.act2 = nn.Identity()
+            self.dropped_prefixes = ("conv_head.", "norm_head.")
         with torch.no_grad():
             was_training = self.body.training
             self.body.eval()
@@ -309,8 +317,9 @@ def load_pretrained_weights(backbone: Backbone, path: str | os.PathLike[str], *,
     state = _read_state_dict(p)
     target: nn.Module = backbone.body if isinstance(backbone, TimmBackbone) else backbone
     own = target.state_dict()
-    cls_prefix = getattr(backbone, "classifier_key", "classifier") + "."
-    state = {k: v for k, v in state.items() if not k.startswith(cls_prefix)}
+    skip = (getattr(backbone, "classifier_key", "classifier") + ".",
+            *getattr(backbone, "dropped_prefixes", ()))
+    state = {k: v for k, v in state.items() if not k.startswith(skip)}
     conv_key = f"{backbone.first_conv}.weight"
     if conv_key in state and state[conv_key].ndim == 4:
         w = state[conv_key]
