@@ -220,3 +220,18 @@ def test_bad_message_in_a_bag_names_it(tmp_path: Path) -> None:
     assert next(it).stamp_s == 1.0
     with pytest.raises(BagError, match=r"bad: /map message 1 \(bag time 2.000 s\): data: occupancy values must lie in -1..100"):
         next(it)
+
+
+def test_rclpy_and_rospy_style_data_fields() -> None:
+    """rclpy gives ``data`` as ``array.array('b')`` and float fields as Python floats; rospy a tuple."""
+    import array
+
+    msg = _msg(ROS2, data=[0], width=3, height=1, resolution=0.05000000074505806)  # float32(0.05)
+    msg.data = array.array("b", [-1, 0, 100])
+    grid, _ = grid_from_msg(msg)
+    np.testing.assert_array_equal(grid.cells, [[U, F, O]])
+    assert grid.resolution_m == 0.05
+    msg.data = (100, -1, 0)
+    np.testing.assert_array_equal(grid_from_msg(msg)[0].cells, [[O, U, F]])
+    msg.data = np.array([255, 0, 100], np.uint8)  # a byte buffer: 255 is -1 as int8
+    np.testing.assert_array_equal(grid_from_msg(msg)[0].cells, [[U, F, O]])

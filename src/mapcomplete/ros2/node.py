@@ -29,6 +29,7 @@ figure) and ``~/saliency`` (``sensor_msgs/Image``).
 
 from __future__ import annotations
 
+import array
 import json
 import math
 from typing import Any
@@ -224,7 +225,10 @@ class CompletenessNode:
             self.node.get_logger().debug(f"mapcomplete: no saliency: {exc}")
             return
         pixels = saliency_image(grid, heat, encoding=self.settings.saliency_encoding)
-        image = self._sensor.Image(**image_fields(pixels, encoding=self.settings.saliency_encoding))
+        fields = image_fields(pixels, encoding=self.settings.saliency_encoding)
+        # rclpy checks a bytes value element by element; an array('B') is taken as it is.
+        fields["data"] = array.array("B", fields["data"])
+        image = self._sensor.Image(**fields)
         image.header = msg.header
         self.pub_saliency.publish(image)
 
