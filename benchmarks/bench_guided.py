@@ -13,7 +13,8 @@ For each environment and seed, both strategies explore until no frontier is left
 A time that is never reached is ``null`` in the runs and counts as the run's end time
 (``t_end_s``) in the means, which are reported with the number of runs that reached it.
 The summary pairs the two strategies run by run (same env, same seed): the mean
-difference guided - nearest (negative = guided is faster) and how many runs guided won.
+difference guided - nearest (negative = guided is faster), how many runs guided won and
+lost, and a two-sided sign test p-value (ties left out).
 
 Usage::
 
@@ -33,6 +34,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from scipy.stats import binomtest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import emit  # noqa: E402
@@ -103,7 +105,9 @@ def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
             a, b = by["saliency"][k][m], by["nearest"][k][m]
             if a is not None and b is not None:
                 d.append(float(a) - float(b))
+        better, worse = sum(1 for x in d if x < 0), sum(1 for x in d if x > 0)
         paired[m] = {
+            "sign_test_p": float(binomtest(better, better + worse).pvalue) if better + worse else None,
             "mean_diff": _mean(d),
             "median_diff": float(np.median(d)) if d else None,
             "guided_better": sum(1 for x in d if x < 0),
@@ -120,8 +124,8 @@ def markdown(summary: dict[str, Any]) -> str:
 
     lines = [
         f"| metric (mean over {summary['n_pairs']} runs) | nearest frontier | saliency-guided | "
-        "guided − nearest (mean, paired) | guided better / worse |",
-        "| --- | --- | --- | --- | --- |",
+        "guided − nearest (mean, paired) | guided better / worse | sign test p |",
+        "| --- | --- | --- | --- | --- | --- |",
     ]
     names = {"t_90_s": "time to A_t = 0.9", "t_95_s": "time to A_t = 0.95", "t_bar_s": "t̄ (labelled explored)",
              "t_end_s": "end of exploration", "distance_m": "distance travelled",
@@ -133,7 +137,8 @@ def markdown(summary: dict[str, Any]) -> str:
             f"{p['mean_diff']:+.0f} s" if unit == "s" else f"{p['mean_diff']:+.1f} m")
         lines.append(
             f"| {names[m]} | {f(summary['nearest'][m], unit)} | {f(summary['saliency'][m], unit)} | {diff} | "
-            f"{p['guided_better']} / {p['guided_worse']} of {p['n']} |"
+            f"{p['guided_better']} / {p['guided_worse']} of {p['n']} | "
+            f"{'–' if p['sign_test_p'] is None else format(p['sign_test_p'], '.2f')} |"
         )
     return "\n".join(lines) + "\n"
 
