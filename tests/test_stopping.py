@@ -86,7 +86,8 @@ def test_unknown_parameter_lists_valid_ones() -> None:
         ("cnn-conservative", {"combine": "xor"}),
         ("cnn-conservative", {"area_threshold": 2.0}),
         ("baseline", {"window_s": -1.0}),
-        ("baseline", {"max_norm": math.nan}),
+        ("baseline", {"threshold": math.nan}),
+        ("baseline", {"norm": "l3"}),
         ("frontiers", {"max_frontiers": -1}),
         ("time-budget", {"budget_s": 0}),
         ("entropy", {"quantity": "volume"}),
@@ -109,7 +110,7 @@ def test_parse_spec_and_label() -> None:
 
 
 def test_criterion_params_defaults() -> None:
-    assert criterion_params("baseline") == {"window_s": 600.0, "max_norm": 5.0}
+    assert criterion_params("baseline") == {"window_s": 600.0, "threshold": 1.0, "norm": "l2"}
     assert criterion_params("cnn") == {"theta": 0.5}
 
 
@@ -207,12 +208,17 @@ def test_conservative(params: dict[str, object], expected: int | None) -> None:
 # ------------------------------------------------------------------ baseline
 def test_map_difference_norm_literals() -> None:
     a = grid_with_known(40)
-    b = grid_with_known(60)  # 20 cells unknown -> free: sqrt(20 * 0.5**2)
-    assert map_difference_norm(a, b) == pytest.approx(math.sqrt(5.0))
+    b = grid_with_known(60)  # 20 cells unknown -> free, 0.5 m cells
+    # l2: 0.5 m * sqrt(20 * 0.5**2); the patch is 5 m2: 0.5 * sqrt(5)
+    assert map_difference_norm(a, b) == pytest.approx(0.5 * math.sqrt(5.0))
+    # l1: 0.25 m2 * 20 * 0.5 = 2.5 m2 = 0.5 * 5 m2
+    assert map_difference_norm(a, b, norm="l1") == pytest.approx(2.5)
     cells = a.cells.copy()
-    cells.flat[:4] = O  # 4 cells free -> obstacle: sqrt(4 * 1)
-    assert map_difference_norm(a, a.with_cells(cells)) == pytest.approx(2.0)
+    cells.flat[:4] = O  # 4 cells free -> obstacle: 0.5 * sqrt(4 * 1)
+    assert map_difference_norm(a, a.with_cells(cells)) == pytest.approx(1.0)
     assert map_difference_norm(a, a) == 0.0
+    with pytest.raises(EvaluationError, match="norm"):
+        map_difference_norm(a, b, norm="max")
 
 
 def test_map_difference_norm_growing_map() -> None:
@@ -220,8 +226,8 @@ def test_map_difference_norm_growing_map() -> None:
     # b is a one column larger map that starts one cell to the left (-x) of a
     b = OccupancyGrid(np.array([[F, F, F], [U, O, F]], np.uint8), 0.5, Pose2D(-0.5, 0.0, 0.0))
     # in a's frame, b's column 0 is new (F, U: 0.5 + 0 diff), a's cell (1,1) U -> F (0.5)
-    assert map_difference_norm(a, b) == pytest.approx(math.sqrt(0.25 + 0.25))
-    assert map_difference_norm(b, a) == pytest.approx(math.sqrt(0.5))
+    assert map_difference_norm(a, b) == pytest.approx(0.5 * math.sqrt(0.25 + 0.25))
+    assert map_difference_norm(b, a) == pytest.approx(0.5 * math.sqrt(0.5))
     shifted = OccupancyGrid(b.cells, 0.5, Pose2D(-0.3, 0.0, 0.0))
     with pytest.raises(EvaluationError, match="not aligned"):
         map_difference_norm(a, shifted)
@@ -232,18 +238,19 @@ def test_map_difference_norm_growing_map() -> None:
 TIMES_300 = [0.0, 300.0, 600.0, 900.0, 1200.0, 1500.0]
 
 
-@pytest.mark.parametrize(("max_norm", "expected"), [(1.0, 4), (3.0, 3), (20.0, 2)])
-def test_baseline_window(max_norm: float, expected: int) -> None:
-    # known cells 20, 40, 60, 60, 60, 60: at t=900 the map of t=300 differs by 20 cells
-    # (norm sqrt(5) = 2.24); at t=1200 the map of t=600 is identical (norm 0).
+@pytest.mark.parametrize(("threshold", "expected"), [(1.0, 4), (1.5, 3), (20.0, 2)])
+def test_baseline_window(threshold: float, expected: int) -> None:
+    # known cells 20, 40, 60, 60, 60, 60 (0.5 m cells): at t=600 the map of t=0 differs by 40
+    # cells (0.5 * sqrt(10) = 1.58 m); at t=900 the map of t=300 by 20 (0.5 * sqrt(5) = 1.12 m);
+    # at t=1200 the map of t=600 is identical (0).
     inputs = seq(TIMES_300, known=[20, 40, 60, 60, 60, 60])
-    assert first_stop(create_criterion("baseline", max_norm=max_norm), inputs) == expected
+    assert first_stop(create_criterion("baseline", threshold=threshold), inputs) == expected
 
 
 def test_baseline_compares_with_the_latest_map_a_window_back() -> None:
     # irregular times: at t=700 the reference is t=0 (not t=650), at t=1250 it is t=650
     inputs = seq([0.0, 650.0, 700.0, 1250.0], known=[10, 60, 60, 60])
-    assert first_stop(create_criterion("baseline", max_norm=1.0), inputs) == 3
+    assert first_stop(create_criterion("baseline", threshold=1.0), inputs) == 3
 
 
 def test_baseline_never_stops_on_an_empty_map() -> None:

@@ -33,6 +33,7 @@ from mapcomplete.stopping.mapdiff import (
     map_difference_norm,
     map_entropy_bits,
 )
+from mapcomplete.stopping.observer import CriterionObserver, Decision, estimator_single_predictor
 
 __all__ = [
     "CRITERIA",
@@ -52,6 +53,9 @@ __all__ = [
     "FrontiersCriterion",
     "OracleCriterion",
     "TimeBudgetCriterion",
+    "CriterionObserver",
+    "Decision",
+    "estimator_single_predictor",
     "count_frontiers",
     "known_area_m2",
     "map_difference_norm",

@@ -6,8 +6,8 @@ name                      stops at the first snapshot where ...
 ``cnn``                   the model's ``p_explored >= theta`` (the reference criterion)
 ``cnn-conservative``      ``k`` consecutive maps had ``p_explored >= theta``, and/or the
                           area estimate Â_t >= ``area_threshold``
-``baseline``              the map image changed by at most ``max_norm`` (vector norm of the
-                          image difference) over the last ``window_s`` (the reference's
+``baseline``              the map image changed by less than ``threshold`` (vector norm of
+                          the image difference) over the last ``window_s`` (the reference's
                           baseline that ends every run at T)
 ``frontiers``             no frontier is left (what frontier explorers do)
 ``time-budget``           ``time_s >= budget_s``
@@ -157,30 +157,33 @@ class _WindowCriterion(Criterion):
 class BaselineCriterion(_WindowCriterion):
     """The reference baseline: the map image barely changed over the last ``window_s``.
 
-    Stops when ``||I_t - I_{t-w}||_2 <= max_norm`` where ``I`` is the map image
-    (0 obstacle, 0.5 unknown, 1 free; see :func:`map_difference_norm`) and ``I_{t-w}``
-    the latest map observed at least ``window_s`` (default 600 s) earlier. A cell
-    going from unknown to known adds 0.25 to the squared norm, so the default
-    ``max_norm`` = 5 allows about 100 newly known cells (0.25 m² at 5 cm cells).
+    Stops when ``map_difference_norm(M_t, M_{t-w}, norm=norm) < threshold``, ``M_{t-w}``
+    being the latest map observed at least ``window_s`` (default 600 s) earlier. The
+    norm and its units are those of the simulator's baseline end T
+    (:class:`mapcomplete.sim.BaselineConfig`: ``"l2"`` in metres, ``"l1"`` in m²; the
+    default threshold 1.0 m fires once less than about 4 m² became known in the
+    window). On 30 s snapshots with the simulator's defaults it reproduces T.
     """
 
     name = "baseline"
 
-    def __init__(self, *, window_s: float = 600.0, max_norm: float = 5.0) -> None:
+    def __init__(self, *, window_s: float = 600.0, threshold: float = 1.0, norm: str = "l2") -> None:
         self.window_s = check_positive_finite(f"criterion {self.name!r}: window_s", window_s, exc=ConfigError)
-        mn = check_positive_finite(f"criterion {self.name!r}: max_norm", max_norm, exc=ConfigError)
-        self.max_norm = mn
+        self.threshold = check_positive_finite(f"criterion {self.name!r}: threshold", threshold, exc=ConfigError)
+        if norm not in ("l1", "l2"):
+            raise ConfigError(f"criterion {self.name!r}: norm: expected 'l1' or 'l2', got {norm!r}")
+        self.norm = norm
         super().__init__()
 
     @property
     def params(self) -> dict[str, Any]:
-        return {"window_s": self.window_s, "max_norm": self.max_norm}
+        return {"window_s": self.window_s, "threshold": self.threshold, "norm": self.norm}
 
     def _observe(self, obs: CriterionInput) -> bool:
         ref: OccupancyGrid | None = self._reference(obs.time_s, obs.grid)
         if ref is None or not obs.grid.known_mask.any():
             return False
-        return map_difference_norm(obs.grid, ref) <= self.max_norm
+        return map_difference_norm(obs.grid, ref, norm=self.norm) < self.threshold
 
 
 @CRITERIA.register("frontiers")

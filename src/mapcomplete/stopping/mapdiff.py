@@ -47,27 +47,36 @@ def _offset_cells(a: OccupancyGrid, b: OccupancyGrid) -> tuple[int, int]:
     return int(r), int(c)
 
 
-def map_difference_norm(a: OccupancyGrid, b: OccupancyGrid) -> float:
-    """Euclidean norm of the difference of the two maps' images (0 obstacle, 0.5 unknown, 1 free).
+def map_difference_norm(a: OccupancyGrid, b: OccupancyGrid, *, norm: str = "l2") -> float:
+    """How much the map changed between ``b`` and ``a``: the norm of their image difference.
+
+    Images have 0 obstacle, 0.5 unknown, 1 free (the reference's map image). As the
+    simulator's baseline (:class:`mapcomplete.sim.BaselineConfig`) defines it, ``"l2"``
+    gives ``resolution_m * ||diff||_2`` (metres: a patch of ``a`` m² turning from unknown
+    to free gives ``0.5 * sqrt(a)``) and ``"l1"`` gives ``resolution_m² * ||diff||_1``
+    (m²: the same patch gives ``0.5 * a``).
 
     The maps may have different extents (a growing ROS map): both are placed in the
-    frame of ``a`` by their origins and cells outside a map count as unknown. A cell
-    that went unknown→free or unknown→obstacle adds 0.5² to the squared norm,
-    free↔obstacle adds 1.
+    frame of ``a`` by their origins and cells outside a map count as unknown.
     """
+    if norm not in ("l1", "l2"):
+        raise EvaluationError(f"map difference: norm must be 'l1' or 'l2', got {norm!r}")
     if a.shape == b.shape and a.origin == b.origin and a.resolution_m == b.resolution_m:
         d = _LUT[a.cells] - _LUT[b.cells]
-        return float(np.sqrt(np.einsum("ij,ij->", d, d)))
-    r, c = _offset_cells(a, b)
-    r0, c0 = min(0, r), min(0, c)
-    r1, c1 = max(a.height, r + b.height), max(a.width, c + b.width)
-    unknown = MODEL_VALUE[Cell.UNKNOWN]
-    ia = np.full((r1 - r0, c1 - c0), unknown)
-    ib = np.full_like(ia, unknown)
-    ia[-r0 : -r0 + a.height, -c0 : -c0 + a.width] = _LUT[a.cells]
-    ib[r - r0 : r - r0 + b.height, c - c0 : c - c0 + b.width] = _LUT[b.cells]
-    d = ia - ib
-    return float(np.sqrt(np.einsum("ij,ij->", d, d)))
+    else:
+        r, c = _offset_cells(a, b)
+        r0, c0 = min(0, r), min(0, c)
+        r1, c1 = max(a.height, r + b.height), max(a.width, c + b.width)
+        unknown = MODEL_VALUE[Cell.UNKNOWN]
+        ia = np.full((r1 - r0, c1 - c0), unknown)
+        ib = np.full_like(ia, unknown)
+        ia[-r0 : -r0 + a.height, -c0 : -c0 + a.width] = _LUT[a.cells]
+        ib[r - r0 : r - r0 + b.height, c - c0 : c - c0 + b.width] = _LUT[b.cells]
+        d = ia - ib
+    res = a.resolution_m
+    if norm == "l1":
+        return float(res * res * np.abs(d).sum())
+    return float(res * np.sqrt(np.einsum("ij,ij->", d, d)))
 
 
 def known_area_m2(grid: OccupancyGrid) -> float:

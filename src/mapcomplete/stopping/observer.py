@@ -1,0 +1,81 @@
+"""Plug a criterion into a running exploration: ``run_exploration(env, observer=CriterionObserver(c))``.
+
+The simulator (or a robot's map callback) hands every snapshot to the observer; the
+observer builds the :class:`~mapcomplete.stopping.base.CriterionInput` (asking the
+model when the criterion needs it) and returns ``True`` when the criterion says stop.
+Duck-typed on the snapshot (``time_s``, ``grid``, optional ``n_frontiers``), so this
+module imports neither the simulator nor torch.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from mapcomplete.errors import EvaluationError
+from mapcomplete.stopping.base import Criterion, CriterionInput, GroundTruth, Predictor, make_input
+
+__all__ = ["CriterionObserver", "Decision", "estimator_single_predictor"]
+
+
+@dataclass(frozen=True)
+class Decision:
+    """One observation and what the criterion answered."""
+
+    time_s: float
+    stop: bool
+    p_explored: float | None
+    area_estimate: float | None
+    n_frontiers: int | None
+
+
+def estimator_single_predictor(estimator: Any) -> Predictor:
+    """Adapt an object with ``predict(grid)`` (``CompletenessEstimator``) to a :data:`Predictor`.
+
+    A map with no known cell is ``(0.0, 0.0)`` without calling the model.
+    """
+    if not callable(getattr(estimator, "predict", None)):
+        raise EvaluationError(f"estimator: expected an object with predict(), got {type(estimator).__name__}")
+
+    def predict(grid: Any) -> tuple[float, float]:
+        if not grid.known_mask.any():
+            return 0.0, 0.0
+        pr = estimator.predict(grid)
+        a = pr.area_fraction
+        return float(pr.p_explored), (0.0 if a is None else float(a))
+
+    return predict
+
+
+class CriterionObserver:
+    """A callable ``observer(snapshot) -> bool`` that stops a run when ``criterion`` fires.
+
+    ``predictor`` is required for criteria that need the model (``cnn``...), and is
+    only called for those. ``truth`` is passed to criteria that use it (``oracle``).
+    :attr:`decisions` records every observation; :attr:`stop_time_s` is the time of
+    the first stop (``None`` while running).
+    """
+
+    def __init__(self, criterion: Criterion, *, predictor: Predictor | None = None,
+                 truth: GroundTruth | None = None) -> None:
+        if not isinstance(criterion, Criterion):
+            raise EvaluationError(f"criterion: expected a Criterion, got {type(criterion).__name__}")
+        if criterion.needs_model and predictor is None:
+            raise EvaluationError(f"criterion {criterion.name!r} needs a predictor (the completeness model)")
+        self.criterion = criterion
+        self.predictor = predictor if criterion.needs_model else None
+        self.truth = truth
+        self.decisions: list[Decision] = []
+        self.stop_time_s: float | None = None
+        criterion.reset(truth=truth)
+
+    def __call__(self, snapshot: Any) -> bool:
+        n = getattr(snapshot, "n_frontiers", None)
+        obs: CriterionInput = make_input(time_s=snapshot.time_s, grid=snapshot.grid,
+                                         n_frontiers=None if n is None else int(n), predictor=self.predictor)
+        stop = self.criterion.observe(obs)
+        self.decisions.append(Decision(time_s=obs.time_s, stop=stop, p_explored=obs.p_explored,
+                                       area_estimate=obs.area_estimate, n_frontiers=obs.n_frontiers))
+        if stop and self.stop_time_s is None:
+            self.stop_time_s = obs.time_s
+        return stop
