@@ -43,13 +43,17 @@ def _saliency_path(out: Path, map_path: Path, n_maps: int) -> Path:
 
 
 def run(args: argparse.Namespace) -> int:
-    from mapcomplete.errors import ModelError
+    from mapcomplete.errors import MapCompleteError, ModelError
     from mapcomplete.mapio import load_map
     from mapcomplete.model.infer import CompletenessEstimator
 
     grids = []
     for name in args.maps:  # read and check every map first: a bad file stops before any output
-        grid = load_map(name, resolution_m=args.resolution, threshold=args.occupied_thresh, negate=args.negate)
+        try:
+            grid = load_map(name, resolution_m=args.resolution, threshold=args.occupied_thresh,
+                            negate=args.negate)
+        except MapCompleteError as exc:  # keep the promised single 'error:' line
+            raise type(exc)(" ".join(str(exc).split())) from None
         if not grid.known_mask.any():
             raise ModelError(f"{name}: the map has no known cell (all unknown); there is nothing to estimate")
         grids.append(grid)
