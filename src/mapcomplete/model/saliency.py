@@ -217,8 +217,8 @@ def _upsample(cam: NDArray[np.float32], size: int) -> NDArray[np.float32]:
     import torch.nn.functional as F
 
     t = torch.from_numpy(np.ascontiguousarray(cam, dtype=np.float32))[None, None]
-    up = F.interpolate(t, size=(size, size), mode="bilinear", align_corners=False)[0, 0].numpy()
-    up = np.maximum(up, 0.0).astype(np.float32)
+    raw = F.interpolate(t, size=(size, size), mode="bilinear", align_corners=False)[0, 0].numpy()
+    up: NDArray[np.float32] = np.maximum(raw, 0.0).astype(np.float32)
     top = float(up.max())
     if top > 0.0 and math.isfinite(top):
         up /= top
