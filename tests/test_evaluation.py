@@ -245,3 +245,28 @@ def test_cli_errors(batch_data: Path, tmp_path: Path, capsys: pytest.CaptureFixt
     rc = main(["evaluate", "--data", str(batch_data), "--criteria", "cnn,bogus", "--out", str(tmp_path / "x")])
     assert rc == 2
     assert "unknown stopping criterion 'bogus'; valid names: baseline" in capsys.readouterr().err
+
+
+def test_cli_evaluate_with_simulated_envs(batch_data: Path, tiny_model: Path, tmp_path: Path,
+                                          capsys: pytest.CaptureFixture[str]) -> None:
+    """--envs: environments outside the data set are explored by the real simulator and pooled."""
+    from test_stopping_observer import two_rooms
+
+    from mapcomplete.envs import save_environment
+
+    envs = tmp_path / "envs"
+    save_environment(two_rooms(), envs)
+    out = tmp_path / "report"
+    rc = main(["evaluate", "--model", str(tiny_model), "--data", str(batch_data), "--envs", str(envs),
+               "--runs-per-env", "2", "--workers", "1", "--seed", "4", "--protocol", "batch",
+               "--criteria", "cnn,baseline,frontiers,oracle", "--out", str(out), "--json"])
+    assert rc == 0
+    head = json.loads(capsys.readouterr().out)
+    assert head["counts"]["envs"] == ["env_a", "env_b", "two_rooms"]
+    assert head["counts"]["n_runs"] == 6
+    metrics = json.loads((out / "metrics.json").read_text())
+    runs = metrics["stopping"]["criteria"]["oracle"]["runs"]
+    sim_runs = [r for r in runs if r["env"] == "two_rooms"]
+    assert len(sim_runs) == 2 and all(r["T_s"] > 0 for r in sim_runs)
+    assert (out / "simulated_data" / "manifest.csv").is_file()
+    assert metrics["source"]["extra_data"] == [str(out / "simulated_data")]
