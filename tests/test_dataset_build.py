@@ -22,37 +22,44 @@ from mapcomplete.dataset.store import DatasetStore, read_manifest, read_metadata
 from mapcomplete.envs import Environment, load_environment, save_environment
 from mapcomplete.errors import DatasetError
 from mapcomplete.grid import Cell, OccupancyGrid, Pose2D
-
-pytest.importorskip("mapcomplete.sim", reason="simulator not importable")
-from mapcomplete.sim import run_exploration  # noqa: E402,F401  (fails loudly if the API is missing)
+from mapcomplete.sim import SimConfig  # noqa: E402
 
 RES_M = 0.1
-MAX_TIME_S = 240.0
-EVERY_S = 30.0
+MAX_TIME_S = 400.0
+EVERY_S = 20.0
 RUNS = 2
+# A short-sighted robot (2 m lidar) and a short baseline window keep the runs short.
+_DEFAULT = SimConfig().to_dict()
+SIM_CONFIG = {
+    **_DEFAULT,
+    "lidar": {**_DEFAULT["lidar"], "max_range_m": 2.0, "n_beams": 120},
+    "baseline": {**_DEFAULT["baseline"], "window_s": 40.0, "check_every_s": 10.0, "threshold": 0.3},
+}
 
 
-def _two_rooms(name: str, width_m: float, height_m: float, wall_at: float) -> Environment:
-    """A walled rectangle cut in two by a wall with a 0.8 m door; origin off zero on purpose."""
-    rows, cols = round(height_m / RES_M) + 2, round(width_m / RES_M) + 2
+def _rooms(name: str, n_rooms: int, room_w_m: float, room_h_m: float) -> Environment:
+    """A 1 m corridor with ``n_rooms`` rooms above it, each with a 0.8 m door; origin off zero."""
+    rw, rh, ch = round(room_w_m / RES_M), round(room_h_m / RES_M), 10
+    rows, cols = ch + rh + 3, n_rooms * (rw + 1) + 1
+    b = np.full((rows, cols), int(Cell.OCCUPIED), np.uint8)
+    b[1 : 1 + ch, 1:-1] = int(Cell.FREE)
+    for k in range(n_rooms):
+        c0 = 1 + k * (rw + 1)
+        b[2 + ch : 2 + ch + rh, c0 : c0 + rw] = int(Cell.FREE)
+        b[1 + ch, c0 + rw // 2 - 4 : c0 + rw // 2 + 4] = int(Cell.FREE)
     cells = np.zeros((rows + 4, cols + 4), np.uint8)  # a margin of void around the building
-    b = cells[2:-2, 2:-2]
-    b[:] = int(Cell.OCCUPIED)
-    b[1:-1, 1:-1] = int(Cell.FREE)
-    wc = round(wall_at * cols)
-    b[:, wc] = int(Cell.OCCUPIED)
-    b[rows // 2 - 4 : rows // 2 + 4, wc] = int(Cell.FREE)
+    cells[2:-2, 2:-2] = b
     grid = OccupancyGrid(cells, RES_M, Pose2D(-1.0, 2.0, 0.0))
-    x, y = grid.cell_to_world(2 + rows // 3, 2 + wc // 2)
+    x, y = grid.cell_to_world(3 + ch // 2, 7)
     return Environment(name=name, grid=grid, start=Pose2D(float(x), float(y), 0.0), metadata={"family": "test"})
 
 
 @pytest.fixture(scope="module")
 def envs_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     d = tmp_path_factory.mktemp("envs")
-    save_environment(_two_rooms("env_a", 4.0, 3.0, 0.5), d)
-    save_environment(_two_rooms("env_b", 5.0, 2.5, 0.4), d)
-    save_environment(_two_rooms("env_c", 3.0, 3.5, 0.6), d)
+    save_environment(_rooms("env_a", 5, 2.0, 2.0), d)
+    save_environment(_rooms("env_b", 4, 2.5, 1.5), d)
+    save_environment(_rooms("env_c", 6, 1.5, 2.5), d)
     return d
 
 
@@ -64,6 +71,7 @@ def _build(envs: Path, out: Path, **kw: Any) -> Any:
         "workers": 1,
         "seed": 5,
         "max_time_s": MAX_TIME_S,
+        "sim_config": SIM_CONFIG,
         "progress": False,
     }
     args.update(kw)
@@ -91,7 +99,8 @@ def _same_run_files(a: Path, b: Path) -> None:
         for name in ("cells", "times_s", "poses", "distance_m", "n_frontiers", "area_fraction",
                      "largest_cluster_m2", "explored"):
             np.testing.assert_array_equal(getattr(ra, name), getattr(rb, name), err_msg=f"{pa}: {name}")
-        assert (ra.seed, ra.T_s, ra.origin, ra.extra) == (rb.seed, rb.T_s, rb.origin, rb.extra)
+        assert (ra.seed, ra.T_s, ra.origin) == (rb.seed, rb.T_s, rb.origin)
+        assert ra.extra == rb.extra
         assert ra.t_bar_s == rb.t_bar_s or (math.isnan(ra.t_bar_s) and math.isnan(rb.t_bar_s))
 
 
@@ -135,9 +144,12 @@ def test_stored_labels_match_the_rule(reference: Path, envs_dir: Path) -> None:
 
 def test_resume_after_kill_gives_the_same_data_set(reference: Path, envs_dir: Path, tmp_path: Path) -> None:
     out = tmp_path / "killed"
+    sim_config_file = tmp_path / "sim.json"
+    sim_config_file.write_text(json.dumps(SIM_CONFIG))
     cmd = [sys.executable, "-m", "mapcomplete", "-q", "dataset", "build", "--envs", str(envs_dir),
            "--runs-per-env", str(RUNS), "--out", str(out), "--protocol", "online", "--snapshot-every",
-           str(EVERY_S), "--workers", "1", "--seed", "5", "--max-time", str(MAX_TIME_S)]
+           str(EVERY_S), "--workers", "1", "--seed", "5", "--max-time", str(MAX_TIME_S),
+           "--sim-config", str(sim_config_file)]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     deadline = time.monotonic() + 120.0
     try:
@@ -199,12 +211,9 @@ def test_refusals_and_bad_arguments(envs_dir: Path, tmp_path: Path) -> None:
 
 
 def test_runs_stopped_too_early_are_discarded_and_replaced(envs_dir: Path, tmp_path: Path) -> None:
-    from mapcomplete.sim import SimConfig
-
     # A baseline that fires at its first check (any two maps count as "similar"), long
     # before the map is complete: every attempt is discarded.
-    cfg = SimConfig().to_dict()
-    cfg["baseline"] = {**cfg["baseline"], "window_s": 10.0, "check_every_s": 10.0, "threshold": 1e12}
+    cfg = {**SIM_CONFIG, "baseline": {**SIM_CONFIG["baseline"], "window_s": 10.0, "threshold": 1e12}}
     report = _build(envs_dir, tmp_path / "early", sim_config=cfg, runs_per_env=1, max_attempts=2)
     meta = read_metadata(tmp_path / "early")
     assert report.n_rejected == meta["counts"]["rejected_runs"] == 3

@@ -87,7 +87,7 @@ DATASET_FORMAT = "mapcomplete-dataset"
 _BUILD_FILE = "build.json"
 _TIME_TOL_S = 1e-6
 #: Keys of the simulator's summary that differ between two identical runs (timings).
-_NONDETERMINISTIC_KEYS = re.compile(r"(^|_)wall(_|$)|wall_time|elapsed|timestamp|hostname|pid")
+_NONDETERMINISTIC_KEYS = re.compile(r"(^|_)wall(_|$)|speedup|elapsed|timestamp|hostname|(^|_)pid$")
 
 
 # ------------------------------------------------------------------------ helpers
@@ -165,6 +165,53 @@ def _finite_or_none(v: Any) -> float | None:
     except (TypeError, ValueError):
         return None
     return f if math.isfinite(f) else None
+
+
+def _sim_snapshot_period(every_s: float, check_every_s: float) -> tuple[float, bool]:
+    """Snapshot period to ask the simulator for, and whether it yields the exact map at T.
+
+    ``T`` (the baseline's time) is a multiple of the baseline's check period, so the map
+    at ``T`` is a simulator snapshot when the simulator snapshots at that period (or at a
+    divisor of it). The protocol's snapshots are then a subsample (every ``every_s``).
+    """
+    for fine, coarse in ((check_every_s, every_s), (every_s, check_every_s)):
+        ratio = coarse / fine
+        if ratio >= 1.0 and abs(ratio - round(ratio)) < 1e-9:
+            return fine, True
+    return every_s, False
+
+
+def _select_snapshots(snaps: Sequence[Any], *, every_s: float, T_s: float, exact_at_T: bool) -> list[Any]:
+    """The protocol's snapshots up to ``T_s``, then the map at ``T_s`` (its time set to ``T_s``).
+
+    The protocol's snapshot ``m`` is the first simulator snapshot at or after ``m * every_s``
+    (what the simulator gives with ``snapshot_every_s=every_s``). The map at ``T`` is the
+    first snapshot at or after ``T`` (the step at which the baseline recorded the map it
+    fired on) or, when exploration ended before ``T``, the final map (it no longer changes).
+    Without an exact snapshot at ``T`` the last snapshot before ``T`` stands in.
+    """
+    import dataclasses
+
+    kept: list[int] = []
+    next_m = 0
+    for i, s in enumerate(snaps):
+        if s.time_s > T_s + _TIME_TOL_S:
+            break
+        if s.time_s >= next_m * every_s - _TIME_TOL_S:
+            kept.append(i)
+            next_m = int(math.floor(s.time_s / every_s + 1e-9)) + 1
+    if T_s >= snaps[-1].time_s - _TIME_TOL_S:
+        at_T = len(snaps) - 1
+    elif exact_at_T:
+        at_T = next(i for i, s in enumerate(snaps) if s.time_s >= T_s - _TIME_TOL_S)
+    else:
+        at_T = max([i for i, s in enumerate(snaps) if s.time_s <= T_s + _TIME_TOL_S], default=0)
+    out = [snaps[i] for i in kept if i != at_T]
+    last = snaps[at_T]
+    if exact_at_T or at_T == len(snaps) - 1:
+        last = dataclasses.replace(last, time_s=float(T_s))
+    out.append(last)
+    return out
 
 
 # ------------------------------------------------------------------------ per run
@@ -249,21 +296,19 @@ def build_run(task: RunTask) -> RunOutcome:
     discarded: list[dict[str, Any]] = []
     record: RunRecord | None = None
     sim_time_total = 0.0
+    fine_every_s, exact_at_T = _sim_snapshot_period(task.snapshot_every_s, config.baseline.check_every_s)
     for attempt in range(task.max_attempts):
         seed = run_seed(task.seed, task.env_name, task.run, attempt)
-        run = run_exploration(env, config, seed=seed, snapshot_every_s=task.snapshot_every_s, strategy=task.strategy)
+        run = run_exploration(env, config, seed=seed, snapshot_every_s=fine_every_s, strategy=task.strategy)
         summary = dict(run.summary)
-        sim_time_s = float(summary.get("sim_time_s", run.snapshots[-1].time_s if run.snapshots else 0.0))
+        if not run.snapshots:
+            raise DatasetError(f"environment {task.env_name} run {task.run} (seed {seed}): no snapshot returned")
+        sim_time_s = float(summary.get("sim_time_s", run.snapshots[-1].time_s))
         sim_time_total += sim_time_s
         t_baseline = _finite_or_none(summary.get("T_baseline_s"))
         fired = t_baseline is not None
         T_s = t_baseline if fired else sim_time_s
-        snaps = [s for s in run.snapshots if s.time_s <= T_s + _TIME_TOL_S]
-        if not snaps:
-            raise DatasetError(
-                f"environment {task.env_name} run {task.run} (seed {seed}): the simulator returned "
-                f"no snapshot at or before T = {T_s:g} s"
-            )
+        snaps = _select_snapshots(run.snapshots, every_s=task.snapshot_every_s, T_s=T_s, exact_at_T=exact_at_T)
         cells = np.empty((len(snaps), r1 - r0, c1 - c0), np.uint8)
         a_t = np.empty(len(snaps), np.float64)
         cluster = np.empty(len(snaps), np.float64)
@@ -286,7 +331,8 @@ def build_run(task: RunTask) -> RunOutcome:
             "attempt": attempt,
             "baseline_fired": fired,
             "A_T": a_T,
-            "T_snapshot_s": float(snaps[-1].time_s),
+            "A_T_exact": exact_at_T,
+            "sim_snapshot_every_s": fine_every_s,
             "crop": [r0, r1, c0, c1],
             "protocol_snapshot_every_s": task.snapshot_every_s,
             "summary": _clean_summary(summary),

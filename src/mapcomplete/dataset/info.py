@@ -113,7 +113,7 @@ def format_info(info: dict[str, Any]) -> str:
         lines.append(f"  {s:<8}{c['envs']:>6}{c['runs']:>7}{c['snapshots']:>8}{c[EXPLORED]:>10}{c[NOT_EXPLORED]:>14}")
     h = info["area_fraction_histogram"]
     peak = max([1, *h["counts"]])
-    lines += ["", "  A_t histogram" + " " * 10 + f"{'all':>7}{EXPLORED:>10}{NOT_EXPLORED:>14}"]
+    lines += ["", "  A_t histogram" + " " * 18 + f"{'all':>7}{EXPLORED:>10}{NOT_EXPLORED:>14}"]
     for i, n in enumerate(h["counts"]):
         lo, hi = h["edges"][i], h["edges"][i + 1]
         bar = "#" * round(20 * n / peak)

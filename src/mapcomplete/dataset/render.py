@@ -65,7 +65,7 @@ def render_samples(
             # rows grow along +y (ROS), so draw row 0 at the bottom.
             ax.imshow(lut[grid.cells], cmap="gray", vmin=0.0, vmax=1.0, origin="lower", interpolation="nearest")
             ax.set_title(
-                f"{label}\n{r.env} run {r.run} t={r.t_s / 60:.0f} min\n"
+                f"{label}\n{r.env} run {r.run} t={r.t_s / 60:.1f} min\n"
                 f"A_t={r.area_fraction:.3f} cluster={r.largest_cluster_m2:.2f} m²",
                 fontsize=8,
                 color="tab:green" if r.explored else "tab:red",
