@@ -135,18 +135,10 @@ def _stamp(infl, r, c, disc, delta):  # pragma: no cover
 
 
 @numba.njit(cache=True, nogil=True)
-def _update_cell(cells, logodds, truth, infl, frontier, disc, stats, r, c, delta, lo_min, lo_max,
-                 occ_thr):  # pragma: no cover
-    lo = logodds[r, c] + delta
-    if lo < lo_min:
-        lo = lo_min
-    elif lo > lo_max:
-        lo = lo_max
-    logodds[r, c] = lo
+def _on_change(cells, truth, infl, infl_near, frontier, disc, disc_near, stats, r, c,
+               new):  # pragma: no cover
+    """Book-keeping when cell (r, c) changes state: counters, known box, inflation, frontiers."""
     old = cells[r, c]
-    new = OCCUPIED if lo > occ_thr else FREE
-    if new == old:
-        return
     cells[r, c] = new
     stats[ST_CHANGED] += 1
     if old == UNKNOWN:
@@ -163,13 +155,16 @@ def _update_cell(cells, logodds, truth, infl, frontier, disc, stats, r, c, delta
             stats[ST_C1] = c + 1
     if new == OCCUPIED:
         _stamp(infl, r, c, disc, 1)
+        _stamp(infl_near, r, c, disc_near, 1)
     elif old == OCCUPIED:
         _stamp(infl, r, c, disc, -1)
+        _stamp(infl_near, r, c, disc_near, -1)
     _refresh_frontier(cells, frontier, r, c)
 
 
 @numba.njit(cache=True, nogil=True)
-def integrate_scan(cells, logodds, truth, infl, frontier, disc, stats, u0, v0, yaw, offsets, ranges,
+def integrate_scan(cells, logodds, truth, infl, infl_near, frontier, disc, disc_near, stats, u0, v0, yaw,
+                   offsets, ranges,
                    hits, valid, pass_range, max_range_cells, clear_on_no_return, lo_free, lo_occ,
                    lo_min, lo_max, occ_thr):  # pragma: no cover
     """Log-odds update of every valid beam, measured from the (estimated) pose ``u0, v0, yaw``.
@@ -178,7 +173,8 @@ def integrate_scan(cells, logodds, truth, infl, frontier, disc, stats, u0, v0, y
     an obstacle gets ``lo_occ``; a beam with no return clears up to max range when
     ``clear_on_no_return``. Cells within one cell of ``pass_range[k]`` (>= 0 for beams
     that went through glass) are left alone. Keeps ``cells``, the inflation counts
-    ``infl``, the ``frontier`` mask and ``stats`` in step with the log-odds.
+    ``infl`` / ``infl_near`` (OCCUPIED cells within the ``disc`` / ``disc_near``
+    offsets), the ``frontier`` mask and ``stats`` in step with the log-odds.
     """
     rows, cols = cells.shape
     stats[ST_CHANGED] = 0
@@ -220,12 +216,18 @@ def integrate_scan(cells, logodds, truth, infl, frontier, disc, stats, u0, v0, y
             at_end = (r == end_r and c == end_c) or t >= rng
             if at_end:
                 if hit:
-                    _update_cell(cells, logodds, truth, infl, frontier, disc, stats, r, c, lo_occ,
-                                 lo_min, lo_max, occ_thr)
+                    lo = min(logodds[r, c] + lo_occ, lo_max)
+                    logodds[r, c] = lo
+                    new = OCCUPIED if lo > occ_thr else FREE
+                    if new != cells[r, c]:
+                        _on_change(cells, truth, infl, infl_near, frontier, disc, disc_near, stats, r, c, new)
                 break
             if not (pr >= 0.0 and abs(t - pr) <= 1.5):
-                _update_cell(cells, logodds, truth, infl, frontier, disc, stats, r, c, lo_free,
-                             lo_min, lo_max, occ_thr)
+                lo = max(logodds[r, c] + lo_free, lo_min)
+                logodds[r, c] = lo
+                new = OCCUPIED if lo > occ_thr else FREE
+                if new != cells[r, c]:
+                    _on_change(cells, truth, infl, infl_near, frontier, disc, disc_near, stats, r, c, new)
             if t_c < t_r:
                 t = t_c
                 t_c += t_dc
@@ -421,3 +423,77 @@ def nearest_occupied_cells(cells, r, c, radius_cells):  # pragma: no cover
                 if d < best:
                     best = d
     return best
+
+
+@numba.njit(cache=True, nogil=True)
+def group_goals(rows, cols, starts):  # pragma: no cover
+    """Per group: index (into ``rows``) of the cell closest to the group's centroid."""
+    g = starts.shape[0] - 1
+    out = np.empty(g, np.int64)
+    for i in range(g):
+        a = starts[i]
+        b = starts[i + 1]
+        mr = 0.0
+        mc = 0.0
+        for k in range(a, b):
+            mr += rows[k]
+            mc += cols[k]
+        mr /= b - a
+        mc /= b - a
+        best = np.inf
+        bk = a
+        for k in range(a, b):
+            d = (rows[k] - mr) ** 2 + (cols[k] - mc) ** 2
+            if d < best:
+                best = d
+                bk = k
+        out[i] = bk
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def image_difference_counts(a, b):  # pragma: no cover
+    """``(n_half, n_full)``: cells whose model-image values differ by 0.5 and by 1 (FREE vs OCCUPIED)."""
+    n_half = 0
+    n_full = 0
+    for r in range(a.shape[0]):
+        for c in range(a.shape[1]):
+            x = a[r, c]
+            y = b[r, c]
+            if x != y:
+                if x != UNKNOWN and y != UNKNOWN:
+                    n_full += 1
+                else:
+                    n_half += 1
+    return n_half, n_full
+
+
+@numba.njit(cache=True, nogil=True)
+def block_all(mask, k):  # pragma: no cover
+    """[ceil(rows/k), ceil(cols/k)]: True where every cell of the k x k block is True."""
+    nr = (mask.shape[0] + k - 1) // k
+    nc = (mask.shape[1] + k - 1) // k
+    out = np.ones((nr, nc), np.bool_)
+    for r in range(mask.shape[0]):
+        for c in range(mask.shape[1]):
+            if not mask[r, c]:
+                out[r // k, c // k] = False
+    # blocks cut by the grid edge are not fully inside: block them
+    if mask.shape[0] % k != 0:
+        out[nr - 1, :] = False
+    if mask.shape[1] % k != 0:
+        out[:, nc - 1] = False
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def block_any(mask, k):  # pragma: no cover
+    """[ceil(rows/k), ceil(cols/k)]: True where some cell of the k x k block is True."""
+    nr = (mask.shape[0] + k - 1) // k
+    nc = (mask.shape[1] + k - 1) // k
+    out = np.zeros((nr, nc), np.bool_)
+    for r in range(mask.shape[0]):
+        for c in range(mask.shape[1]):
+            if mask[r, c]:
+                out[r // k, c // k] = True
+    return out

@@ -135,8 +135,11 @@ class MotionConfig:
     #: pause for global planning whenever a new goal is sent, seconds
     plan_pause_s: float = 1.5
     #: frontiers are re-evaluated every this many seconds while driving (explore_lite's
-    #: planner period)
-    replan_period_s: float = 5.0
+    #: planner period, 1 / planner_frequency)
+    replan_period_s: float = 3.0
+    #: side of the square blocks the global planner works on, metres (rounded to a whole
+    #: number of map cells, at least one)
+    plan_resolution_m: float = 0.1
     #: the robot slows down when an obstacle is closer than this to its edge, metres
     slowdown_distance_m: float = 0.5
     #: speed near obstacles, as a fraction of the top speed
@@ -165,6 +168,7 @@ class MotionConfig:
             ("turn_rate_rad_s", 0.0, 100.0),
             ("turn_in_place_rad", 0.0, math.pi),
             ("replan_period_s", 0.0, 1e6),
+            ("plan_resolution_m", 0.0, 10.0),
             ("slowdown_speed_fraction", 0.0, 1.0),
             ("goal_tolerance_m", 0.0, 100.0),
             ("scan_every_m", 0.0, 100.0),

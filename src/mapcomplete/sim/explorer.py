@@ -38,6 +38,12 @@ from mapcomplete.sim.strategies import Strategy, make_strategy
 
 __all__ = ["Observation", "ExplorationSim"]
 
+#: near the start the planner may pass this fraction of the robot radius from known obstacles
+#: (a robot that ended up too close to a wall can leave); closer than
+#: _COLLISION_CLEARANCE x radius to a true obstacle the robot is blocked
+_ESCAPE_CLEARANCE = 0.5
+_COLLISION_CLEARANCE = 0.3
+
 _TRUTH_CLEARANCE: weakref.WeakKeyDictionary[Environment, NDArray[np.float32]] = weakref.WeakKeyDictionary()
 
 
@@ -131,6 +137,9 @@ class ExplorationSim:
         self._max_range_cells = lid.max_range_m / self._res
         mot = config.motion
         self._disc = disc_offsets(mot.robot_radius_m / self._res)
+        self._disc_near = disc_offsets(_ESCAPE_CLEARANCE * mot.robot_radius_m / self._res)
+        self._bl_disc = disc_offsets(mot.blacklist_radius_m / self._res)
+        self._k = max(1, int(round(mot.plan_resolution_m / self._res)))
         self._slow_window = int(math.ceil((mot.robot_radius_m + mot.slowdown_distance_m) / self._res))
         self._clearance = _truth_clearance_m(env)
         self._rng: np.random.Generator | None = None
@@ -210,6 +219,7 @@ class ExplorationSim:
         self._cells = np.zeros(shape, np.uint8)
         self._logodds = np.zeros(shape, np.float32)
         self._infl = np.zeros(shape, np.int32)
+        self._infl_near = np.zeros(shape, np.int32)
         self._front = np.zeros(shape, np.bool_)
         self._stats = np.zeros(K.N_STATS, np.int64)
         self._stats[K.ST_R0] = shape[0]
@@ -227,6 +237,7 @@ class ExplorationSim:
         self._pause_s = 0.0
         self._since_replan_s = 0.0
         self._blacklist: list[tuple[int, int]] = []
+        self._bl_mask = np.zeros(shape, np.bool_)
         self._frontiers: list[Frontier] = []
         self._terminated = False
         self._counters = {"scans": 0, "goal_selections": 0, "new_goals": 0, "blacklisted": 0, "collisions": 0}
@@ -274,8 +285,7 @@ class ExplorationSim:
         self._time_s += dt
         self._since_replan_s += dt
         self._scan()
-        due = (self._goal_rc is None or self._goal_reached or self._since_replan_s >= mot.replan_period_s
-               or not self._front[self._goal_rc])
+        due = self._goal_rc is None or self._goal_reached or self._since_replan_s >= mot.replan_period_s
         if due and self._pause_s <= 0.0:
             self._replan()
 
@@ -322,8 +332,7 @@ class ExplorationSim:
             dt = max(dt, abs(err) / mot.turn_rate_rad_s)
             nx = self._x + dx / seg * ds
             ny = self._y + dy / seg * ds
-            r, c = int(ny / self._res), int(nx / self._res)
-            if self._clearance[r, c] < 0.5 * mot.robot_radius_m:
+            if self._path_blocked(nx, ny):
                 # the map was wrong here: the robot is blocked, gives up the goal and recovers
                 self._counters["collisions"] += 1
                 self._speed = 0.0
@@ -341,6 +350,18 @@ class ExplorationSim:
             self._goal_reached = True
             self._speed = 0.0
         return max(t_total, 1e-3)
+
+    def _path_blocked(self, nx: float, ny: float) -> bool:
+        """Does the straight move from the robot to (nx, ny) come too close to a true obstacle?"""
+        limit = _COLLISION_CLEARANCE * self.config.motion.robot_radius_m
+        n = max(1, int(math.ceil(math.hypot(nx - self._x, ny - self._y) / self._res)))
+        for i in range(1, n + 1):
+            a = i / n
+            x = self._x + (nx - self._x) * a
+            y = self._y + (ny - self._y) * a
+            if self._clearance[int(y / self._res), int(x / self._res)] < limit:
+                return True
+        return False
 
     def _remaining_path_m(self) -> float:
         if self._wp >= len(self._waypoints):
@@ -396,7 +417,8 @@ class ExplorationSim:
             self._err = mp.pose_error_keep * self._err + rng.normal(0.0, 1.0, 3) * sig
         ex, ey, eyaw = self._err
         K.integrate_scan(
-            self._cells, self._logodds, self._truth, self._infl, self._front, self._disc, self._stats,
+            self._cells, self._logodds, self._truth, self._infl, self._infl_near, self._front, self._disc,
+            self._disc_near, self._stats,
             u0 + ex / self._res, v0 + ey / self._res, self._yaw + eyaw, self._offsets, ranges, hits, valid,
             pass_range, self._max_range_cells, lid.clear_on_no_return, mp.logodds_free, mp.logodds_occupied,
             mp.logodds_min, mp.logodds_max, mp.occupied_threshold,
@@ -412,23 +434,31 @@ class ExplorationSim:
         if self._goal_rc is not None:
             self._blacklist.append(self._goal_rc)
             self._counters["blacklisted"] += 1
+            disc = self._bl_disc + np.array(self._goal_rc)
+            inside = ((disc[:, 0] >= 0) & (disc[:, 0] < self._bl_mask.shape[0]) & (disc[:, 1] >= 0)
+                      & (disc[:, 1] < self._bl_mask.shape[1]))
+            self._bl_mask[disc[inside, 0], disc[inside, 1]] = True
         self._goal_rc = None
         self._waypoints = np.zeros((0, 2))
         self._wp = 0
         self._pause_s += self.config.motion.recovery_s
 
-    def _is_blacklisted(self, f: Frontier) -> bool:
-        if not self._blacklist:
-            return False
-        rad = self.config.motion.blacklist_radius_m / self._res
-        bl = np.asarray(self._blacklist, np.float64)
-        d2 = ((f.cells[:, None, :].astype(np.float64) - bl[None, :, :]) ** 2).sum(axis=2)
-        return bool((d2 <= rad * rad).any())
-
     def _replan(self) -> None:
-        """Find frontiers, plan to all of them from the robot, let the strategy choose, set the path."""
+        """Find frontiers, plan to all of them from the robot, let the strategy choose, set the path.
+
+        Planning runs on blocks of ``k x k`` cells (``k = round(plan_resolution_m /
+        resolution_m)``); a block is traversable when all its cells are free and clear of
+        known obstacles by the robot radius.
+        """
         t0 = time.perf_counter()
+        try:
+            self._replan_inner()
+        finally:
+            self._timing["replan_s"] += time.perf_counter() - t0
+
+    def _replan_inner(self) -> None:
         mot = self.config.motion
+        k = self._k
         self._counters["goal_selections"] += 1
         self._since_replan_s = 0.0
         # a goal reached while its frontier is still there cannot be observed: blacklist it
@@ -437,42 +467,46 @@ class ExplorationSim:
         self._goal_reached = False
         st = self._stats
         rows, cols = self._cells.shape
-        r0, r1 = max(0, int(st[K.ST_R0]) - 1), min(rows, int(st[K.ST_R1]) + 1)
-        c0, c1 = max(0, int(st[K.ST_C0]) - 1), min(cols, int(st[K.ST_C1]) + 1)
+        r0 = (max(0, int(st[K.ST_R0]) - 1) // k) * k
+        c0 = (max(0, int(st[K.ST_C0]) - 1) // k) * k
+        r1, c1 = min(rows, int(st[K.ST_R1]) + 1), min(cols, int(st[K.ST_C1]) + 1)
         frontiers = group_frontier_mask(self._front[r0:r1, c0:c1], resolution_m=self._res,
-                                        min_size_m=self.config.frontiers.min_size_m, offset_rc=(r0, c0))
-        frontiers = [f for f in frontiers if not self._is_blacklisted(f)]
+                                        min_size_m=self.config.frontiers.min_size_m, offset_rc=(r0, c0),
+                                        exclude=self._bl_mask[r0:r1, c0:c1])
         self._frontiers = frontiers
         if not frontiers:
             self._finish()
-            self._timing["replan_s"] += time.perf_counter() - t0
             return
-        sub_cells = self._cells[r0:r1, c0:c1]
-        free = sub_cells == int(Cell.FREE)
+        free = self._cells[r0:r1, c0:c1] == int(Cell.FREE)
         trav = free & (self._infl[r0:r1, c0:c1] == 0)
-        # a frontier is reached through its traversable cells (those clear of obstacles)
-        targets = np.zeros(free.shape, np.bool_)
-        for f in frontiers:
-            targets[f.cells[:, 0] - r0, f.cells[:, 1] - c0] = True
-        targets &= trav
+        trav_b = K.block_all(trav, k) if k > 1 else trav
+        escape = free & (self._infl_near[r0:r1, c0:c1] == 0)
+        escape_b = K.block_all(escape, k) if k > 1 else escape
+        # a frontier is reached through its traversable blocks
+        all_rc = np.concatenate([f.cells for f in frontiers]) - np.array([r0, c0])
+        targets = np.zeros(trav_b.shape, np.bool_)
+        targets[all_rc[:, 0] // k, all_rc[:, 1] // k] = True
+        targets &= trav_b
         rr, rc = self._robot_rc()
         nearest_only = bool(getattr(self.strategy, "nearest_only", False))
         slack = float(getattr(self.strategy, "tie_tolerance_m", 0.0)) if nearest_only else 0.0
-        escape_m = mot.robot_radius_m + 2.0 * self._res
-        field = K.dijkstra(trav, free, rr - r0, rc - c0, self._res, escape_m, targets,
-                           1 if nearest_only else int(targets.sum()), slack)
-        dists = np.empty(len(frontiers))
-        best_cells: list[tuple[int, int]] = []
+        escape_m = mot.robot_radius_m + 2.0 * self._res * k
+        n_targets = int(targets.sum())
+        field = K.dijkstra(trav_b, escape_b, (rr - r0) // k, (rc - c0) // k, self._res * k, escape_m, targets,
+                           1 if nearest_only else n_targets, slack)
+        dists = np.full(len(frontiers), np.inf)
+        goal_cells: list[tuple[int, int]] = []
+        goal_blocks: list[tuple[int, int]] = []
         for i, f in enumerate(frontiers):
-            lr, lc = f.cells[:, 0] - r0, f.cells[:, 1] - c0
-            d = np.where(trav[lr, lc], field[lr, lc], np.inf)
-            k = int(np.argmin(d))
-            dists[i] = d[k]
-            best_cells.append((int(f.cells[k, 0]), int(f.cells[k, 1])))
+            br, bc = (f.cells[:, 0] - r0) // k, (f.cells[:, 1] - c0) // k
+            d = np.where(trav_b[br, bc], field[br, bc], np.inf)
+            j = int(np.argmin(d))
+            dists[i] = d[j]
+            goal_cells.append((int(f.cells[j, 0]), int(f.cells[j, 1])))
+            goal_blocks.append((int(br[j]), int(bc[j])))
         reachable = np.flatnonzero(np.isfinite(dists))
         if reachable.size == 0:
             self._finish()
-            self._timing["replan_s"] += time.perf_counter() - t0
             return
         cand = [frontiers[i] for i in reachable]
         obs = Observation(grid=self.grid, pose=self.pose, time_s=self._time_s, distance_m=self._distance_m,
@@ -482,28 +516,30 @@ class ExplorationSim:
             raise SimulationError(f"strategy {self.strategy_name!r} returned {choice!r}, not an index "
                                   f"into {len(cand)} frontiers")
         idx = int(reachable[int(choice)])
-        goal = best_cells[idx]
-        path = K.descend(field, goal[0] - r0, goal[1] - c0)
-        if path.shape[0] == 0:
+        goal = goal_cells[idx]
+        path_b = K.descend(field, goal_blocks[idx][0], goal_blocks[idx][1])
+        if path_b.shape[0] == 0:
             raise SimulationError("planner: no descent along a finite distance field (internal error)")
-        path = path + np.array([r0, c0])
         old = self._goal_rc
         if old is None or math.hypot(goal[0] - old[0], goal[1] - old[1]) * self._res > 1.0:
             self._pause_s += mot.plan_pause_s
             self._counters["new_goals"] += 1
         self._goal_rc = goal
-        self._set_path(path)
-        self._timing["replan_s"] += time.perf_counter() - t0
+        self._set_path(path_b, (r0, c0))
 
-    def _set_path(self, path: NDArray[np.int64]) -> None:
-        step = max(1, int(round(self.config.motion.waypoint_spacing_m / self._res)))
-        idx = list(range(step, path.shape[0], step))
-        if not idx or idx[-1] != path.shape[0] - 1:
-            idx.append(path.shape[0] - 1)
-        pts = path[idx].astype(np.float64)
-        self._waypoints = np.stack([(pts[:, 1] + 0.5) * self._res, (pts[:, 0] + 0.5) * self._res], axis=1)
+    def _set_path(self, path_b: NDArray[np.int64], offset_rc: tuple[int, int]) -> None:
+        """Waypoints (local metres) at the centres of the path's blocks, every ``waypoint_spacing_m``."""
+        k = self._k
+        step = max(1, int(round(self.config.motion.waypoint_spacing_m / (self._res * k))))
+        idx = list(range(step, path_b.shape[0], step))
+        if not idx or idx[-1] != path_b.shape[0] - 1:
+            idx.append(path_b.shape[0] - 1)
+        pts = path_b[idx].astype(np.float64)
+        ys = (offset_rc[0] + pts[:, 0] * k + 0.5 * k) * self._res
+        xs = (offset_rc[1] + pts[:, 1] * k + 0.5 * k) * self._res
+        self._waypoints = np.stack([xs, ys], axis=1)
         self._wp = 0
-        if path.shape[0] <= 1:
+        if path_b.shape[0] <= 1:
             self._waypoints = np.zeros((0, 2))
             self._goal_reached = True
 

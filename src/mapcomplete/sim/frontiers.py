@@ -47,26 +47,32 @@ def frontier_mask(cells: Any) -> NDArray[np.bool_]:
 
 
 def group_frontier_mask(mask: NDArray[np.bool_], *, resolution_m: float, min_size_m: float,
-                        offset_rc: tuple[int, int] = (0, 0)) -> list[Frontier]:
+                        offset_rc: tuple[int, int] = (0, 0),
+                        exclude: NDArray[np.bool_] | None = None) -> list[Frontier]:
     """Group a frontier mask into :class:`Frontier` objects of at least ``min_size_m``.
 
-    ``offset_rc`` is added to every cell (for masks cut out of a larger grid).
+    ``offset_rc`` is added to every cell (for masks cut out of a larger grid). Groups
+    with a cell where ``exclude`` (same shape as ``mask``) is True are dropped.
     """
     rows, cols, starts = _kernels.group_frontiers(np.ascontiguousarray(mask, dtype=np.bool_))
-    out: list[Frontier] = []
-    min_cells = min_size_m / resolution_m - 1e-9
+    if rows.size == 0:
+        return []
+    sizes = np.diff(starts)
+    keep = sizes >= min_size_m / resolution_m - 1e-9
+    if exclude is not None:
+        hit = exclude[rows, cols].astype(np.int64)
+        keep &= np.add.reduceat(hit, starts[:-1]) == 0
+    goals = _kernels.group_goals(rows, cols, starts)
     r_off, c_off = offset_rc
-    for g in range(starts.shape[0] - 1):
+    out: list[Frontier] = []
+    for g in np.flatnonzero(keep):
         a, b = int(starts[g]), int(starts[g + 1])
-        n = b - a
-        if n < min_cells:
-            continue
-        rc = np.empty((n, 2), np.int64)
+        rc = np.empty((b - a, 2), np.int64)
         rc[:, 0] = rows[a:b] + r_off
         rc[:, 1] = cols[a:b] + c_off
-        centre = rc.mean(axis=0)
-        k = int(np.argmin(((rc - centre) ** 2).sum(axis=1)))
-        out.append(Frontier(cells=rc, goal=(int(rc[k, 0]), int(rc[k, 1])), size_m=n * resolution_m))
+        k = int(goals[g])
+        out.append(Frontier(cells=rc, goal=(int(rows[k]) + r_off, int(cols[k]) + c_off),
+                            size_m=(b - a) * resolution_m))
     return out
 
 

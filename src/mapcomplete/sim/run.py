@@ -41,7 +41,8 @@ from mapcomplete._io import atomic_save_npz, atomic_write_json
 from mapcomplete._version import __version__
 from mapcomplete.envs import Environment
 from mapcomplete.errors import SimulationError
-from mapcomplete.grid import MODEL_VALUE, Cell, OccupancyGrid, Pose2D, as_cells
+from mapcomplete.grid import OccupancyGrid, Pose2D, as_cells
+from mapcomplete.sim._kernels import image_difference_counts
 from mapcomplete.sim.config import BaselineConfig, SimConfig
 from mapcomplete.sim.explorer import ExplorationSim
 from mapcomplete.sim.strategies import Strategy
@@ -58,7 +59,6 @@ __all__ = [
 ]
 
 RUN_FORMAT_VERSION = 1
-_LUT = np.array([MODEL_VALUE[Cell(v)] for v in range(len(Cell))], np.float64)
 
 
 @dataclass(frozen=True, eq=False)
@@ -98,11 +98,11 @@ def map_difference_norm(a: NDArray[np.uint8], b: NDArray[np.uint8], *, resolutio
     """
     if a.shape != b.shape:
         raise SimulationError(f"map_difference_norm: shapes differ, {a.shape} vs {b.shape}")
-    d = _LUT[a] - _LUT[b]
+    n_half, n_full = image_difference_counts(np.ascontiguousarray(a, np.uint8), np.ascontiguousarray(b, np.uint8))
     if norm == "l2":
-        return float(resolution_m * math.sqrt(float(np.dot(d.ravel(), d.ravel()))))
+        return float(resolution_m * math.sqrt(0.25 * n_half + n_full))
     if norm == "l1":
-        return float(resolution_m * resolution_m * np.abs(d).sum())
+        return float(resolution_m * resolution_m * (0.5 * n_half + n_full))
     raise SimulationError(f"map_difference_norm: norm must be 'l1' or 'l2', got {norm!r}")
 
 
