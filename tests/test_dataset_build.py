@@ -244,3 +244,11 @@ def test_dataset_info_end_to_end(reference: Path, tmp_path: Path, capsys: pytest
     assert "A_t histogram" in text and "env_b" in text
     assert main(["dataset", "info", str(tmp_path / "nothing")]) == 2
     assert "error:" in capsys.readouterr().err
+
+
+def test_process_pool_build_equals_serial_build(reference: Path, envs_dir: Path, tmp_path: Path) -> None:
+    report = _build(envs_dir, tmp_path / "pool", workers=2)
+    assert report.executor == "processes" and report.workers == 2
+    assert (tmp_path / "pool" / "manifest.csv").read_bytes() == (reference / "manifest.csv").read_bytes()
+    assert read_metadata(tmp_path / "pool") == read_metadata(reference)
+    _same_run_files(tmp_path / "pool", reference)
