@@ -113,7 +113,7 @@ def rasterise(layout: Layout, resolution_m: float, *, margin_m: float = MARGIN_M
     ext = _boundary(inside)
     occupied |= _square_dilate(ext, k_ext - 1)
     # doors: cut openings through the interior walls
-    half_depth = (max(k_int, 1) + 1.5) * res
+    half_depth = (k_int + 3) * res + 0.05  # covers the stair-stepped walls of rotated wings
     shape = (rows, cols)
     for d in layout.doors:
         ux, uy = d.ux, d.uy
@@ -133,7 +133,13 @@ def rasterise(layout: Layout, resolution_m: float, *, margin_m: float = MARGIN_M
         (r0, r1, c0, c1), m = found
         win = occupied[r0:r1, c0:c1]
         win[m & inside[r0:r1, c0:c1] & ~ext[r0:r1, c0:c1]] = False
-    for ob in layout.obstacles:
+    for ob in [*layout.obstacles, *layout.clutter]:
+        lo, hi = ob.min(axis=0), ob.max(axis=0)
+        if (hi - lo).min() < 1.01 * res:  # a thin item (table leg) still marks the cell at its centre
+            cx, cy = (lo + hi) / 2
+            r, c = int(cy / res), int(cx / res)
+            if 0 <= r < rows and 0 <= c < cols:
+                occupied[r, c] = True
         fill_polygon(occupied, ob, True, res)
     main = group_label.get(0, room_min)
     return Raster(labels, occupied, room_min, main, res)
@@ -199,7 +205,7 @@ def _build(
         sub = np.random.default_rng(rng.integers(0, 2**63 - 1))
         layout, params = builder(sub, size_name)
         if not clutter:
-            layout.obstacles = []
+            layout.clutter = []
         raster = rasterise(layout, res)
         free = raster.free
         valid = disc_erode(free, rc)

@@ -9,7 +9,8 @@ frame:
 * ``voids`` — polygons painted back to "outside" after the spaces (courtyards,
   atria open to the sky).
 * ``doors`` — openings cut through walls, 0.7–1.5 m wide.
-* ``obstacles`` — furniture, pillars, partitions, wall bumps (occupied cells).
+* ``obstacles`` — structure inside spaces: pillars, partitions (occupied cells).
+* ``clutter`` — furniture, shelves, table legs and wall bumps (occupied; optional).
 
 A :class:`RectPlan` builds one wing of a building from axis-aligned rectangles in a
 local frame: it finds shared walls, places doors so that every room is connected to
@@ -37,7 +38,7 @@ from mapcomplete.envs.geometry import (
     rect_polygon,
 )
 
-__all__ = ["Space", "Door", "Layout", "RectPlan", "DOOR_MIN_M", "DOOR_MAX_M", "CIRCULATION"]
+__all__ = ["Space", "Door", "Layout", "RectPlan", "hits_keepout", "furnish_rect", "DOOR_MIN_M", "DOOR_MAX_M", "CIRCULATION"]
 
 DOOR_MIN_M = 0.7
 DOOR_MAX_M = 1.5
@@ -67,6 +68,7 @@ class Layout:
     voids: list[NDArray[np.float64]] = field(default_factory=list)
     doors: list[Door] = field(default_factory=list)
     obstacles: list[NDArray[np.float64]] = field(default_factory=list)
+    clutter: list[NDArray[np.float64]] = field(default_factory=list)
     wall_interior_m: float = 0.12
     wall_exterior_m: float = 0.25
 
@@ -75,6 +77,7 @@ class Layout:
         self.voids.extend(other.voids)
         self.doors.extend(other.doors)
         self.obstacles.extend(other.obstacles)
+        self.clutter.extend(other.clutter)
 
     def bounds(self) -> tuple[float, float, float, float]:
         pts = np.concatenate([s.poly for s in self.spaces], axis=0)
@@ -87,6 +90,7 @@ class Layout:
             s.poly = s.poly + off
         self.voids = [v + off for v in self.voids]
         self.obstacles = [o + off for o in self.obstacles]
+        self.clutter = [o + off for o in self.clutter]
         for d in self.doors:
             d.x_m += dx
             d.y_m += dy
@@ -126,8 +130,10 @@ class RectPlan:
         self.styles: list[str] = []
         self.doorless: list[bool] = []
         self.obstacles: list[NDArray[np.float64]] = []
+        self.clutter: list[NDArray[np.float64]] = []
         self.doors: list[_LocalDoor] = []
         self.extra_shared: list[_Shared] = []
+        self._door_cache: NDArray[np.float64] | None = None
 
     def add(
         self,
@@ -235,11 +241,18 @@ class RectPlan:
         def other(s: _Shared, i: int) -> int:
             return s.b if s.a == i else s.a
 
+        near: dict[int, list[_LocalDoor]] = {i: [] for i in range(n)}
+        for d in doors:
+            near[d.a].append(d)
+            near[d.b].append(d)
+
         def add(s: _Shared) -> bool:
-            d = self._door_on(rng, s, doors)
+            d = self._door_on(rng, s, near[s.a] + near[s.b])
             if d is None:
                 return False
             doors.append(d)
+            near[s.a].append(d)
+            near[s.b].append(d)
             return True
 
         # 1. circulation groups joined to the main one
@@ -332,11 +345,35 @@ class RectPlan:
             (x, y), = frame.points(np.array([[d.x, d.y]]))
             ux, uy = frame.vector(d.ux, d.uy)
             out.doors.append(Door(float(x), float(y), ux, uy, d.width_m))
-        for ob in self.obstacles:
-            poly = clip_polygon(ob, clip) if clip else ob
-            if poly.shape[0] >= 3:
-                out.obstacles.append(frame.points(poly))
+        for src, dst in ((self.obstacles, out.obstacles), (self.clutter, out.clutter)):
+            for ob in src:
+                poly = clip_polygon(ob, clip) if clip else ob
+                if poly.shape[0] >= 3:
+                    dst.append(frame.points(poly))
         return out
+
+    def shift(self, dx: float, dy: float) -> None:
+        """Move every rectangle and obstacle by ``(dx, dy)`` (before doors are placed)."""
+        self.rects = [(a + dx, b + dy, c + dx, d + dy) for a, b, c, d in self.rects]
+        off = np.array([dx, dy])
+        self.obstacles = [o + off for o in self.obstacles]
+        self.clutter = [o + off for o in self.clutter]
+        for d in self.doors:
+            d.x += dx
+            d.y += dy
+        self._door_cache = None
+
+    def keepouts(self, i: int, extra_m: float = 0.75) -> list[tuple[float, float, float]]:
+        """Discs around the doors in or near rectangle ``i`` that furniture must not touch."""
+        if not self.doors:
+            return []
+        if self._door_cache is None or self._door_cache.shape[0] != len(self.doors):
+            self._door_cache = np.array([[d.x, d.y, d.width_m] for d in self.doors])
+        x0, y0, x1, y1 = self.rects[i]
+        reach = DOOR_MAX_M + extra_m
+        dc = self._door_cache
+        sel = (dc[:, 0] >= x0 - reach) & (dc[:, 0] <= x1 + reach) & (dc[:, 1] >= y0 - reach) & (dc[:, 1] <= y1 + reach)
+        return [(float(x), float(y), float(w) / 2 + extra_m) for x, y, w in dc[sel]]
 
     # ------------------------------------------------------------- furniture
     def furnish(self, rng: np.random.Generator, *, wall_half_m: float, amount: float = 1.0) -> None:
@@ -344,25 +381,25 @@ class RectPlan:
         for i, (rect, style) in enumerate(zip(self.rects, self.styles)):
             if self.doorless[i]:
                 continue
-            keep = [(d.x, d.y, d.width_m / 2 + 0.75) for d in self.doors if i in (d.a, d.b)]
-            self.obstacles.extend(furnish_rect(rng, rect, style, keep, wall_half_m=wall_half_m, amount=amount))
+            keep = self.keepouts(i)
+            self.clutter.extend(furnish_rect(rng, rect, style, keep, wall_half_m=wall_half_m, amount=amount))
 
     def wall_bumps(self, rng: np.random.Generator, *, wall_half_m: float, per_m: float = 0.12) -> None:
         """Small irregularities along walls (pipes, radiators, pilasters), away from doors."""
         for i, rect in enumerate(self.rects):
-            keep = [(d.x, d.y, d.width_m / 2 + 0.75) for d in self.doors if i in (d.a, d.b)]
+            keep = self.keepouts(i)
             x0, y0, x1, y1 = rect
             perim = 2 * ((x1 - x0) + (y1 - y0))
             for _ in range(int(rng.poisson(per_m * perim))):
                 item = _wall_item(rng, rect, wall_half_m, length=(0.08, 0.45), depth=(0.04, 0.14))
-                if item is not None and not _hits(item, keep):
-                    self.obstacles.append(rect_polygon(*item))
+                if item is not None and not hits_keepout(item, keep):
+                    self.clutter.append(rect_polygon(*item))
 
 
 Rect = tuple[float, float, float, float]
 
 
-def _hits(item: Rect, keep: Sequence[tuple[float, float, float]]) -> bool:
+def hits_keepout(item: Rect, keep: Sequence[tuple[float, float, float]]) -> bool:
     x0, y0, x1, y1 = item
     for cx, cy, r in keep:
         dx = max(x0 - cx, 0.0, cx - x1)
@@ -420,7 +457,7 @@ def furnish_rect(
     placed: list[Rect] = []
 
     def free_of(it: Rect, gap: float) -> bool:
-        if _hits(it, keep):
+        if hits_keepout(it, keep):
             return False
         a0, b0, a1, b1 = it
         for c0, d0, c1, d1 in placed:
@@ -458,7 +495,7 @@ def furnish_rect(
                         tx - 0.5 if side == 3 else tx + a + 0.1)
                     cy = float(rng.uniform(ty, ty + b - 0.4)) if side in (1, 3) else (
                         ty - 0.5 if side == 0 else ty + b + 0.1)
-                    if _hits((cx, cy, cx + 0.4, cy + 0.4), keep):
+                    if hits_keepout((cx, cy, cx + 0.4, cy + 0.4), keep):
                         continue
                     items.extend(_legs(cx, cy, cx + 0.4, cy + 0.4, 0.04))
 
@@ -502,7 +539,7 @@ def _desk_rows(
             while x + 1.0 < x1 - margin:
                 xe = min(x + seg, x1 - margin)
                 it = (x, y, xe, y + depth)
-                if not _hits(it, keep):
+                if not hits_keepout(it, keep):
                     items.extend([rect_polygon(*it)] if solid else _legs(*it, 0.06))
                 x = xe + float(rng.uniform(0.9, 1.5))
             y += depth + aisle
@@ -514,7 +551,7 @@ def _desk_rows(
             while y + 1.0 < y1 - margin:
                 ye = min(y + seg, y1 - margin)
                 it = (x, y, x + depth, ye)
-                if not _hits(it, keep):
+                if not hits_keepout(it, keep):
                     items.extend([rect_polygon(*it)] if solid else _legs(*it, 0.06))
                 y = ye + float(rng.uniform(0.9, 1.5))
             x += depth + aisle

@@ -9,9 +9,9 @@ footprint is the *discrete disc* ``{(di, dj): di² + dj² <= (r / res)²}``.
 * The cells it can sweep are those centres dilated by the disc; these are the
   ground-truth free cells of an environment.
 
-Erosion and dilation are decomposed into a few separable rectangle filters
-(``scipy.ndimage.minimum_filter1d``/``maximum_filter1d``), which is exact for the
-discrete disc and far faster than a 2-D footprint or a distance transform.
+Erosion and dilation are exact for the discrete disc and run in numba: a
+per-row distance to the nearest blocking cell, then ``2R + 1`` comparisons per
+cell — much faster than a 2-D footprint filter or a distance transform.
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 from scipy import ndimage as ndi
 
@@ -26,7 +27,6 @@ from mapcomplete.errors import FloorPlanError
 
 __all__ = [
     "disc_offsets",
-    "disc_rectangles",
     "disc_erode",
     "disc_dilate",
     "disc_structure",
@@ -57,44 +57,74 @@ def disc_structure(radius: float) -> NDArray[np.bool_]:
     return (d[:, None] ** 2 + d[None, :] ** 2) <= radius * radius + 1e-9
 
 
-def disc_rectangles(radius: float) -> list[tuple[int, int]]:
-    """The disc as a union of centred rectangles ``(half_height, half_width)``."""
-    w = disc_offsets(radius)
-    rects: list[tuple[int, int]] = []
-    for width in sorted(set(w.tolist()), reverse=True):
-        half_height = int(np.max(np.flatnonzero(w >= width)))
-        rects.append((half_height, int(width)))
-    return rects
+@njit(cache=True)
+def _row_distance(mask: NDArray[np.bool_], target: bool) -> NDArray[np.int32]:
+    """Per row, the distance in columns to the nearest cell equal to ``target`` (large if none).
+
+    For ``target`` False, the columns just outside the array count as such cells.
+    """
+    rows, cols = mask.shape
+    big = np.int32(1 << 29)
+    out = np.empty((rows, cols), np.int32)
+    for r in range(rows):
+        last = -1 if not target else -big
+        for c in range(cols):
+            if mask[r, c] == target:
+                last = c
+            out[r, c] = c - last
+        last = cols if not target else cols + big
+        for c in range(cols - 1, -1, -1):
+            if mask[r, c] == target:
+                last = c
+            d = last - c
+            if d < out[r, c]:
+                out[r, c] = d
+    return out
 
 
-def _rect_filter(mask: NDArray[np.uint8], hh: int, hw: int, *, erode: bool) -> NDArray[np.uint8]:
-    f = ndi.minimum_filter1d if erode else ndi.maximum_filter1d
-    out = mask
-    if hw > 0:
-        out = f(out, 2 * hw + 1, axis=1, mode="constant", cval=0)
-    if hh > 0:
-        out = f(out, 2 * hh + 1, axis=0, mode="constant", cval=0)
+@njit(cache=True)
+def _disc_erode(mask: NDArray[np.bool_], half_widths: NDArray[np.int64]) -> NDArray[np.bool_]:
+    rows, cols = mask.shape
+    reach = half_widths.shape[0] - 1
+    dist = _row_distance(mask, False)
+    out = np.zeros((rows, cols), np.bool_)
+    for r in range(reach, rows - reach):
+        for c in range(cols):
+            ok = True
+            for dy in range(-reach, reach + 1):
+                if dist[r + dy, c] <= half_widths[abs(dy)]:
+                    ok = False
+                    break
+            out[r, c] = ok
+    return out
+
+
+@njit(cache=True)
+def _disc_dilate(mask: NDArray[np.bool_], half_widths: NDArray[np.int64]) -> NDArray[np.bool_]:
+    rows, cols = mask.shape
+    reach = half_widths.shape[0] - 1
+    dist = _row_distance(mask, True)
+    out = np.zeros((rows, cols), np.bool_)
+    for r in range(rows):
+        for c in range(cols):
+            for dy in range(-reach, reach + 1):
+                rr = r + dy
+                if 0 <= rr < rows and dist[rr, c] <= half_widths[abs(dy)]:
+                    out[r, c] = True
+                    break
     return out
 
 
 def disc_erode(mask: NDArray[np.bool_], radius: float) -> NDArray[np.bool_]:
     """Cells whose disc of ``radius`` cells lies in ``mask`` (outside the array counts as not in it)."""
-    m = np.ascontiguousarray(mask, dtype=np.uint8)
-    rects = disc_rectangles(radius)
-    out = _rect_filter(m, *rects[0], erode=True)
-    for hh, hw in rects[1:]:
-        np.minimum(out, _rect_filter(m, hh, hw, erode=True), out=out)
-    return out.astype(bool)
+    m = np.ascontiguousarray(mask, dtype=np.bool_)
+    return _disc_erode(m, disc_offsets(radius))
 
 
 def disc_dilate(mask: NDArray[np.bool_], radius: float) -> NDArray[np.bool_]:
     """Cells within the disc of ``radius`` cells of some cell of ``mask``."""
-    m = np.ascontiguousarray(mask, dtype=np.uint8)
-    rects = disc_rectangles(radius)
-    out = _rect_filter(m, *rects[0], erode=False)
-    for hh, hw in rects[1:]:
-        np.maximum(out, _rect_filter(m, hh, hw, erode=False), out=out)
-    return out.astype(bool)
+    m = np.ascontiguousarray(mask, dtype=np.bool_)
+    return _disc_dilate(m, disc_offsets(radius))
 
 
 @dataclass(frozen=True)
@@ -106,9 +136,9 @@ class Reachability:
     centres: NDArray[np.bool_]
     """Valid robot centres reachable from the start."""
     pocket_count: int
-    """Connected pockets of free cells the robot cannot sweep."""
+    """Unreachable pockets: regions where the robot fits but that it cannot reach from the start."""
     pocket_cells: int
-    """Number of free cells in those pockets."""
+    """Free cells the robot cannot sweep (pockets, and corners and gaps too narrow for it)."""
 
 
 def reachable_free_space(
@@ -131,13 +161,8 @@ def reachable_free_space(
             f"start cell (row {r}, col {c}) is not a valid robot centre: the robot's disc of "
             f"{radius:g} cells does not fit in the free space there"
         )
-    labels, _ = ndi.label(valid, structure=_FOUR)
+    labels, count = ndi.label(valid, structure=_FOUR)
     centres = labels == labels[r, c]
     swept = disc_dilate(centres, radius) & free
     rest = free & ~swept
-    if rest.any():
-        _, count = ndi.label(rest, structure=np.ones((3, 3), bool))
-        pockets = int(count)
-    else:
-        pockets = 0
-    return Reachability(swept, centres, pockets, int(np.count_nonzero(rest)))
+    return Reachability(swept, centres, int(count) - 1, int(np.count_nonzero(rest)))
