@@ -250,9 +250,8 @@ def test_cli_errors(batch_data: Path, tmp_path: Path, capsys: pytest.CaptureFixt
 def test_cli_evaluate_with_simulated_envs(batch_data: Path, tiny_model: Path, tmp_path: Path,
                                           capsys: pytest.CaptureFixture[str]) -> None:
     """--envs: environments outside the data set are explored by the real simulator and pooled."""
-    from test_stopping_observer import two_rooms
-
     from mapcomplete.envs import save_environment
+    from test_stopping_observer import two_rooms
 
     envs = tmp_path / "envs"
     save_environment(two_rooms(), envs)
