@@ -290,7 +290,7 @@ def office(rng: np.random.Generator, size: str) -> tuple[Layout, dict[str, Any]]
         spec = WingSpec(length_m=0.0, depth=(3.0, 4.0), room_w=(2.6, 4.0), corridor_w=(1.3, 1.8), deep_p=0.0,
                         lobby_p=0.0, shaft_p=0.0, dead_end_p=0.0)
     else:
-        n_corr = min(_n_corridors(rng, area, 12.5, (1.2, 4.5)), 8)
+        n_corr = min(_n_corridors(rng, area, 12.5, (1.2, 3.0)), 8)
         spec = WingSpec(length_m=0.0, n_corridors=n_corr, depth=(3.8, 6.5), room_w=(2.8, 5.5),
                         corridor_w=(1.6, 2.6), deep_p=0.3)
         if n_corr >= 2:
@@ -310,7 +310,7 @@ def office(rng: np.random.Generator, size: str) -> tuple[Layout, dict[str, Any]]
 def institutional(rng: np.random.Generator, size: str) -> tuple[Layout, dict[str, Any]]:
     """Hospital, school and university floors: a grid of corridors with loops, courtyards, big rooms."""
     walls = _wall_thickness(rng)
-    area = _target_area(rng, size)
+    area = _target_area(rng, size) if size != "medium" else _u(rng, 900.0, 6000.0)
     kind = ["hospital", "school", "university"][int(rng.integers(3))]
     if size == "small":
         spec = WingSpec(length_m=0.0, depth=(3.0, 4.2), room_w=(2.6, 4.2), corridor_w=(1.6, 2.0), deep_p=0.0,
@@ -383,7 +383,7 @@ def house(rng: np.random.Generator, size: str) -> tuple[Layout, dict[str, Any]]:
         layout = _finish(plan, rng, walls, frame=frame, second_door_p=0.1, inter_room_p=0.1)
         return layout, {"kind": kind, "wall_m": list(walls), "target_area_m2": area,
                         "rotation_rad": frame.yaw_rad}
-    n_corr = min(_n_corridors(rng, area, 22.0, (1.2, 4.0)), 6)
+    n_corr = min(_n_corridors(rng, area, 19.0, (1.2, 3.0)), 6)
     spec = WingSpec(length_m=0.0, n_corridors=n_corr, depth=(7.0, 10.0), room_w=(6.0, 10.0),
                     corridor_w=(1.6, 2.4), deep_p=0.0, units=(3, 6), n_vertical=int(rng.integers(0, 3)) if n_corr > 1 else 0,
                     dead_end_p=0.5)
