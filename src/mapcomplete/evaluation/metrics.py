@@ -293,7 +293,8 @@ def area_errors(area_true: ArrayLike, area_estimate: ArrayLike) -> NDArray[np.fl
     a = _vector("area_true", area_true)
     e = _vector("area_estimate", area_estimate)
     _same_length(area_true=a, area_estimate=e)
-    return np.abs(a - e)
+    out: NDArray[np.float64] = np.abs(a - e)
+    return out
 
 
 @dataclass(frozen=True)
