@@ -184,14 +184,14 @@ def integrate_scan(cells, logodds, truth, infl, infl_near, frontier, disc, disc_
         hit = hits[k]
         if not hit and not clear_on_no_return:
             continue
-        rng = ranges[k] if hit else max_range_cells
+        # the end point lies in the cell with entry <= rng < exit; the tiny bias puts an end
+        # point exactly on a cell face (a noise-free hit) into the obstacle cell behind it
+        rng = (ranges[k] if hit else max_range_cells) + 1e-6
         a = yaw + offsets[k]
         dx = math.cos(a)
         dy = math.sin(a)
         c = int(math.floor(u0))
         r = int(math.floor(v0))
-        end_c = int(math.floor(u0 + dx * rng))
-        end_r = int(math.floor(v0 + dy * rng))
         pr = pass_range[k]
         step_c = 1 if dx > 0 else -1
         step_r = 1 if dy > 0 else -1
@@ -213,8 +213,8 @@ def integrate_scan(cells, logodds, truth, infl, infl_near, frontier, disc, disc_
         while True:
             if r < 0 or r >= rows or c < 0 or c >= cols:
                 break
-            at_end = (r == end_r and c == end_c) or t >= rng
-            if at_end:
+            t_exit = t_c if t_c < t_r else t_r
+            if rng < t_exit:
                 if hit:
                     lo = min(logodds[r, c] + lo_occ, lo_max)
                     logodds[r, c] = lo

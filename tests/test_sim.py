@@ -1,0 +1,333 @@
+"""Simulator building blocks: configuration, lidar, frontiers, planning, strategies, baseline norm."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from mapcomplete.errors import ConfigError, GridError, NoPathError, RegistryError, SimulationError
+from mapcomplete.grid import Cell, OccupancyGrid
+from mapcomplete.sim import (
+    STRATEGIES,
+    BaselineConfig,
+    BaselineTracker,
+    LidarConfig,
+    MotionConfig,
+    SimConfig,
+    distance_field,
+    extract_path,
+    find_frontiers,
+    frontier_mask,
+    make_strategy,
+    map_difference_norm,
+    traversable_mask,
+)
+from mapcomplete.sim import _kernels as K
+
+U, F, O = int(Cell.UNKNOWN), int(Cell.FREE), int(Cell.OCCUPIED)
+
+
+# --------------------------------------------------------------------- config
+def test_config_round_trips_through_plain_dicts() -> None:
+    cfg = SimConfig(lidar=LidarConfig(n_beams=720, max_range_m=12.0), max_time_s=3600.0)
+    d = cfg.to_dict()
+    assert d["lidar"]["n_beams"] == 720 and d["motion"]["max_speed_m_s"] == 0.5
+    assert SimConfig.from_dict(d) == cfg
+    assert SimConfig.from_dict({}) == SimConfig()
+    assert SimConfig.from_dict({"motion": {"robot_radius_m": 0.3}}).motion.robot_radius_m == 0.3
+
+
+def test_config_defaults_follow_the_reference() -> None:
+    cfg = SimConfig()
+    assert cfg.motion.robot_radius_m == 0.2 and cfg.motion.max_speed_m_s == 0.5
+    assert cfg.lidar.fov_rad == pytest.approx(2 * math.pi) and 360 <= cfg.lidar.n_beams <= 800
+    assert 10.0 <= cfg.lidar.max_range_m <= 15.0
+    assert cfg.frontiers.min_size_m == 0.6
+    assert cfg.baseline.window_s == 600.0
+
+
+@pytest.mark.parametrize(
+    ("data", "needle"),
+    [
+        ({"lidar": {"n_beams": 0}}, "LidarConfig.n_beams"),
+        ({"lidar": {"beams": 10}}, "unknown key 'beams'"),
+        ({"motoin": {}}, "unknown key 'motoin'"),
+        ({"motion": {"max_speed_m_s": -1.0}}, "MotionConfig.max_speed_m_s"),
+        ({"baseline": {"norm": "l3"}}, "BaselineConfig.norm"),
+        ({"baseline": {"window_s": 100.0, "check_every_s": 30.0}}, "multiple"),
+        ({"max_time_s": float("nan")}, "max_time_s"),
+        ({"lidar": 3}, "expected a mapping"),
+    ],
+)
+def test_config_rejects_bad_values_naming_them(data: dict, needle: str) -> None:
+    with pytest.raises(ConfigError, match=needle):
+        SimConfig.from_dict(data)
+
+
+# ---------------------------------------------------------------------- lidar
+def test_beams_stop_at_the_first_obstacle_with_exact_ranges() -> None:
+    truth = np.full((10, 10), F, np.uint8)
+    truth[:, 9] = O  # wall at column 9
+    truth[0, :] = O  # wall at row 0
+    offsets = np.array([0.0, -math.pi / 2, math.pi, math.pi / 2])
+    ranges, hits = np.empty(4), np.empty(4, np.bool_)
+    # robot at the centre of cell (5, 2): u = 2.5, v = 5.5 (cell units)
+    K.cast_beams(truth, 2.5, 5.5, 0.0, offsets, 100.0, np.zeros(4, np.bool_), ranges, hits)
+    assert hits.tolist() == [True, True, False, False]
+    assert ranges[0] == pytest.approx(6.5)  # from u=2.5 to the face u=9
+    assert ranges[1] == pytest.approx(4.5)  # from v=5.5 down to the face v=1
+    assert ranges[2] == 100.0  # left edge of the grid: no return, reported at max range
+    # a pass-through beam ignores the first wall and reports the next one
+    truth[:, 6] = O
+    K.cast_beams(truth, 2.5, 5.5, 0.0, offsets[:1], 100.0, np.array([True]), ranges[:1], hits[:1])
+    assert ranges[0] == pytest.approx(6.5)
+
+
+def test_one_scan_maps_a_closed_room_exactly_without_noise() -> None:
+    truth = np.full((12, 12), O, np.uint8)
+    truth[1:11, 1:11] = F
+    cells = np.zeros_like(truth)
+    logodds = np.zeros(truth.shape, np.float32)
+    infl = np.zeros(truth.shape, np.int32)
+    infl2 = np.zeros(truth.shape, np.int32)
+    front = np.zeros(truth.shape, np.bool_)
+    stats = np.zeros(K.N_STATS, np.int64)
+    stats[K.ST_R0], stats[K.ST_C0] = 12, 12
+    n = 720
+    offsets = np.arange(n) * (2 * math.pi / n)
+    ranges, hits = np.empty(n), np.empty(n, np.bool_)
+    K.cast_beams(truth, 6.5, 6.5, 0.0, offsets, 50.0, np.zeros(n, np.bool_), ranges, hits)
+    disc = np.zeros((1, 2), np.int64)
+    K.integrate_scan(cells, logodds, truth, infl, infl2, front, disc, disc, stats, 6.5, 6.5, 0.0, offsets,
+                     ranges, hits, np.ones(n, np.bool_), np.full(n, -1.0), 50.0, True, -0.4, 0.85, -2.0, 3.5,
+                     0.0)
+    corners = np.zeros(truth.shape, bool)
+    corners[[0, 0, -1, -1], [0, -1, 0, -1]] = True
+    # every cell but the four corners is mapped exactly (a 45-degree beam may graze a corner)
+    assert np.array_equal(cells[~corners], truth[~corners])
+    assert set(cells[corners].tolist()) <= {U, O}
+    n_corners = int((cells[corners] == O).sum())
+    assert stats[K.ST_KNOWN_TRUTH_FREE] == 100 and stats[K.ST_KNOWN] == 140 + n_corners
+    assert not front.any()  # a closed, fully seen room has no frontier
+    assert int(infl.sum()) == 40 + n_corners  # radius 0: each occupied cell counts itself once
+
+
+# ------------------------------------------------------------------ frontiers
+def test_find_frontiers_on_a_literal_map() -> None:
+    cells = np.array(
+        [
+            [F, F, F, U, U],
+            [F, F, F, U, U],
+            [O, O, F, F, F],
+            [F, U, O, O, O],
+        ],
+        np.uint8,
+    )
+    mask = frontier_mask(cells)
+    expected = np.array(
+        [
+            [0, 0, 1, 0, 0],
+            [0, 0, 1, 0, 0],
+            [0, 0, 0, 1, 1],
+            [1, 0, 0, 0, 0],
+        ],
+        bool,
+    )
+    assert np.array_equal(mask, expected)
+    fr = find_frontiers(cells, resolution_m=0.5, min_size_m=0.0)
+    groups = sorted(sorted(map(tuple, f.cells.tolist())) for f in fr)
+    # (0,2),(1,2),(2,3),(2,4) are 8-connected: one frontier; (3,0) is alone
+    assert groups == [[(0, 2), (1, 2), (2, 3), (2, 4)], [(3, 0)]]
+    big = next(f for f in fr if f.n_cells == 4)
+    assert big.size_m == 2.0
+    assert big.goal in {(1, 2), (2, 3)}  # the cells nearest the centroid (1.25, 2.75)
+    # minimum size 0.6 m at 0.5 m/cell drops the single cell (0.5 m)
+    assert [f.n_cells for f in find_frontiers(cells, resolution_m=0.5, min_size_m=0.6)] == [4]
+
+
+def test_find_frontiers_edge_cases() -> None:
+    assert find_frontiers(np.full((3, 3), F, np.uint8), resolution_m=0.1) == []
+    assert find_frontiers(np.zeros((3, 3), np.uint8), resolution_m=0.1) == []
+    grid = OccupancyGrid(np.array([[F, U]], np.uint8), 0.05)
+    assert len(find_frontiers(grid, resolution_m=0.05, min_size_m=0.0)) == 1
+    with pytest.raises(GridError):
+        find_frontiers(np.array([[5]], np.uint8), resolution_m=0.1)
+    with pytest.raises(GridError, match="resolution_m"):
+        find_frontiers(np.zeros((2, 2), np.uint8), resolution_m=0.0)
+    with pytest.raises(GridError, match="min_size_m"):
+        find_frontiers(np.zeros((2, 2), np.uint8), resolution_m=0.1, min_size_m=-1)
+
+
+@settings(max_examples=60, deadline=None)
+@given(arrays(np.uint8, st.tuples(st.integers(1, 14), st.integers(1, 14)), elements=st.sampled_from([U, F, O])))
+def test_every_frontier_cell_is_free_and_next_to_unknown(cells: np.ndarray) -> None:
+    fr = find_frontiers(cells, resolution_m=0.1, min_size_m=0.0)
+    rows, cols = cells.shape
+    seen: set[tuple[int, int]] = set()
+    for f in fr:
+        assert tuple(f.goal) in set(map(tuple, f.cells.tolist()))
+        for r, c in f.cells.tolist():
+            assert cells[r, c] == F
+            nbrs = [(r + dr, c + dc) for dr, dc in ((1, 0), (-1, 0), (0, 1), (0, -1))]
+            assert any(0 <= a < rows and 0 <= b < cols and cells[a, b] == U for a, b in nbrs)
+            assert (r, c) not in seen
+            seen.add((r, c))
+    # and every such cell belongs to some frontier when there is no minimum size
+    padded = np.pad(cells, 1, constant_values=O)
+    unk4 = np.zeros_like(cells, bool)
+    for dr, dc in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+        unk4 |= padded[1 + dr : 1 + dr + rows, 1 + dc : 1 + dc + cols] == U
+    assert seen == set(map(tuple, np.argwhere((cells == F) & unk4).tolist()))
+
+
+# ------------------------------------------------------------------- planning
+def test_distance_field_and_path_on_a_literal_grid() -> None:
+    trav = np.array(
+        [
+            [1, 1, 1, 1],
+            [0, 0, 0, 1],
+            [1, 1, 1, 1],
+        ],
+        bool,
+    )
+    field = distance_field(trav, (0, 0), resolution_m=0.5)
+    # no corner cutting: (0,2) -> (1,3) and (1,3) -> (2,2) are not allowed, (1,2) is blocked
+    assert field[0, 3] == pytest.approx(1.5)
+    assert field[1, 3] == pytest.approx(2.0)
+    assert field[2, 3] == pytest.approx(2.5)
+    assert field[2, 2] == pytest.approx(3.0)
+    assert field[2, 0] == pytest.approx(4.0)
+    assert np.isinf(field[1, 0])
+    path = extract_path(field, (2, 0))
+    assert path[0].tolist() == [0, 0] and path[-1].tolist() == [2, 0]
+    steps = np.abs(np.diff(path, axis=0))
+    assert steps.max() <= 1 and (steps.sum(axis=1) >= 1).all()
+    assert all(trav[r, c] for r, c in path.tolist())
+    assert distance_field(np.ones((2, 2), bool), (0, 0))[1, 1] == pytest.approx(math.sqrt(2))
+
+
+def test_no_path_raises_and_never_returns_a_partial_path() -> None:
+    trav = np.array([[1, 0, 1]], bool)
+    field = distance_field(trav, (0, 0))
+    with pytest.raises(NoPathError, match=r"\(0, 2\)"):
+        extract_path(field, (0, 2))
+    with pytest.raises(SimulationError, match="outside"):
+        extract_path(field, (5, 5))
+    with pytest.raises(SimulationError, match="bool"):
+        distance_field(np.ones((2, 2), int), (0, 0))
+    with pytest.raises(SimulationError, match="start_rc"):
+        distance_field(np.ones((2, 2), bool), (2, 0))
+
+
+def test_traversable_mask_keeps_the_robot_clear_of_obstacles() -> None:
+    cells = np.full((1, 7), F, np.uint8)
+    cells[0, 0] = O
+    cells[0, 6] = U
+    trav = traversable_mask(cells, resolution_m=0.1, robot_radius_m=0.2)
+    assert trav.tolist() == [[False, False, False, True, True, True, False]]
+
+
+# ----------------------------------------------------------------- strategies
+def test_strategy_registry_and_errors() -> None:
+    assert {"nearest", "utility", "saliency"} <= set(STRATEGIES.names())
+    with pytest.raises(RegistryError, match="valid names"):
+        make_strategy("closest")
+    with pytest.raises(ConfigError, match="bad options"):
+        make_strategy("nearest", {"speed": 1})
+    with pytest.raises(ConfigError, match="score_fn"):
+        make_strategy("saliency", {"score_fn": 3})
+
+
+def test_nearest_and_utility_choices() -> None:
+    from mapcomplete.grid import Pose2D
+    from mapcomplete.sim.explorer import Observation
+    from mapcomplete.sim.frontiers import Frontier
+
+    cells = np.zeros((20, 20), np.uint8)
+    cells[:, :10] = F  # left half known and free, right half unknown
+    grid = OccupancyGrid(cells, 0.1)
+    near = Frontier(cells=np.array([[0, 9], [1, 9]]), goal=(0, 9), size_m=0.2)
+    far = Frontier(cells=np.array([[10, 9], [11, 9]]), goal=(10, 9), size_m=0.2)
+    obs = Observation(grid=grid, pose=Pose2D(), time_s=0.0, distance_m=0.0, frontiers=[near, far],
+                      area_fraction=0.5)
+    nearest = make_strategy("nearest")
+    nearest.reset(np.random.default_rng(0))
+    assert nearest.select([near, far], np.array([3.0, 1.0]), obs) == 1
+    # utility: the same gain (unknown area around the goal) => the closer one; the far frontier
+    # sits mid-edge with twice the unknown area around it
+    util = make_strategy("utility", {"gain_radius_m": 0.5, "distance_offset_m": 1.0})
+    util.reset(np.random.default_rng(0))
+    assert util.select([near, far], np.array([1.0, 1.5]), obs) == 1
+    assert util.select([near, far], np.array([1.0, 10.0]), obs) == 0
+
+
+def test_saliency_strategy_weights_distance_by_score_and_caches_queries() -> None:
+    from mapcomplete.grid import Pose2D
+    from mapcomplete.sim.explorer import Observation
+    from mapcomplete.sim.frontiers import Frontier
+
+    grid = OccupancyGrid(np.full((4, 4), F, np.uint8), 0.1)
+    calls: list[float] = []
+
+    def score_fn(g: OccupancyGrid) -> np.ndarray:
+        calls.append(1.0)
+        s = np.zeros(g.shape, np.float32)
+        s[3, 3] = 1.0
+        return s
+
+    a = Frontier(cells=np.array([[0, 0]]), goal=(0, 0), size_m=0.1)
+    b = Frontier(cells=np.array([[3, 3]]), goal=(3, 3), size_m=0.1)
+    strat = make_strategy("saliency", {"score_fn": score_fn, "query_every_s": 30.0, "weight": 4.0})
+    strat.reset(np.random.default_rng(0))
+    for t in (0.0, 10.0, 29.0):
+        obs = Observation(grid=grid, pose=Pose2D(), time_s=t, distance_m=0.0, frontiers=[a, b], area_fraction=1)
+        # b is 4 m away but fully salient: 4 / (1 + 4) = 0.8 < 1.0
+        assert strat.select([a, b], np.array([1.0, 4.0]), obs) == 1
+    assert len(calls) == 1
+    obs = Observation(grid=grid, pose=Pose2D(), time_s=30.0, distance_m=0.0, frontiers=[a, b], area_fraction=1)
+    assert strat.select([a, b], np.array([1.0, 6.0]), obs) == 0  # 6 / 5 = 1.2 > 1.0
+    assert len(calls) == 2
+
+    bad = make_strategy("saliency", {"score_fn": lambda g: np.full(g.shape, 2.0, np.float32)})
+    bad.reset(np.random.default_rng(0))
+    with pytest.raises(SimulationError, match=r"\[0, 1\]"):
+        bad.select([a], np.array([1.0]), obs)
+
+
+# ------------------------------------------------------------------- baseline
+def test_map_difference_norm_literals() -> None:
+    a = np.array([[U, F, O, F]], np.uint8)
+    b = np.array([[F, F, F, U]], np.uint8)
+    # differences: 0.5 (U/F), 0, 1 (O/F), 0.5 (F/U) => L2 = sqrt(0.25 + 1 + 0.25), L1 = 2
+    assert map_difference_norm(a, b, resolution_m=0.1) == pytest.approx(0.1 * math.sqrt(1.5))
+    assert map_difference_norm(a, b, resolution_m=0.1, norm="l1") == pytest.approx(0.01 * 2.0)
+    assert map_difference_norm(a, a, resolution_m=0.1) == 0.0
+    with pytest.raises(SimulationError, match="shapes"):
+        map_difference_norm(a, b[:, :2], resolution_m=0.1)
+
+
+def test_baseline_fires_a_window_after_the_map_stops_changing() -> None:
+    cfg = BaselineConfig(window_s=60.0, check_every_s=30.0, norm="l1", threshold=0.5)
+    tr = BaselineTracker(cfg, resolution_m=1.0)
+    maps = [np.zeros((1, 4), np.uint8) for _ in range(4)]
+    maps[1][0, 0] = F
+    maps[2][0, :2] = F
+    maps[3][0, :2] = F  # no change from 60 s to 90 s, but 30 s -> 90 s differs by one cell (0.5)
+    fired = [tr.record(30.0 * i, m) for i, m in enumerate(maps)]
+    assert fired == [False, False, False, False]
+    assert [round(v, 3) for _, v in tr.norms] == [1.0, 0.5]
+    # idle from here on: the map at 120 s equals the one at 60 s => fires at 120 s
+    assert tr.finish_idle(90.0, maps[3]) == 120.0
+    assert tr.fired_s == 120.0
+
+
+def test_motion_config_checks() -> None:
+    with pytest.raises(ConfigError, match="robot_radius_m"):
+        MotionConfig(robot_radius_m=0.0)
+    with pytest.raises(ConfigError, match="recovery_s"):
+        MotionConfig(recovery_s=-1.0)

@@ -1,0 +1,219 @@
+"""Whole simulated explorations: determinism, coverage, map quality, monotonicity, files, CLI."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mapcomplete.cli.main import main
+from mapcomplete.envs import Environment, save_environment
+from mapcomplete.errors import SimulationError
+from mapcomplete.grid import Cell, OccupancyGrid, Pose2D
+from mapcomplete.sim import (
+    ExplorationSim,
+    LidarConfig,
+    SimConfig,
+    Snapshot,
+    load_run,
+    run_exploration,
+    save_run,
+)
+
+U, F, O = int(Cell.UNKNOWN), int(Cell.FREE), int(Cell.OCCUPIED)
+
+
+def three_rooms() -> Environment:
+    """An 8 m x 5 m building at 0.1 m: a room on the left, two on the right, 1 m doors."""
+    cells = np.full((54, 84), U, np.uint8)
+    cells[2:52, 2:82] = O
+    cells[3:51, 3:81] = F
+    cells[3:51, 40] = O  # left | right
+    cells[10:20, 40] = F  # door
+    cells[27, 41:81] = O  # right room split in two
+    cells[27, 60:70] = F  # door
+    grid = OccupancyGrid(cells, 0.1, Pose2D(-2.0, 1.0, 0.0))
+    return Environment(name="three_rooms", grid=grid, start=Pose2D(-2.0 + 1.0, 1.0 + 1.0, 0.3))
+
+
+def config(**kw: float) -> SimConfig:
+    return SimConfig(lidar=LidarConfig(n_beams=180, max_range_m=8.0), max_time_s=kw.get("max_time_s", 1800.0))
+
+
+@pytest.fixture(scope="module")
+def env() -> Environment:
+    return three_rooms()
+
+
+@pytest.fixture(scope="module")
+def run7(env: Environment):  # noqa: ANN201
+    return run_exploration(env, config(), seed=7, snapshot_every_s=20.0)
+
+
+def test_same_seed_same_run_and_different_seeds_differ(env: Environment, run7) -> None:  # noqa: ANN001
+    again = run_exploration(env, config(), seed=7, snapshot_every_s=20.0)
+    assert np.array_equal(again.trajectory, run7.trajectory)
+    assert len(again.snapshots) == len(run7.snapshots)
+    assert all(a.grid == b.grid and a.time_s == b.time_s for a, b in zip(again.snapshots, run7.snapshots))
+    other = run_exploration(env, config(), seed=8, snapshot_every_s=20.0)
+    n = min(len(other.trajectory), len(run7.trajectory))
+    assert not np.array_equal(other.trajectory[:n], run7.trajectory[:n])
+    assert run7.summary["seed"] == 7 and other.summary["seed"] == 8
+
+
+def test_small_environment_is_fully_explored_at_T_frontiers(env: Environment, run7) -> None:  # noqa: ANN001
+    s = run7.summary
+    assert s["end_reason"] == "no_frontiers"
+    assert s["T_frontiers_s"] == s["sim_time_s"] == run7.snapshots[-1].time_s
+    assert s["final_area_fraction"] >= 0.99
+    assert run7.snapshots[-1].area_fraction == s["final_area_fraction"]
+    # area_fraction is the known share of the ground-truth free cells
+    last = run7.snapshots[-1].grid.cells
+    truth = env.free_mask
+    assert s["final_area_fraction"] == pytest.approx((last[truth] != U).sum() / truth.sum())
+    # the robot needs time to drive through two doors; a 40 m2 flat takes minutes, not seconds
+    assert 30.0 < s["sim_time_s"] < 900.0
+    assert s["distance_m"] > 5.0
+    # the baseline fires a window after the map stopped changing, on the 30 s grid
+    assert s["T_baseline_s"] >= s["T_frontiers_s"] and s["T_baseline_s"] % 30.0 == 0.0
+    assert s["T_baseline_s"] <= s["T_frontiers_s"] + 600.0 + 30.0
+    for key in ("wall_time_s", "snapshots", "config", "baseline", "distance_m"):
+        assert key in s
+
+
+def test_mapped_cells_agree_with_the_ground_truth(env: Environment, run7) -> None:  # noqa: ANN001
+    cells = run7.snapshots[-1].grid.cells
+    truth = env.grid.cells
+    mapped_free = cells == F
+    # free where the truth is free, up to noise at wall faces
+    assert (truth[mapped_free] == F).mean() > 0.98
+    assert ((cells == F) & (truth == F)).sum() / (truth == F).sum() > 0.95
+    # every mapped obstacle lies on or next to a true obstacle (noise blurs walls by a cell)
+    occ = np.argwhere(cells == O)
+    near = np.zeros(truth.shape, bool)
+    pad = np.pad(truth == O, 1)
+    for dr in (-1, 0, 1):
+        for dc in (-1, 0, 1):
+            near |= pad[1 + dr : 1 + dr + truth.shape[0], 1 + dc : 1 + dc + truth.shape[1]]
+    assert near[occ[:, 0], occ[:, 1]].mean() > 0.99
+
+
+def test_time_distance_and_known_area_never_decrease(env: Environment) -> None:
+    sim = ExplorationSim(env, config())
+    obs = sim.reset(seed=3)
+    assert obs.time_s == 0.0 and obs.distance_m == 0.0 and obs.grid.shape == env.grid.shape
+    assert obs.grid.origin == env.grid.origin and 0.0 < obs.area_fraction < 1.0
+    prev = obs
+    known = int(obs.grid.known_mask.sum())
+    for _ in range(400):
+        obs, terminated, truncated, info = sim.step()
+        assert obs.time_s > prev.time_s
+        assert obs.distance_m >= prev.distance_m
+        assert obs.area_fraction >= prev.area_fraction
+        k = int(obs.grid.known_mask.sum())
+        assert k >= known
+        known, prev = k, obs
+        assert {"goal_rc", "scans"} <= set(info)
+        if terminated or truncated:
+            break
+    assert terminated and not truncated
+
+
+def test_truncated_at_the_time_budget(env: Environment) -> None:
+    sim = ExplorationSim(env, config(max_time_s=15.0))
+    sim.reset(seed=1)
+    truncated = terminated = False
+    while not (terminated or truncated):
+        _, terminated, truncated, _ = sim.step()
+    assert truncated and not terminated and sim.time_s >= 15.0
+    run = run_exploration(env, config(max_time_s=15.0), seed=1, snapshot_every_s=10.0)
+    assert run.summary["end_reason"] == "time_budget" and run.summary["T_frontiers_s"] is None
+
+
+def test_observer_sees_every_snapshot_and_can_stop_the_run(env: Environment) -> None:
+    seen: list[Snapshot] = []
+
+    def observer(s: Snapshot) -> bool:
+        seen.append(s)
+        return s.time_s >= 20.0
+
+    run = run_exploration(env, config(), seed=2, snapshot_every_s=10.0, observer=observer)
+    assert run.summary["end_reason"] == "observer"
+    assert [s.time_s for s in seen] == [s.time_s for s in run.snapshots]
+    assert seen[0].time_s == 0.0 and 20.0 <= seen[-1].time_s < 30.0
+    times = run.times_s
+    assert np.all(np.diff(times) > 0)
+    assert run.summary["T_frontiers_s"] is None
+
+
+def test_saliency_and_utility_strategies_explore(env: Environment) -> None:
+    calls: list[float] = []
+
+    def score_fn(grid: OccupancyGrid) -> np.ndarray:
+        calls.append(1.0)
+        s = np.zeros(grid.shape, np.float32)
+        s[:, grid.width // 2 :] = 1.0  # prefer the right half
+        return s
+
+    run = run_exploration(env, config(), seed=4, snapshot_every_s=60.0, strategy="saliency",
+                          strategy_kwargs={"score_fn": score_fn, "query_every_s": 30.0})
+    assert run.summary["final_area_fraction"] >= 0.99
+    assert 1 <= len(calls) <= run.summary["sim_time_s"] / 30.0 + 1
+    assert "score_fn" not in run.summary["strategy_kwargs"]
+    util = run_exploration(env, config(), seed=4, snapshot_every_s=60.0, strategy="utility")
+    assert util.summary["final_area_fraction"] >= 0.99 and util.summary["strategy"] == "utility"
+
+
+def test_errors_at_the_public_edge(env: Environment) -> None:
+    sim = ExplorationSim(env, config())
+    with pytest.raises(SimulationError, match="reset"):
+        sim.step()
+    with pytest.raises(SimulationError, match="Environment"):
+        ExplorationSim("env.yaml", config())  # type: ignore[arg-type]
+    with pytest.raises(SimulationError, match="snapshot_every_s"):
+        run_exploration(env, config(), seed=1, snapshot_every_s=0.0)
+    with pytest.raises(SimulationError, match="seed"):
+        run_exploration(env, config(), seed=-1)
+    bad = Environment(name="bad", grid=env.grid, start=Pose2D(-1.95, 1.05, 0.0))  # on the outer wall
+    with pytest.raises(SimulationError, match="not on a free cell"):
+        ExplorationSim(bad)
+
+
+def test_save_and_load_run_round_trip(env: Environment, run7, tmp_path: Path) -> None:  # noqa: ANN001
+    out = save_run(run7, tmp_path / "run", env=env)
+    with np.load(out / "snapshots.npz") as z:
+        assert z["cells"].shape[0] == len(run7.snapshots)
+        assert tuple(z["cells"].shape[1:]) == (50, 80)  # cropped to the building's known extent
+    back = load_run(out)
+    assert all(a.grid == b.grid and a.pose == b.pose for a, b in zip(back.snapshots, run7.snapshots))
+    assert np.array_equal(back.trajectory, run7.trajectory)
+    assert back.summary["T_baseline_s"] == run7.summary["T_baseline_s"]
+    with pytest.raises(SimulationError, match="summary"):
+        load_run(tmp_path / "nothing")
+
+
+def test_cli_simulate_end_to_end_with_render(env: Environment, tmp_path: Path,
+                                             capsys: pytest.CaptureFixture[str]) -> None:
+    yaml_path = save_environment(env, tmp_path / "envs")
+    cfg = tmp_path / "sim.json"
+    cfg.write_text(json.dumps({"lidar": {"n_beams": 180, "max_range_m": 8.0}}))
+    out = tmp_path / "run"
+    rc = main(["simulate", str(yaml_path), "--seed", "5", "--out", str(out), "--snapshot-every", "30",
+               "--config", str(cfg), "--render", "--json"])
+    assert rc == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["seed"] == 5 and report["final_area_fraction"] >= 0.99
+    for name in ("snapshots.npz", "summary.json", "run_strip.png", "run.gif"):
+        assert (out / name).stat().st_size > 0
+    from PIL import Image
+
+    with Image.open(out / "run.gif") as gif:
+        assert gif.n_frames == report["snapshots"]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["config"]["lidar"]["n_beams"] == 180
+    # user errors: one error line, exit 2
+    assert main(["simulate", str(tmp_path / "missing.yaml"), "--seed", "1", "--out", str(out)]) == 2
+    assert main(["simulate", str(yaml_path), "--seed", "1", "--out", str(out), "--strategy", "bogus"]) == 2
+    assert "valid names" in capsys.readouterr().err
