@@ -1,0 +1,185 @@
+"""Generated environments: properties over many seeds and every family, determinism, CLI."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy import ndimage as ndi
+
+from mapcomplete.cli.main import main
+from mapcomplete.envs import (
+    FAMILIES,
+    SIZES,
+    builtin_environment,
+    generate_environment,
+    generate_environments,
+    load_environment,
+    save_environment,
+)
+from mapcomplete.envs.environment import Environment
+from mapcomplete.envs.reachability import disc_dilate, disc_erode, disc_structure
+from mapcomplete.errors import ConfigError, RegistryError
+from mapcomplete.grid import Cell
+
+FOUR = np.array([[0, 1, 0], [1, 1, 1], [0, 1, 0]], bool)
+RES = 0.1
+SEEDS = range(6)
+
+
+def check_environment(env: Environment) -> None:
+    """The map convention, checked with scipy's own morphology (independent of the generator's)."""
+    grid = env.grid
+    res = grid.resolution_m
+    free = grid.mask(Cell.FREE)
+    radius = env.metadata["robot_radius_m"] / res
+    disc = disc_structure(radius)
+    # no FREE cell on the border
+    assert not free[0].any() and not free[-1].any() and not free[:, 0].any() and not free[:, -1].any()
+    # one connected region for the robot's radius, covering the start, sweeping every FREE cell
+    centres = ndi.binary_erosion(free, disc, border_value=0)
+    labels, _ = ndi.label(centres, structure=FOUR)
+    r, c = (int(v) for v in grid.world_to_cell(env.start.x, env.start.y))
+    assert labels[r, c] > 0, "the start is no valid robot centre"
+    main_component = labels == labels[r, c]
+    swept = ndi.binary_dilation(main_component, disc)
+    assert not (free & ~swept).any(), "some FREE cell is not swept from the start"
+    # metadata area == map area
+    assert env.metadata["free_area_m2"] == pytest.approx(grid.count(Cell.FREE) * res * res, rel=1e-12)
+    # every door passable: the robot stands in it (within one cell of its centre), from the start
+    for x, y, _ux, _uy, width in env.metadata["doors"]:
+        assert 0.7 - 1e-9 <= width <= 1.5 + 1e-9
+        dr, dc = (int(v) for v in grid.world_to_cell(x, y))
+        assert main_component[dr - 1 : dr + 2, dc - 1 : dc + 2].any(), f"door at ({x:.2f}, {y:.2f}) blocked"
+    # the start keeps clearance
+    sr = int(np.ceil(radius))
+    assert free[r - sr : r + sr + 1, c - sr : c + sr + 1][disc_structure(radius)].all()
+
+
+@pytest.mark.parametrize("family", FAMILIES.names())
+@pytest.mark.parametrize("size", ["small", "medium"])
+def test_properties_every_family(family: str, size: str) -> None:
+    for seed in SEEDS:
+        env = generate_environment(family=family, size=size, rng=np.random.default_rng(seed), resolution_m=RES)
+        check_environment(env)
+        spec = SIZES[size]
+        assert env.metadata["family"] == family and env.metadata["size"] == size
+        assert spec.min_area_m2 <= env.free_area_m2 <= spec.max_area_m2
+        assert spec.min_rooms <= env.metadata["n_rooms"] <= spec.max_rooms
+        if size == "small":
+            assert env.free_area_m2 < 100.0 and env.metadata["n_rooms"] < 10
+
+
+def test_large_institutional_has_over_100_rooms_and_10000_m2() -> None:
+    env = generate_environment(family="institutional", size="large", rng=np.random.default_rng(1),
+                               resolution_m=0.2)
+    check_environment(env)
+    assert env.free_area_m2 > 10_000.0
+    assert env.metadata["n_rooms"] > 100
+
+
+def test_corridor_loop_and_several_doors_exist() -> None:
+    env = generate_environment(family="institutional", size="medium", rng=np.random.default_rng(0),
+                               resolution_m=RES)
+    free = env.grid.mask(Cell.FREE)
+    # a loop: the free space has a hole that is not the outside (a block of rooms or a courtyard)
+    filled = ndi.binary_fill_holes(free)
+    assert (filled & ~free).sum() > 0
+    assert env.metadata["n_doors"] > env.metadata["n_rooms"]
+
+
+def test_clutter_option_changes_only_furniture() -> None:
+    a = generate_environment(family="office", size="small", rng=np.random.default_rng(3), resolution_m=RES)
+    b = generate_environment(family="office", size="small", rng=np.random.default_rng(3), resolution_m=RES,
+                             clutter=False)
+    assert a.grid.shape == b.grid.shape
+    assert b.grid.count(Cell.OCCUPIED) < a.grid.count(Cell.OCCUPIED)
+    assert b.free_area_m2 > a.free_area_m2
+
+
+def test_disc_morphology_matches_scipy() -> None:
+    rng = np.random.default_rng(0)
+    mask = ndi.binary_opening(rng.random((40, 50)) > 0.25)
+    for radius in (1.0, 2.0, 2.5, 4.0):
+        s = disc_structure(radius)
+        assert np.array_equal(disc_erode(mask, radius), ndi.binary_erosion(mask, s, border_value=0))
+        assert np.array_equal(disc_dilate(mask, radius), ndi.binary_dilation(mask, s))
+    # written-out answer: a 5x5 free block eroded by a radius-1 disc leaves its 3x3 core
+    block = np.zeros((7, 7), bool)
+    block[1:6, 1:6] = True
+    expect = np.zeros((7, 7), bool)
+    expect[2:5, 2:5] = True
+    assert np.array_equal(disc_erode(block, 1.0), expect)
+
+
+def _digest(directory: Path) -> dict[str, str]:
+    return {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(directory.iterdir())}
+
+
+def test_determinism_same_seed_same_bytes(tmp_path: Path) -> None:
+    for sub, seed in (("a", 5), ("b", 5), ("c", 6)):
+        for env in generate_environments(3, seed=seed, size="small", resolution_m=RES):
+            save_environment(env, tmp_path / sub)
+    a, b, c = _digest(tmp_path / "a"), _digest(tmp_path / "b"), _digest(tmp_path / "c")
+    assert a == b
+    assert len(a) == 9
+    assert set(a.values()).isdisjoint(c.values())
+    meta = json.loads((tmp_path / "a" / "env_5_0001.json").read_text())
+    assert meta["seed"] == 5 and meta["index"] == 1 and meta["generator_version"] == "1"
+    for key in ("family", "size", "n_rooms", "free_area_m2", "bbox", "start", "robot_radius_m", "resolution_m",
+                "parameters"):
+        assert key in meta
+
+
+def test_saved_environment_round_trips(tmp_path: Path) -> None:
+    env = generate_environment(family="house", size="small", rng=np.random.default_rng(2), resolution_m=RES)
+    path = save_environment(env, tmp_path)
+    back = load_environment(path)
+    assert back.grid == env.grid
+    assert back.start == env.start
+    check_environment(back)
+
+
+def test_builtin_demo_is_a_medium_office() -> None:
+    env = builtin_environment()
+    assert env.metadata["family"] == "office"
+    assert 300.0 <= env.free_area_m2 <= 600.0
+    assert 10 <= env.metadata["n_rooms"] <= 20
+    assert env.grid == builtin_environment("demo").grid
+    with pytest.raises(ConfigError, match="valid names: demo"):
+        builtin_environment("nope")
+
+
+def test_bad_arguments_raise_clear_errors() -> None:
+    rng = np.random.default_rng(0)
+    with pytest.raises(RegistryError, match="valid names: hall, house, institutional, irregular, office"):
+        generate_environment(family="castle", size="small", rng=rng)
+    with pytest.raises(ConfigError, match="size"):
+        generate_environment(family="office", size="huge", rng=rng)
+    with pytest.raises(ConfigError, match="resolution_m"):
+        generate_environment(family="office", size="small", rng=rng, resolution_m=-1.0)
+    with pytest.raises(ConfigError, match="rng"):
+        generate_environment(family="office", size="small", rng=3)  # type: ignore[arg-type]
+    with pytest.raises(ConfigError, match="count"):
+        list(generate_environments(0, seed=1))
+
+
+def test_cli_generate_and_show(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "envs"
+    args = ["envs", "generate", "--count", "3", "--seed", "11", "--out", str(out), "--size", "small",
+            "--resolution", "0.1", "--json"]
+    assert main(args) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert len(report["environments"]) == 3
+    first = _digest(out)
+    assert main([*args[:7], str(tmp_path / "again"), *args[8:]]) == 0
+    assert _digest(tmp_path / "again") == first
+    png = tmp_path / "montage.png"
+    assert main(["envs", "show", str(out), "--out", str(png), "--max", "2", "--tile", "120"]) == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert main(["envs", "generate", "--count", "1", "--seed", "1", "--out", str(out), "--family", "x"]) == 2
+    assert "unknown environment family 'x'" in capsys.readouterr().err
+    assert main(["envs", "show", str(tmp_path / "missing"), "--out", str(png)]) == 2
