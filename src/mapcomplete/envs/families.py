@@ -385,7 +385,7 @@ def house(rng: np.random.Generator, size: str) -> tuple[Layout, dict[str, Any]]:
                         "rotation_rad": frame.yaw_rad}
     n_corr = min(_n_corridors(rng, area, 19.0, (1.2, 3.0)), 6)
     spec = WingSpec(length_m=0.0, n_corridors=n_corr, depth=(7.0, 10.0), room_w=(6.0, 10.0),
-                    corridor_w=(1.6, 2.4), deep_p=0.0, units=(3, 6), n_vertical=int(rng.integers(0, 3)) if n_corr > 1 else 0,
+                    corridor_w=(1.6, 2.4), deep_p=0.0, units=(3, 6), n_vertical=int(rng.integers(1, 3)) if n_corr > 1 else 0,
                     dead_end_p=0.5)
     spec.length_m = max(10.0, area / spec.width_estimate())
     plan = corridor_wing(rng, spec)

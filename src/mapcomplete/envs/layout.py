@@ -465,7 +465,11 @@ def furnish_rect(
                 return False
         return True
 
+    # opposite wall items always leave an aisle of at least 1 m between them
+    max_depth = max(0.15, (min(w, h) - 2 * wall_half_m - 1.0) / 2)
+
     def along_walls(n: int, length: tuple[float, float], depth: tuple[float, float]) -> None:
+        depth = (min(depth[0], max_depth), min(depth[1], max_depth))
         for _ in range(n):
             it = _wall_item(rng, rect, wall_half_m, length=length, depth=depth)
             if it is not None and free_of(it, 0.0):
