@@ -103,7 +103,10 @@ def test_one_scan_maps_a_closed_room_exactly_without_noise() -> None:
     ranges, hits = np.empty(n), np.empty(n, np.bool_)
     K.cast_beams(truth, 6.5, 6.5, 0.0, offsets, 50.0, np.zeros(n, np.bool_), ranges, hits)
     disc = np.zeros((1, 2), np.int64)
-    K.integrate_scan(cells, logodds, truth, infl, infl2, front, disc, disc, stats, 6.5, 6.5, 0.0, offsets,
+    blocks = np.zeros((3, 12, 12), np.int32)
+    blocks[:2] = 1
+    K.integrate_scan(cells, logodds, truth, infl, infl2, front, disc, disc, stats, blocks, 1, 6.5, 6.5, 0.0,
+                     offsets,
                      ranges, hits, np.ones(n, np.bool_), np.full(n, -1.0), 50.0, True, -0.4, 0.85, -2.0, 3.5,
                      0.0)
     corners = np.zeros(truth.shape, bool)
@@ -115,6 +118,8 @@ def test_one_scan_maps_a_closed_room_exactly_without_noise() -> None:
     assert stats[K.ST_KNOWN_TRUTH_FREE] == 100 and stats[K.ST_KNOWN] == 140 + n_corners
     assert not front.any()  # a closed, fully seen room has no frontier
     assert int(infl.sum()) == 40 + n_corners  # radius 0: each occupied cell counts itself once
+    # planner blocks of one cell: free cells are traversable (count 0), the rest block
+    assert np.array_equal(blocks[0] == 0, cells == F) and np.array_equal(blocks[2], (cells == F).astype(int))
 
 
 # ------------------------------------------------------------------ frontiers

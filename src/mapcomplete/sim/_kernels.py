@@ -125,21 +125,49 @@ def _refresh_frontier(cells, frontier, r, c):  # pragma: no cover
 
 
 @numba.njit(cache=True, nogil=True)
-def _stamp(infl, r, c, disc, delta):  # pragma: no cover
+def _stamp(cells, infl, r, c, disc, delta, bad, k):  # pragma: no cover
+    """Add ``delta`` (+-1) to ``infl`` over the disc around (r, c); keep the per-block count
+    ``bad`` of FREE cells with ``infl > 0`` in step."""
     rows, cols = infl.shape
-    for k in range(disc.shape[0]):
-        rr = r + disc[k, 0]
-        cc = c + disc[k, 1]
+    for i in range(disc.shape[0]):
+        rr = r + disc[i, 0]
+        cc = c + disc[i, 1]
         if 0 <= rr < rows and 0 <= cc < cols:
-            infl[rr, cc] += delta
+            old = infl[rr, cc]
+            infl[rr, cc] = old + delta
+            if cells[rr, cc] == FREE:
+                if old == 0 and delta > 0:
+                    bad[rr // k, cc // k] += 1
+                elif old + delta == 0 and delta < 0:
+                    bad[rr // k, cc // k] -= 1
 
 
 @numba.njit(cache=True, nogil=True)
-def _on_change(cells, truth, infl, infl_near, frontier, disc, disc_near, stats, r, c,
+def _on_change(cells, truth, infl, infl_near, frontier, disc, disc_near, stats, blocks, k, r, c,
                new):  # pragma: no cover
-    """Book-keeping when cell (r, c) changes state: counters, known box, inflation, frontiers."""
+    """Book-keeping when cell (r, c) changes state: counters, known box, inflation, planner
+    blocks, frontiers.
+
+    ``blocks[0]`` counts, per ``k x k`` block, the cells that are not FREE or lie within the
+    robot radius of an obstacle (a block is traversable at 0); ``blocks[1]`` the same with
+    the near disc (escape); ``blocks[2]`` counts FREE cells.
+    """
     old = cells[r, c]
+    br = r // k
+    bc = c // k
+    if old == FREE:
+        blocks[2, br, bc] -= 1
+        if infl[r, c] == 0:
+            blocks[0, br, bc] += 1
+        if infl_near[r, c] == 0:
+            blocks[1, br, bc] += 1
     cells[r, c] = new
+    if new == FREE:
+        blocks[2, br, bc] += 1
+        if infl[r, c] == 0:
+            blocks[0, br, bc] -= 1
+        if infl_near[r, c] == 0:
+            blocks[1, br, bc] -= 1
     stats[ST_CHANGED] += 1
     if old == UNKNOWN:
         stats[ST_KNOWN] += 1
@@ -154,17 +182,17 @@ def _on_change(cells, truth, infl, infl_near, frontier, disc, disc_near, stats, 
         if c + 1 > stats[ST_C1]:
             stats[ST_C1] = c + 1
     if new == OCCUPIED:
-        _stamp(infl, r, c, disc, 1)
-        _stamp(infl_near, r, c, disc_near, 1)
+        _stamp(cells, infl, r, c, disc, 1, blocks[0], k)
+        _stamp(cells, infl_near, r, c, disc_near, 1, blocks[1], k)
     elif old == OCCUPIED:
-        _stamp(infl, r, c, disc, -1)
-        _stamp(infl_near, r, c, disc_near, -1)
+        _stamp(cells, infl, r, c, disc, -1, blocks[0], k)
+        _stamp(cells, infl_near, r, c, disc_near, -1, blocks[1], k)
     _refresh_frontier(cells, frontier, r, c)
 
 
 @numba.njit(cache=True, nogil=True)
-def integrate_scan(cells, logodds, truth, infl, infl_near, frontier, disc, disc_near, stats, u0, v0, yaw,
-                   offsets, ranges,
+def integrate_scan(cells, logodds, truth, infl, infl_near, frontier, disc, disc_near, stats, blocks, bk,
+                   u0, v0, yaw, offsets, ranges,
                    hits, valid, pass_range, max_range_cells, clear_on_no_return, lo_free, lo_occ,
                    lo_min, lo_max, occ_thr):  # pragma: no cover
     """Log-odds update of every valid beam, measured from the (estimated) pose ``u0, v0, yaw``.
@@ -174,7 +202,9 @@ def integrate_scan(cells, logodds, truth, infl, infl_near, frontier, disc, disc_
     ``clear_on_no_return``. Cells within one cell of ``pass_range[k]`` (>= 0 for beams
     that went through glass) are left alone. Keeps ``cells``, the inflation counts
     ``infl`` / ``infl_near`` (OCCUPIED cells within the ``disc`` / ``disc_near``
-    offsets), the ``frontier`` mask and ``stats`` in step with the log-odds.
+    offsets), the planner ``blocks`` counts of ``bk x bk`` blocks (see ``_on_change``), the
+    ``frontier`` mask and
+    ``stats`` in step with the log-odds.
     """
     rows, cols = cells.shape
     stats[ST_CHANGED] = 0
@@ -220,14 +250,16 @@ def integrate_scan(cells, logodds, truth, infl, infl_near, frontier, disc, disc_
                     logodds[r, c] = lo
                     new = OCCUPIED if lo > occ_thr else FREE
                     if new != cells[r, c]:
-                        _on_change(cells, truth, infl, infl_near, frontier, disc, disc_near, stats, r, c, new)
+                        _on_change(cells, truth, infl, infl_near, frontier, disc, disc_near, stats, blocks, bk, r, c,
+                                   new)
                 break
             if not (pr >= 0.0 and abs(t - pr) <= 1.5):
                 lo = max(logodds[r, c] + lo_free, lo_min)
                 logodds[r, c] = lo
                 new = OCCUPIED if lo > occ_thr else FREE
                 if new != cells[r, c]:
-                    _on_change(cells, truth, infl, infl_near, frontier, disc, disc_near, stats, r, c, new)
+                    _on_change(cells, truth, infl, infl_near, frontier, disc, disc_near, stats, blocks, bk, r, c,
+                                   new)
             if t_c < t_r:
                 t = t_c
                 t_c += t_dc
@@ -497,3 +529,21 @@ def block_any(mask, k):  # pragma: no cover
             if mask[r, c]:
                 out[r // k, c // k] = True
     return out
+
+
+@numba.njit(cache=True, nogil=True)
+def frontier_distances(field, trav, rows, cols, starts, r0, c0, k):  # pragma: no cover
+    """Per frontier group: the smallest ``field`` value over its cells' traversable blocks
+    (inf if none) and the index (into ``rows``) of the cell that has it."""
+    g = starts.shape[0] - 1
+    dist = np.full(g, np.inf)
+    arg = np.empty(g, np.int64)
+    for i in range(g):
+        arg[i] = starts[i]
+        for j in range(starts[i], starts[i + 1]):
+            br = (rows[j] - r0) // k
+            bc = (cols[j] - c0) // k
+            if trav[br, bc] and field[br, bc] < dist[i]:
+                dist[i] = field[br, bc]
+                arg[i] = j
+    return dist, arg

@@ -220,6 +220,12 @@ class ExplorationSim:
         self._logodds = np.zeros(shape, np.float32)
         self._infl = np.zeros(shape, np.int32)
         self._infl_near = np.zeros(shape, np.int32)
+        k = self._k
+        nb = ((shape[0] + k - 1) // k, (shape[1] + k - 1) // k)
+        # per planner block: [0] cells blocking traversal, [1] cells blocking escape, [2] free cells;
+        # every cell starts unknown (blocking); missing cells of edge blocks block forever
+        self._blocks = np.zeros((3, nb[0], nb[1]), np.int32)
+        self._blocks[:2] = k * k
         self._front = np.zeros(shape, np.bool_)
         self._stats = np.zeros(K.N_STATS, np.int64)
         self._stats[K.ST_R0] = shape[0]
@@ -240,7 +246,8 @@ class ExplorationSim:
         self._bl_mask = np.zeros(shape, np.bool_)
         self._frontiers: list[Frontier] = []
         self._terminated = False
-        self._counters = {"scans": 0, "goal_selections": 0, "new_goals": 0, "blacklisted": 0, "collisions": 0}
+        self._counters = {"scans": 0, "goal_selections": 0, "new_goals": 0, "blacklisted": 0, "collisions": 0,
+                          "recoveries": 0}
         self._timing = {"scan_s": 0.0, "replan_s": 0.0}
         self._scan()
         self._replan()
@@ -418,7 +425,7 @@ class ExplorationSim:
         ex, ey, eyaw = self._err
         K.integrate_scan(
             self._cells, self._logodds, self._truth, self._infl, self._infl_near, self._front, self._disc,
-            self._disc_near, self._stats,
+            self._disc_near, self._stats, self._blocks, self._k,
             u0 + ex / self._res, v0 + ey / self._res, self._yaw + eyaw, self._offsets, ranges, hits, valid,
             pass_range, self._max_range_cells, lid.clear_on_no_return, mp.logodds_free, mp.logodds_occupied,
             mp.logodds_min, mp.logodds_max, mp.occupied_threshold,
@@ -477,37 +484,39 @@ class ExplorationSim:
         if not frontiers:
             self._finish()
             return
-        free = self._cells[r0:r1, c0:c1] == int(Cell.FREE)
-        trav = free & (self._infl[r0:r1, c0:c1] == 0)
-        trav_b = K.block_all(trav, k) if k > 1 else trav
-        escape = free & (self._infl_near[r0:r1, c0:c1] == 0)
-        escape_b = K.block_all(escape, k) if k > 1 else escape
+        b0, b1, bc0, bc1 = r0 // k, (r1 + k - 1) // k, c0 // k, (c1 + k - 1) // k
+        trav_b = self._blocks[0, b0:b1, bc0:bc1] == 0
+        escape_b = self._blocks[1, b0:b1, bc0:bc1] == 0
+        loose_b = self._blocks[2, b0:b1, bc0:bc1] > 0
         # a frontier is reached through its traversable blocks
-        all_rc = np.concatenate([f.cells for f in frontiers]) - np.array([r0, c0])
+        f_rows = np.concatenate([f.cells[:, 0] for f in frontiers])
+        f_cols = np.concatenate([f.cells[:, 1] for f in frontiers])
+        f_starts = np.zeros(len(frontiers) + 1, np.int64)
+        np.cumsum([f.n_cells for f in frontiers], out=f_starts[1:])
         targets = np.zeros(trav_b.shape, np.bool_)
-        targets[all_rc[:, 0] // k, all_rc[:, 1] // k] = True
+        targets[(f_rows - r0) // k, (f_cols - c0) // k] = True
         targets &= trav_b
         rr, rc = self._robot_rc()
+        start_b = ((rr - r0) // k, (rc - c0) // k)
         nearest_only = bool(getattr(self.strategy, "nearest_only", False))
         slack = float(getattr(self.strategy, "tie_tolerance_m", 0.0)) if nearest_only else 0.0
-        escape_m = mot.robot_radius_m + 2.0 * self._res * k
-        n_targets = int(targets.sum())
-        field = K.dijkstra(trav_b, escape_b, (rr - r0) // k, (rc - c0) // k, self._res * k, escape_m, targets,
-                           1 if nearest_only else n_targets, slack)
-        dists = np.full(len(frontiers), np.inf)
-        goal_cells: list[tuple[int, int]] = []
-        goal_blocks: list[tuple[int, int]] = []
-        for i, f in enumerate(frontiers):
-            br, bc = (f.cells[:, 0] - r0) // k, (f.cells[:, 1] - c0) // k
-            d = np.where(trav_b[br, bc], field[br, bc], np.inf)
-            j = int(np.argmin(d))
-            dists[i] = d[j]
-            goal_cells.append((int(f.cells[j, 0]), int(f.cells[j, 1])))
-            goal_blocks.append((int(br[j]), int(bc[j])))
+        stop_after = 1 if nearest_only else int(targets.sum())
+        field = K.dijkstra(trav_b, escape_b, start_b[0], start_b[1], self._res * k,
+                           mot.robot_radius_m + 2.0 * self._res * k, targets, stop_after, slack)
+        dists, arg = K.frontier_distances(field, trav_b, f_rows, f_cols, f_starts, r0, c0, k)
         reachable = np.flatnonzero(np.isfinite(dists))
         if reachable.size == 0:
-            self._finish()
-            return
+            # stuck next to an obstacle (or boxed in by map noise): recovery behaviour, then leave
+            # through any free block within a metre
+            field = K.dijkstra(trav_b, loose_b, start_b[0], start_b[1], self._res * k, 1.0, targets,
+                               stop_after, slack)
+            dists, arg = K.frontier_distances(field, trav_b, f_rows, f_cols, f_starts, r0, c0, k)
+            reachable = np.flatnonzero(np.isfinite(dists))
+            if reachable.size == 0:
+                self._finish()
+                return
+            self._counters["recoveries"] += 1
+            self._pause_s += mot.recovery_s
         cand = [frontiers[i] for i in reachable]
         obs = Observation(grid=self.grid, pose=self.pose, time_s=self._time_s, distance_m=self._distance_m,
                           frontiers=frontiers, area_fraction=self.area_fraction)
@@ -516,8 +525,9 @@ class ExplorationSim:
             raise SimulationError(f"strategy {self.strategy_name!r} returned {choice!r}, not an index "
                                   f"into {len(cand)} frontiers")
         idx = int(reachable[int(choice)])
-        goal = goal_cells[idx]
-        path_b = K.descend(field, goal_blocks[idx][0], goal_blocks[idx][1])
+        j = int(arg[idx])
+        goal = (int(f_rows[j]), int(f_cols[j]))
+        path_b = K.descend(field, (goal[0] - r0) // k, (goal[1] - c0) // k)
         if path_b.shape[0] == 0:
             raise SimulationError("planner: no descent along a finite distance field (internal error)")
         old = self._goal_rc
