@@ -551,9 +551,9 @@ def irregular(rng: np.random.Generator, size: str) -> tuple[Layout, dict[str, An
                         lobby_p=0.0, shaft_p=0.0, dead_end_p=0.0)
         spec.length_m = max(7.0, area / spec.width_estimate() * 1.15)
         plan = corridor_wing(rng, spec)
-        width = plan.rects and max(r[3] for r in plan.rects)
-        end, clip = _end_clip(rng, spec.length_m, float(width) / 2, 0.0)
-        plan.shift(0.0, -float(width) / 2)
+        small_w = max(r[3] for r in plan.rects)
+        end, clip = _end_clip(rng, spec.length_m, small_w / 2, 0.0)
+        plan.shift(0.0, -small_w / 2)
         frame = Frame(0.0, 0.0, _u(rng, -math.pi, math.pi))
         layout = _finish(plan, rng, walls, frame=frame, clip=clip)
         return layout, {"kind": "angled wing", "end": end, "wall_m": list(walls), "target_area_m2": area,
@@ -565,12 +565,12 @@ def irregular(rng: np.random.Generator, size: str) -> tuple[Layout, dict[str, An
     half_w = spec0.width_estimate() / 2 + 1.0
     min_gap = math.radians(100.0 if k == 2 else 360.0 / k * 0.7)
     for _ in range(200):
-        angles = np.sort(rng.uniform(0.0, 2 * math.pi, k))
+        angles = np.sort(rng.uniform(0.0, 2 * math.pi, k)).astype(np.float64)
         gaps = np.diff(np.concatenate([angles, angles[:1] + 2 * math.pi]))
         if gaps.min() >= min_gap:
             break
     else:
-        angles = np.arange(k) * (2 * math.pi / k) + rng.uniform(0, 2 * math.pi)
+        angles = (np.arange(k) * (2 * math.pi / k) + rng.uniform(0, 2 * math.pi)).astype(np.float64)
         gaps = np.full(k, 2 * math.pi / k)
     radius = max(_u(rng, 5.0, 9.0), (half_w + 0.5) / math.tan(float(gaps.min()) / 2))
     hub_area = math.pi * radius * radius

@@ -70,7 +70,7 @@ def _square_dilate(mask: NDArray[np.bool_], half: int) -> NDArray[np.bool_]:
     m = mask.view(np.uint8)
     m = ndi.maximum_filter1d(m, 2 * half + 1, axis=1)
     m = ndi.maximum_filter1d(m, 2 * half + 1, axis=0)
-    return m.astype(bool)
+    return np.asarray(m, dtype=bool)
 
 
 def _boundary(values: NDArray[Any]) -> NDArray[np.bool_]:
@@ -164,7 +164,8 @@ def _choose_start(
         if k <= r < rows - k and k <= c < cols - k and free[r - k : r + k + 1, c - k : c + k + 1][disc].all():
             return r, c
     idx = int(cand[int(rng.integers(cand.size))])
-    return divmod(idx, cols)
+    r, c = divmod(idx, cols)
+    return int(r), int(c)
 
 
 def _check_choice(name: str, value: str, valid: list[str]) -> str:

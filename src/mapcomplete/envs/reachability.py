@@ -47,7 +47,8 @@ def disc_offsets(radius: float) -> NDArray[np.int64]:
     """Half-widths ``w[dy]`` of the discrete disc for ``dy = 0 .. floor(radius)``."""
     rmax = int(np.floor(radius + 1e-9))
     dy = np.arange(rmax + 1)
-    return np.floor(np.sqrt(np.maximum(radius * radius - dy * dy, 0.0)) + 1e-9).astype(np.int64)
+    half: NDArray[np.int64] = np.floor(np.sqrt(np.maximum(radius * radius - dy * dy, 0.0)) + 1e-9).astype(np.int64)
+    return half
 
 
 def disc_structure(radius: float) -> NDArray[np.bool_]:
