@@ -73,9 +73,12 @@ def test_small_environment_is_fully_explored_at_T_frontiers(env: Environment, ru
     last = run7.snapshots[-1].grid.cells
     truth = env.free_mask
     assert s["final_area_fraction"] == pytest.approx((last[truth] != U).sum() / truth.sum())
-    # the robot needs time to drive through two doors; a 40 m2 flat takes minutes, not seconds
-    assert 30.0 < s["sim_time_s"] < 900.0
+    # the robot must drive through the doors (> 5 m), never faster than its top speed of 0.5 m/s
     assert s["distance_m"] > 5.0
+    assert s["distance_m"] / 0.5 < s["sim_time_s"] < 900.0
+    budget = s["time_budget"]
+    assert sum(budget.values()) == pytest.approx(s["sim_time_s"])
+    assert budget["driving_s"] >= s["distance_m"] / 0.5 and budget["paused_s"] > 0
     # the baseline fires a window after the map stopped changing, on the 30 s grid
     assert s["T_baseline_s"] >= s["T_frontiers_s"] and s["T_baseline_s"] % 30.0 == 0.0
     assert s["T_baseline_s"] <= s["T_frontiers_s"] + 600.0 + 30.0

@@ -547,3 +547,61 @@ def frontier_distances(field, trav, rows, cols, starts, r0, c0, k):  # pragma: n
                 dist[i] = field[br, bc]
                 arg[i] = j
     return dist, arg
+
+
+@numba.njit(cache=True, nogil=True)
+def _line_clear(mask, r0, c0, r1, c1):  # pragma: no cover
+    """True when every block on the supercover line from (r0, c0) to (r1, c1) is in ``mask``."""
+    dr = abs(r1 - r0)
+    dc = abs(c1 - c0)
+    sr = 1 if r1 > r0 else -1
+    sc = 1 if c1 > c0 else -1
+    r = r0
+    c = c0
+    err = dc - dr
+    n = dr + dc
+    for _ in range(n):
+        e2 = 2 * err
+        if e2 > -dr and e2 < dc:
+            # a diagonal step: both side blocks must be free as well (no corner cutting)
+            if not (mask[r, c + sc] and mask[r + sr, c]):
+                return False
+            err += dc - dr
+            r += sr
+            c += sc
+            n -= 1
+        elif e2 > -dr:
+            err -= dr
+            c += sc
+        else:
+            err += dc
+            r += sr
+        if not mask[r, c]:
+            return False
+    return True
+
+
+@numba.njit(cache=True, nogil=True)
+def shortcut_path(path, mask, max_lookahead):  # pragma: no cover
+    """Indices of the path points kept by greedy line-of-sight shortcutting over ``mask``.
+
+    From each kept point, the farthest later point (at most ``max_lookahead`` ahead)
+    whose straight line stays inside ``mask`` is kept next; the first and last points
+    are always kept. The result is what a global planner plus a smoothing local planner
+    make of a grid path: straight runs between corners.
+    """
+    n = path.shape[0]
+    keep = [0]
+    i = 0
+    while i < n - 1:
+        best = i + 1
+        hi = min(n - 1, i + max_lookahead)
+        for j in range(i + 2, hi + 1):
+            if _line_clear(mask, path[i, 0], path[i, 1], path[j, 0], path[j, 1]):
+                best = j
+        keep.append(best)
+        i = best
+    out = np.empty(len(keep), np.int64)
+    for k in range(len(keep)):
+        out[k] = keep[k]
+    return out

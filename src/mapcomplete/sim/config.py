@@ -129,11 +129,11 @@ class MotionConfig:
     #: linear acceleration and deceleration, m/s²
     accel_m_s2: float = 0.5
     #: turning rate (in place and while driving), rad/s
-    turn_rate_rad_s: float = 0.8
+    turn_rate_rad_s: float = 1.0
     #: heading error above which the robot stops and turns in place, radians
     turn_in_place_rad: float = math.pi / 4.0
     #: pause for global planning whenever a new goal is sent, seconds
-    plan_pause_s: float = 1.5
+    plan_pause_s: float = 1.0
     #: frontiers are re-evaluated every this many seconds while driving (explore_lite's
     #: planner period, 1 / planner_frequency)
     replan_period_s: float = 3.0
@@ -141,9 +141,9 @@ class MotionConfig:
     #: number of map cells, at least one)
     plan_resolution_m: float = 0.1
     #: the robot slows down when an obstacle is closer than this to its edge, metres
-    slowdown_distance_m: float = 0.5
+    slowdown_distance_m: float = 0.3
     #: speed near obstacles, as a fraction of the top speed
-    slowdown_speed_fraction: float = 0.4
+    slowdown_speed_fraction: float = 0.5
     #: a goal is reached within this distance, metres
     goal_tolerance_m: float = 0.3
     #: time lost when a goal is blacklisted (progress timeout + recovery behaviour), seconds

@@ -43,6 +43,8 @@ __all__ = ["Observation", "ExplorationSim"]
 #: _COLLISION_CLEARANCE x radius to a true obstacle the robot is blocked
 _ESCAPE_CLEARANCE = 0.5
 _COLLISION_CLEARANCE = 0.3
+#: longest straight shortcut tried along a planned path, planner blocks
+_SHORTCUT_LOOKAHEAD = 80
 
 _TRUTH_CLEARANCE: weakref.WeakKeyDictionary[Environment, NDArray[np.float32]] = weakref.WeakKeyDictionary()
 
@@ -190,6 +192,18 @@ class ExplorationSim:
         return v
 
     @property
+    def timing(self) -> dict[str, float]:
+        """Wall seconds spent so far in scans (ray casting + map update), goal selections
+        (frontiers + planning + strategy) and, within those, frontier extraction."""
+        return dict(self._timing)
+
+    @property
+    def time_budget(self) -> dict[str, float]:
+        """Simulated seconds spent driving, turning in place, paused (planning, recovery)
+        and waiting at a reached goal for the next goal selection."""
+        return dict(self._time_budget)
+
+    @property
     def counters(self) -> dict[str, int]:
         """Numbers of scans, goal selections, blacklisted goals and collisions so far."""
         return dict(self._counters)
@@ -248,7 +262,8 @@ class ExplorationSim:
         self._terminated = False
         self._counters = {"scans": 0, "goal_selections": 0, "new_goals": 0, "blacklisted": 0, "collisions": 0,
                           "recoveries": 0}
-        self._timing = {"scan_s": 0.0, "replan_s": 0.0}
+        self._timing = {"scan_s": 0.0, "replan_s": 0.0, "frontier_s": 0.0}
+        self._time_budget = {"driving_s": 0.0, "turning_s": 0.0, "paused_s": 0.0, "waiting_s": 0.0}
         self._scan()
         self._replan()
         return self.observation()
@@ -256,7 +271,7 @@ class ExplorationSim:
     # -------------------------------------------------------------------- step
     def step(self) -> tuple[Observation, bool, bool, dict[str, Any]]:
         """Advance one motion chunk and scan; returns ``(observation, terminated, truncated, info)``."""
-        self._advance()
+        self.advance()
         obs = self.observation()
         truncated = (not self._terminated) and self._time_s >= self.config.max_time_s
         return obs, self._terminated, truncated, self.info()
@@ -273,8 +288,8 @@ class ExplorationSim:
         if self._rng is None:
             raise SimulationError("ExplorationSim: call reset(seed=...) before step()")
 
-    def _advance(self) -> None:
-        """One motion chunk, one scan, then a goal selection when one is due."""
+    def advance(self) -> None:
+        """:meth:`step` without building an observation (for callers that read the state)."""
         self._require_reset()
         mot = self.config.motion
         if self._terminated:
@@ -284,11 +299,13 @@ class ExplorationSim:
         if self._pause_s > 0.0:
             dt = min(self._pause_s, mot.scan_period_s)
             self._pause_s -= dt
+            self._time_budget["paused_s"] += dt
         elif self._wp < len(self._waypoints):
             dt = self._drive()
         else:
             dt = mot.scan_period_s
             self._goal_reached = True
+            self._time_budget["waiting_s"] += dt
         self._time_s += dt
         self._since_replan_s += dt
         self._scan()
@@ -313,6 +330,7 @@ class ExplorationSim:
             self._speed = 0.0
             turn = max(-mot.scan_every_rad, min(mot.scan_every_rad, err))
             self._yaw = _wrap(self._yaw + turn)
+            self._time_budget["turning_s"] += t_stop + abs(turn) / mot.turn_rate_rad_s
             return t_stop + abs(turn) / mot.turn_rate_rad_s
         # drive up to scan_every_m along the waypoints
         budget = mot.scan_every_m
@@ -356,6 +374,7 @@ class ExplorationSim:
         if self._wp >= len(self._waypoints):
             self._goal_reached = True
             self._speed = 0.0
+        self._time_budget["driving_s"] += max(t_total, 1e-3)
         return max(t_total, 1e-3)
 
     def _path_blocked(self, nx: float, ny: float) -> bool:
@@ -477,9 +496,11 @@ class ExplorationSim:
         r0 = (max(0, int(st[K.ST_R0]) - 1) // k) * k
         c0 = (max(0, int(st[K.ST_C0]) - 1) // k) * k
         r1, c1 = min(rows, int(st[K.ST_R1]) + 1), min(cols, int(st[K.ST_C1]) + 1)
+        t0 = time.perf_counter()
         frontiers = group_frontier_mask(self._front[r0:r1, c0:c1], resolution_m=self._res,
                                         min_size_m=self.config.frontiers.min_size_m, offset_rc=(r0, c0),
                                         exclude=self._bl_mask[r0:r1, c0:c1])
+        self._timing["frontier_s"] += time.perf_counter() - t0
         self._frontiers = frontiers
         if not frontiers:
             self._finish()
@@ -535,19 +556,24 @@ class ExplorationSim:
             self._pause_s += mot.plan_pause_s
             self._counters["new_goals"] += 1
         self._goal_rc = goal
-        self._set_path(path_b, (r0, c0))
+        # straighten the grid path over blocks the robot may use (as a smoothing local planner)
+        usable = trav_b | (escape_b & (field < mot.robot_radius_m + 2.0 * self._res * k))
+        keep = K.shortcut_path(path_b, usable, _SHORTCUT_LOOKAHEAD)
+        self._set_path(path_b[keep], (r0, c0))
 
     def _set_path(self, path_b: NDArray[np.int64], offset_rc: tuple[int, int]) -> None:
-        """Waypoints (local metres) at the centres of the path's blocks, every ``waypoint_spacing_m``."""
+        """Waypoints (local metres) at the centres of the path's corner blocks, split into legs of
+        at most ``waypoint_spacing_m``."""
         k = self._k
-        step = max(1, int(round(self.config.motion.waypoint_spacing_m / (self._res * k))))
-        idx = list(range(step, path_b.shape[0], step))
-        if not idx or idx[-1] != path_b.shape[0] - 1:
-            idx.append(path_b.shape[0] - 1)
-        pts = path_b[idx].astype(np.float64)
-        ys = (offset_rc[0] + pts[:, 0] * k + 0.5 * k) * self._res
-        xs = (offset_rc[1] + pts[:, 1] * k + 0.5 * k) * self._res
-        self._waypoints = np.stack([xs, ys], axis=1)
+        ys = (offset_rc[0] + path_b[:, 0] * k + 0.5 * k) * self._res
+        xs = (offset_rc[1] + path_b[:, 1] * k + 0.5 * k) * self._res
+        pts = [np.array([xs[0], ys[0]])]
+        for i in range(1, len(xs)):
+            a, b = pts[-1], np.array([xs[i], ys[i]])
+            n = max(1, int(math.ceil(float(np.hypot(*(b - a))) / self.config.motion.waypoint_spacing_m)))
+            for j in range(1, n + 1):
+                pts.append(a + (b - a) * (j / n))
+        self._waypoints = np.array(pts[1:]).reshape(-1, 2)
         self._wp = 0
         if path_b.shape[0] <= 1:
             self._waypoints = np.zeros((0, 2))

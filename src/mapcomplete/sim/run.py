@@ -199,7 +199,7 @@ def run_exploration(
     next_snap = float(snapshot_every_s)
     truncated = False
     while not stopped_by_observer and not sim.terminated:
-        sim._advance()
+        sim.advance()
         track()
         if progress is not None:
             progress(sim.time_s)
@@ -242,8 +242,10 @@ def run_exploration(
         "baseline": dataclasses.asdict(cfg.baseline) | {"norm_units": "m" if cfg.baseline.norm == "l2" else "m2"},
         "free_area_m2": env.free_area_m2,
         "counters": sim.counters,
-        "scan_wall_s": sim._timing["scan_s"],
-        "replan_wall_s": sim._timing["replan_s"],
+        "time_budget": sim.time_budget,
+        "scan_wall_s": sim.timing["scan_s"],
+        "replan_wall_s": sim.timing["replan_s"],
+        "frontier_wall_s": sim.timing["frontier_s"],
         "config": cfg.to_dict(),
     }
     return ExplorationRun(snapshots=snapshots, trajectory=np.array(traj, np.float64).reshape(-1, 3),

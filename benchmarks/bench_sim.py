@@ -1,0 +1,81 @@
+"""Simulator speed: simulated seconds per wall second, ms per scan, ms per frontier update.
+
+One full nearest-frontier exploration (default configuration, one core) of a generated
+office of about 100 m², 1,000 m² and 10,000 m². Prints one JSON object.
+
+    python benchmarks/bench_sim.py [--sizes small,medium,large] [--seed S]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from typing import Any
+
+import numpy as np
+
+from _common import emit
+
+# (size class, generator seed) giving an office near the target area
+ENVS: dict[str, tuple[str, int, float]] = {
+    "small": ("small", 2, 100.0),
+    "medium": ("medium", 1, 1_000.0),
+    "large": ("large", 3, 10_000.0),
+}
+
+
+def bench_one(name: str, *, seed: int) -> dict[str, Any]:
+    from mapcomplete.envs.generate import generate_environment
+    from mapcomplete.sim import run_exploration
+
+    size, env_seed, target = ENVS[name]
+    env = generate_environment(family="office", size=size, rng=np.random.default_rng(env_seed))
+    t0 = time.perf_counter()
+    run = run_exploration(env, seed=seed, snapshot_every_s=600.0)
+    wall = time.perf_counter() - t0
+    s = run.summary
+    c = s["counters"]
+    return {
+        "env": f"office/{size}/rng{env_seed}",
+        "target_area_m2": target,
+        "free_area_m2": round(env.free_area_m2, 1),
+        "grid_cells": int(env.grid.cells.size),
+        "sim_time_s": round(s["sim_time_s"], 1),
+        "T_frontiers_s": s["T_frontiers_s"],
+        "T_baseline_s": s["T_baseline_s"],
+        "distance_m": round(s["distance_m"], 1),
+        "final_area_fraction": round(s["final_area_fraction"], 4),
+        "wall_time_s": round(wall, 3),
+        "sim_s_per_wall_s": round(s["sim_time_s"] / wall, 1),
+        "scans": c["scans"],
+        "ms_per_scan": round(1000 * s["scan_wall_s"] / c["scans"], 4),
+        "goal_selections": c["goal_selections"],
+        "ms_per_frontier_update": round(1000 * s["frontier_wall_s"] / c["goal_selections"], 4),
+        "ms_per_goal_selection": round(1000 * s["replan_wall_s"] / c["goal_selections"], 4),
+        "snapshots_600s": s["snapshots"],
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", default="small,medium,large")
+    ap.add_argument("--seed", type=int, default=0, help="run seed")
+    args = ap.parse_args()
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})  # one core
+    # compile (or load cached) kernels outside the timings
+    from mapcomplete.envs import Environment
+    from mapcomplete.grid import Cell, OccupancyGrid, Pose2D
+    from mapcomplete.sim import SimConfig, run_exploration
+
+    cells = np.full((30, 30), int(Cell.OCCUPIED), np.uint8)
+    cells[1:29, 1:29] = int(Cell.FREE)
+    warm = Environment(name="warm", grid=OccupancyGrid(cells, 0.05), start=Pose2D(0.7, 0.7, 0.0))
+    run_exploration(warm, SimConfig(max_time_s=60.0), seed=0)
+    results = {name: bench_one(name, seed=args.seed) for name in args.sizes.split(",")}
+    emit("sim", {"seed": args.seed, "one_core": True, "results": results})
+
+
+if __name__ == "__main__":
+    main()
