@@ -1,8 +1,10 @@
-# CPU default: a two-head MobileNetV3-Small at 128 x 128, trained from scratch.
-# Chosen by benchmarks/bench_backbones.py (docs/model.md): about 1 h for 12 epochs on
-# ~8,000 maps on 2 CPU cores; inference ~ 3 ms/map on one core through ONNX.
+# CPU default: a two-head "tiny" CNN (25 k parameters) at 128 x 128, trained from scratch.
+# Chosen by benchmarks/bench_backbones.py (docs/model.md): on the data available it beat
+# MobileNetV3-Small (0.50/1.00) at 96-160 px in validation accuracy and area error, trains in
+# minutes per epoch on 2 CPU cores and predicts in ~2 ms/map (ONNX, one core). Before shipping,
+# rerun the comparison on the full data set; if a MobileNet wins there, set model: to it.
 #   mapcomplete train --config configs/default.yaml --data DATA --out MODEL_DIR
-model: mobilenetv3_small_100
+model: tiny
 task: two-head
 image_size: 128
 in_chans: 1
@@ -12,7 +14,7 @@ dropout: 0.1
 lr: 1.0e-3
 weight_decay: 0.0
 batch_size: 32
-epochs: 12
+epochs: 20
 patience: 4
 monitor: val_loss
 area_loss_weight: 1.0

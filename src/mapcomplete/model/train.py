@@ -70,17 +70,17 @@ METRIC_COLUMNS = (
 class TrainConfig:
     """Every training choice; a YAML config file holds any subset of these keys."""
 
-    model: str = "mobilenetv3_small_100"
+    model: str = "tiny"
     task: str = "two-head"
     image_size: int = 128
     in_chans: int = 1
     pretrained: str | None = None  # local ImageNet state dict of the same timm architecture
     freeze_blocks: int = 0
-    dropout: float = 0.0
+    dropout: float = 0.1
     lr: float = 1e-3
     weight_decay: float = 0.0
     batch_size: int = 32
-    epochs: int = 12
+    epochs: int = 20
     patience: int = 4  # epochs without improvement before stopping; 0 disables early stopping
     monitor: str = "val_loss"
     area_loss_weight: float = 1.0
