@@ -75,7 +75,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args) or 0)
     except MapCompleteError as exc:
-        sys.stderr.write(f"error: {exc}\n")
+        # one line, whatever the underlying library put in the message
+        sys.stderr.write("error: " + " ".join(str(exc).split()) + "\n")
         return EXIT_USAGE
     except KeyboardInterrupt:
         sys.stderr.write("error: interrupted\n")
