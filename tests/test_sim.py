@@ -105,7 +105,8 @@ def test_one_scan_maps_a_closed_room_exactly_without_noise() -> None:
     disc = np.zeros((1, 2), np.int64)
     blocks = np.zeros((3, 12, 12), np.int32)
     blocks[:2] = 1
-    K.integrate_scan(cells, logodds, truth, infl, infl2, front, disc, disc, stats, blocks, 1, 6.5, 6.5, 0.0,
+    ftile = np.zeros((1, 1), np.int32)
+    K.integrate_scan(cells, logodds, truth, infl, infl2, front, ftile, disc, disc, stats, blocks, 1, 6.5, 6.5, 0.0,
                      offsets,
                      ranges, hits, np.ones(n, np.bool_), np.full(n, -1.0), 50.0, True, -0.4, 0.85, -2.0, 3.5,
                      0.0)
@@ -116,7 +117,7 @@ def test_one_scan_maps_a_closed_room_exactly_without_noise() -> None:
     assert set(cells[corners].tolist()) <= {U, O}
     n_corners = int((cells[corners] == O).sum())
     assert stats[K.ST_KNOWN_TRUTH_FREE] == 100 and stats[K.ST_KNOWN] == 140 + n_corners
-    assert not front.any()  # a closed, fully seen room has no frontier
+    assert not front.any() and ftile[0, 0] == 0  # a closed, fully seen room has no frontier
     assert int(infl.sum()) == 40 + n_corners  # radius 0: each occupied cell counts itself once
     # planner blocks of one cell: free cells are traversable (count 0), the rest block
     assert np.array_equal(blocks[0] == 0, cells == F) and np.array_equal(blocks[2], (cells == F).astype(int))
@@ -336,3 +337,48 @@ def test_motion_config_checks() -> None:
         MotionConfig(robot_radius_m=0.0)
     with pytest.raises(ConfigError, match="recovery_s"):
         MotionConfig(recovery_s=-1.0)
+
+
+def test_incremental_book_keeping_matches_a_recomputation() -> None:
+    """After a real run, the frontier mask, its tile counts, the inflation and the planner's
+    block counts kept by the map update equal the same things computed from scratch."""
+    from mapcomplete.envs import Environment
+    from mapcomplete.grid import Pose2D
+    from mapcomplete.sim import ExplorationSim
+    from mapcomplete.sim.planning import disc_offsets
+
+    cells = np.full((40, 64), O, np.uint8)
+    cells[1:39, 1:63] = F
+    cells[1:39, 30] = O
+    cells[5:12, 30] = F
+    env = Environment(name="two", grid=OccupancyGrid(cells, 0.05), start=Pose2D(0.5, 0.5, 0.0))
+    sim = ExplorationSim(env, SimConfig(lidar=LidarConfig(n_beams=90, max_range_m=2.0)))
+    sim.reset(seed=0)
+    for _ in range(40):
+        sim.advance()
+    m = sim.cells
+    assert np.array_equal(sim._front, frontier_mask(m))
+    tile = K.FRONTIER_TILE
+    padded = np.zeros((sim._ftile.shape[0] * tile, sim._ftile.shape[1] * tile), np.int64)
+    padded[: m.shape[0], : m.shape[1]] = sim._front
+    tiles = padded.reshape(sim._ftile.shape[0], tile, sim._ftile.shape[1], tile).sum(axis=(1, 3))
+    assert np.array_equal(sim._ftile, tiles)
+    occ = np.argwhere(m == O)
+    infl = np.zeros(m.shape, np.int64)
+    for dr, dc in disc_offsets(0.2 / 0.05).tolist():
+        rr, cc = occ[:, 0] + dr, occ[:, 1] + dc
+        ok = (rr >= 0) & (rr < m.shape[0]) & (cc >= 0) & (cc < m.shape[1])
+        np.add.at(infl, (rr[ok], cc[ok]), 1)
+    assert np.array_equal(sim._infl, infl)
+    k = sim._k
+    assert k == 2
+    good = (m == F) & (infl == 0)
+    blocks = (~good).reshape(20, 2, 32, 2).sum(axis=(1, 3))
+    assert np.array_equal(sim._blocks[0], blocks)
+    assert np.array_equal(sim._blocks[2], (m == F).reshape(20, 2, 32, 2).sum(axis=(1, 3)))
+    # tiled grouping finds the same frontiers as the plain one
+    sim._epoch += 1
+    rows, cols, starts = K.group_frontiers_tiled(sim._front, sim._ftile, sim._stamp, sim._epoch, 0, 40, 0, 64)
+    tiled = sorted(sorted(zip(rows[a:b].tolist(), cols[a:b].tolist())) for a, b in zip(starts[:-1], starts[1:]))
+    plain = sorted(sorted(map(tuple, f.cells.tolist())) for f in find_frontiers(m, resolution_m=0.05, min_size_m=0))
+    assert tiled == plain and len(plain) > 0

@@ -30,6 +30,9 @@ ST_C1 = 5
 ST_CHANGED = 6  # cells whose state changed during the last scan
 N_STATS = 7
 
+#: side of the tiles in which frontier cells are counted (grouping visits only tiles with some)
+FRONTIER_TILE = 32
+
 _SQRT2 = math.sqrt(2.0)
 
 
@@ -110,18 +113,28 @@ def _is_frontier(cells, r, c):  # pragma: no cover
     return False
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _set_frontier(cells, frontier, ftile, r, c):  # pragma: no cover
+    v = _is_frontier(cells, r, c)
+    if v != frontier[r, c]:
+        frontier[r, c] = v
+        ftile[r // FRONTIER_TILE, c // FRONTIER_TILE] += 1 if v else -1
+
+
 @numba.njit(cache=True, nogil=True)
-def _refresh_frontier(cells, frontier, r, c):  # pragma: no cover
+def _refresh_frontier(cells, frontier, ftile, r, c):  # pragma: no cover
+    """Recompute the frontier flag of (r, c) and its 4-neighbours; ``ftile`` counts the
+    frontier cells of every ``FRONTIER_TILE`` square tile."""
     rows, cols = cells.shape
-    frontier[r, c] = _is_frontier(cells, r, c)
+    _set_frontier(cells, frontier, ftile, r, c)
     if r > 0:
-        frontier[r - 1, c] = _is_frontier(cells, r - 1, c)
+        _set_frontier(cells, frontier, ftile, r - 1, c)
     if r + 1 < rows:
-        frontier[r + 1, c] = _is_frontier(cells, r + 1, c)
+        _set_frontier(cells, frontier, ftile, r + 1, c)
     if c > 0:
-        frontier[r, c - 1] = _is_frontier(cells, r, c - 1)
+        _set_frontier(cells, frontier, ftile, r, c - 1)
     if c + 1 < cols:
-        frontier[r, c + 1] = _is_frontier(cells, r, c + 1)
+        _set_frontier(cells, frontier, ftile, r, c + 1)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -143,7 +156,7 @@ def _stamp(cells, infl, r, c, disc, delta, bad, k):  # pragma: no cover
 
 
 @numba.njit(cache=True, nogil=True)
-def _on_change(cells, truth, infl, infl_near, frontier, disc, disc_near, stats, blocks, k, r, c,
+def _on_change(cells, truth, infl, infl_near, frontier, ftile, disc, disc_near, stats, blocks, k, r, c,
                new):  # pragma: no cover
     """Book-keeping when cell (r, c) changes state: counters, known box, inflation, planner
     blocks, frontiers.
@@ -187,11 +200,11 @@ def _on_change(cells, truth, infl, infl_near, frontier, disc, disc_near, stats, 
     elif old == OCCUPIED:
         _stamp(cells, infl, r, c, disc, -1, blocks[0], k)
         _stamp(cells, infl_near, r, c, disc_near, -1, blocks[1], k)
-    _refresh_frontier(cells, frontier, r, c)
+    _refresh_frontier(cells, frontier, ftile, r, c)
 
 
 @numba.njit(cache=True, nogil=True)
-def integrate_scan(cells, logodds, truth, infl, infl_near, frontier, disc, disc_near, stats, blocks, bk,
+def integrate_scan(cells, logodds, truth, infl, infl_near, frontier, ftile, disc, disc_near, stats, blocks, bk,
                    u0, v0, yaw, offsets, ranges,
                    hits, valid, pass_range, max_range_cells, clear_on_no_return, lo_free, lo_occ,
                    lo_min, lo_max, occ_thr):  # pragma: no cover
@@ -250,7 +263,7 @@ def integrate_scan(cells, logodds, truth, infl, infl_near, frontier, disc, disc_
                     logodds[r, c] = lo
                     new = OCCUPIED if lo > occ_thr else FREE
                     if new != cells[r, c]:
-                        _on_change(cells, truth, infl, infl_near, frontier, disc, disc_near, stats, blocks, bk, r, c,
+                        _on_change(cells, truth, infl, infl_near, frontier, ftile, disc, disc_near, stats, blocks, bk, r, c,
                                    new)
                 break
             if not (pr >= 0.0 and abs(t - pr) <= 1.5):
@@ -258,7 +271,7 @@ def integrate_scan(cells, logodds, truth, infl, infl_near, frontier, disc, disc_
                 logodds[r, c] = lo
                 new = OCCUPIED if lo > occ_thr else FREE
                 if new != cells[r, c]:
-                    _on_change(cells, truth, infl, infl_near, frontier, disc, disc_near, stats, blocks, bk, r, c,
+                    _on_change(cells, truth, infl, infl_near, frontier, ftile, disc, disc_near, stats, blocks, bk, r, c,
                                    new)
             if t_c < t_r:
                 t = t_c
@@ -605,3 +618,56 @@ def shortcut_path(path, mask, max_lookahead):  # pragma: no cover
     for k in range(len(keep)):
         out[k] = keep[k]
     return out
+
+
+@numba.njit(cache=True, nogil=True)
+def group_frontiers_tiled(frontier, ftile, stamp, epoch, r0, r1, c0, c1):  # pragma: no cover
+    """:func:`group_frontiers` of ``frontier[r0:r1, c0:c1]`` visiting only tiles with frontier cells.
+
+    ``stamp`` (int64, grid shape) marks visited cells with ``epoch`` (no clearing between
+    calls). Cells come back in grid coordinates; groups in the order their first cell is
+    met scanning tiles in raster order.
+    """
+    rows, cols = frontier.shape
+    n = 0
+    t0r, t1r = r0 // FRONTIER_TILE, (r1 - 1) // FRONTIER_TILE + 1
+    t0c, t1c = c0 // FRONTIER_TILE, (c1 - 1) // FRONTIER_TILE + 1
+    for tr in range(t0r, t1r):
+        for tc in range(t0c, t1c):
+            n += ftile[tr, tc]
+    out_r = np.empty(n, np.int64)
+    out_c = np.empty(n, np.int64)
+    starts = np.empty(n + 1, np.int64)
+    k = 0
+    g = 0
+    for tr in range(t0r, t1r):
+        for tc in range(t0c, t1c):
+            if ftile[tr, tc] == 0:
+                continue
+            for r in range(max(r0, tr * FRONTIER_TILE), min(r1, (tr + 1) * FRONTIER_TILE)):
+                for c in range(max(c0, tc * FRONTIER_TILE), min(c1, (tc + 1) * FRONTIER_TILE)):
+                    if not frontier[r, c] or stamp[r, c] == epoch:
+                        continue
+                    starts[g] = k
+                    g += 1
+                    stamp[r, c] = epoch
+                    out_r[k] = r
+                    out_c[k] = c
+                    head = k
+                    k += 1
+                    while head < k:
+                        cr = out_r[head]
+                        cc = out_c[head]
+                        head += 1
+                        for dr in range(-1, 2):
+                            for dc in range(-1, 2):
+                                rr = cr + dr
+                                c2 = cc + dc
+                                if (r0 <= rr < r1 and c0 <= c2 < c1 and frontier[rr, c2]
+                                        and stamp[rr, c2] != epoch):
+                                    stamp[rr, c2] = epoch
+                                    out_r[k] = rr
+                                    out_c[k] = c2
+                                    k += 1
+    starts[g] = k
+    return out_r[:k].copy(), out_c[:k].copy(), starts[: g + 1].copy()

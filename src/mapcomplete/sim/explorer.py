@@ -32,7 +32,7 @@ from mapcomplete.errors import ConfigError, SimulationError
 from mapcomplete.grid import Cell, OccupancyGrid, Pose2D
 from mapcomplete.sim import _kernels as K
 from mapcomplete.sim.config import SimConfig
-from mapcomplete.sim.frontiers import Frontier, group_frontier_mask
+from mapcomplete.sim.frontiers import Frontier, frontiers_from_groups
 from mapcomplete.sim.planning import disc_offsets
 from mapcomplete.sim.strategies import Strategy, make_strategy
 
@@ -241,6 +241,10 @@ class ExplorationSim:
         self._blocks = np.zeros((3, nb[0], nb[1]), np.int32)
         self._blocks[:2] = k * k
         self._front = np.zeros(shape, np.bool_)
+        tile = K.FRONTIER_TILE
+        self._ftile = np.zeros(((shape[0] + tile - 1) // tile, (shape[1] + tile - 1) // tile), np.int32)
+        self._stamp = np.zeros(shape, np.int64)
+        self._epoch = 0
         self._stats = np.zeros(K.N_STATS, np.int64)
         self._stats[K.ST_R0] = shape[0]
         self._stats[K.ST_C0] = shape[1]
@@ -443,7 +447,8 @@ class ExplorationSim:
             self._err = mp.pose_error_keep * self._err + rng.normal(0.0, 1.0, 3) * sig
         ex, ey, eyaw = self._err
         K.integrate_scan(
-            self._cells, self._logodds, self._truth, self._infl, self._infl_near, self._front, self._disc,
+            self._cells, self._logodds, self._truth, self._infl, self._infl_near, self._front, self._ftile,
+            self._disc,
             self._disc_near, self._stats, self._blocks, self._k,
             u0 + ex / self._res, v0 + ey / self._res, self._yaw + eyaw, self._offsets, ranges, hits, valid,
             pass_range, self._max_range_cells, lid.clear_on_no_return, mp.logodds_free, mp.logodds_occupied,
@@ -497,9 +502,11 @@ class ExplorationSim:
         c0 = (max(0, int(st[K.ST_C0]) - 1) // k) * k
         r1, c1 = min(rows, int(st[K.ST_R1]) + 1), min(cols, int(st[K.ST_C1]) + 1)
         t0 = time.perf_counter()
-        frontiers = group_frontier_mask(self._front[r0:r1, c0:c1], resolution_m=self._res,
-                                        min_size_m=self.config.frontiers.min_size_m, offset_rc=(r0, c0),
-                                        exclude=self._bl_mask[r0:r1, c0:c1])
+        self._epoch += 1
+        g_rows, g_cols, g_starts = K.group_frontiers_tiled(self._front, self._ftile, self._stamp, self._epoch,
+                                                           r0, r1, c0, c1)
+        frontiers = frontiers_from_groups(g_rows, g_cols, g_starts, resolution_m=self._res,
+                                          min_size_m=self.config.frontiers.min_size_m, exclude=self._bl_mask)
         self._timing["frontier_s"] += time.perf_counter() - t0
         self._frontiers = frontiers
         if not frontiers:

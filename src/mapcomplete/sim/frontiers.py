@@ -13,7 +13,7 @@ from mapcomplete.errors import GridError
 from mapcomplete.grid import OccupancyGrid, as_cells
 from mapcomplete.sim import _kernels
 
-__all__ = ["Frontier", "find_frontiers", "frontier_mask", "group_frontier_mask"]
+__all__ = ["Frontier", "find_frontiers", "frontier_mask", "group_frontier_mask", "frontiers_from_groups"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -55,6 +55,14 @@ def group_frontier_mask(mask: NDArray[np.bool_], *, resolution_m: float, min_siz
     with a cell where ``exclude`` (same shape as ``mask``) is True are dropped.
     """
     rows, cols, starts = _kernels.group_frontiers(np.ascontiguousarray(mask, dtype=np.bool_))
+    return frontiers_from_groups(rows, cols, starts, resolution_m=resolution_m, min_size_m=min_size_m,
+                                 offset_rc=offset_rc, exclude=exclude)
+
+
+def frontiers_from_groups(rows: NDArray[np.int64], cols: NDArray[np.int64], starts: NDArray[np.int64], *,
+                          resolution_m: float, min_size_m: float, offset_rc: tuple[int, int] = (0, 0),
+                          exclude: NDArray[np.bool_] | None = None) -> list[Frontier]:
+    """:class:`Frontier` objects from grouped cells (``rows[starts[g]:starts[g+1]]`` is group g)."""
     if rows.size == 0:
         return []
     sizes = np.diff(starts)
