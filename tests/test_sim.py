@@ -382,3 +382,13 @@ def test_incremental_book_keeping_matches_a_recomputation() -> None:
     tiled = sorted(sorted(zip(rows[a:b].tolist(), cols[a:b].tolist())) for a, b in zip(starts[:-1], starts[1:]))
     plain = sorted(sorted(map(tuple, f.cells.tolist())) for f in find_frontiers(m, resolution_m=0.05, min_size_m=0))
     assert tiled == plain and len(plain) > 0
+
+
+def test_baseline_idle_end_after_a_long_history() -> None:
+    cfg = BaselineConfig(window_s=60.0, check_every_s=30.0, norm="l2", threshold=0.1)
+    tr = BaselineTracker(cfg, resolution_m=1.0)
+    for i in range(50):  # 50 checks of a map that keeps changing: never fires
+        m = np.zeros((1, 60), np.uint8)
+        m[0, : i + 1] = F
+        assert not tr.record(30.0 * i, m)
+    assert tr.finish_idle(1490.0, m) == 30.0 * 49 + 60.0

@@ -139,9 +139,10 @@ class BaselineTracker:
 
     def finish_idle(self, t_end_s: float, cells: NDArray[np.uint8]) -> float:
         """Baseline time if the robot stays idle from ``t_end_s`` with the map ``cells``."""
-        t = self.next_check_s
-        while self.fired_s is None:
-            if self.record(t, cells) or len(self.norms) > 10 * self._lag + 10:
+        t = max(self.next_check_s, 0.0)
+        # after lag + 1 records of the same map the difference is zero, so this ends
+        for _ in range(self._lag + 2):
+            if self.fired_s is not None or self.record(t, cells):
                 break
             t = self.next_check_s
         if self.fired_s is None:  # cannot happen: an unchanged map gives a zero difference
