@@ -34,7 +34,7 @@ def register(sub: Any) -> None:
     p.add_argument("--snapshot-every", type=float, default=600.0, metavar="SECONDS",
                    help="simulated seconds between snapshots (default 600; the online protocol uses 30)")
     p.add_argument("--max-time", type=float, default=None, metavar="SECONDS",
-                   help="simulated time budget (default: the configuration's, 14400 s)")
+                   help="simulated time budget (default: the configuration's, 21600 s = 6 h)")
     p.add_argument("--strategy", default="nearest", metavar="NAME",
                    help="exploration strategy: nearest (default) or utility")
     p.add_argument("--config", default=None, metavar="FILE",

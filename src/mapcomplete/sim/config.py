@@ -234,7 +234,7 @@ class SimConfig:
     frontiers: FrontierConfig = field(default_factory=FrontierConfig)
     baseline: BaselineConfig = field(default_factory=BaselineConfig)
     #: simulated time budget, seconds
-    max_time_s: float = 4.0 * 3600.0
+    max_time_s: float = 6.0 * 3600.0
 
     def __post_init__(self) -> None:
         for name, cls in _PARTS.items():
