@@ -1,7 +1,8 @@
 """Simulator speed: simulated seconds per wall second, ms per scan, ms per frontier update.
 
 One full nearest-frontier exploration (default configuration, one core) of a generated
-office of about 100 m², 1,000 m² and 10,000 m². Prints one JSON object.
+building of about 100 m² (office), 1,000 m² (office) and 10,000 m² (hall). Prints one
+JSON object.
 
     python benchmarks/bench_sim.py [--sizes small,medium,large] [--seed S]
 """
@@ -17,11 +18,11 @@ import numpy as np
 
 from _common import emit
 
-# (size class, generator seed) giving an office near the target area
-ENVS: dict[str, tuple[str, int, float]] = {
-    "small": ("small", 2, 100.0),
-    "medium": ("medium", 1, 1_000.0),
-    "large": ("large", 3, 10_000.0),
+# (family, size class, generator seed, target area m²): generated buildings near the target area
+ENVS: dict[str, tuple[str, str, int, float]] = {
+    "small": ("office", "small", 2, 100.0),
+    "medium": ("office", "medium", 1, 1_000.0),
+    "large": ("hall", "large", 0, 10_000.0),
 }
 
 
@@ -29,15 +30,15 @@ def bench_one(name: str, *, seed: int) -> dict[str, Any]:
     from mapcomplete.envs.generate import generate_environment
     from mapcomplete.sim import run_exploration
 
-    size, env_seed, target = ENVS[name]
-    env = generate_environment(family="office", size=size, rng=np.random.default_rng(env_seed))
+    family, size, env_seed, target = ENVS[name]
+    env = generate_environment(family=family, size=size, rng=np.random.default_rng(env_seed))
     t0 = time.perf_counter()
     run = run_exploration(env, seed=seed, snapshot_every_s=600.0)
     wall = time.perf_counter() - t0
     s = run.summary
     c = s["counters"]
     return {
-        "env": f"office/{size}/rng{env_seed}",
+        "env": f"{family}/{size}/rng{env_seed}",
         "target_area_m2": target,
         "free_area_m2": round(env.free_area_m2, 1),
         "grid_cells": int(env.grid.cells.size),
