@@ -220,3 +220,36 @@ def test_cli_simulate_end_to_end_with_render(env: Environment, tmp_path: Path,
     assert main(["simulate", str(tmp_path / "missing.yaml"), "--seed", "1", "--out", str(out)]) == 2
     assert main(["simulate", str(yaml_path), "--seed", "1", "--out", str(out), "--strategy", "bogus"]) == 2
     assert "valid names" in capsys.readouterr().err
+
+
+def test_noise_free_maps_are_exact_and_noise_blurs_them(env: Environment) -> None:
+    from mapcomplete.sim import MappingConfig
+
+    exact = SimConfig(lidar=LidarConfig(n_beams=180, max_range_m=8.0, range_noise_sigma_m=0.0, dropout_prob=0.0),
+                      mapping=MappingConfig(pose_noise_xy_m=0.0, pose_noise_yaw_rad=0.0), max_time_s=1800.0)
+    cells = run_exploration(env, exact, seed=1, snapshot_every_s=600.0).snapshots[-1].grid.cells
+    truth = env.grid.cells
+    known = cells != U
+    assert np.array_equal(cells[known], truth[known])  # every known cell is right
+    # default noise: a few per cent of the cells inside the building are wrong (blurred
+    # wall faces), like a SLAM map; more pose noise blurs more and pushes walls outwards
+    inside = truth != U
+    wrong, outside = [], []
+    for xy_m, yaw_rad in ((0.003, 0.001), (0.02, 0.005)):
+        cfg = SimConfig(lidar=LidarConfig(n_beams=180, max_range_m=8.0),
+                        mapping=MappingConfig(pose_noise_xy_m=xy_m, pose_noise_yaw_rad=yaw_rad), max_time_s=1800.0)
+        cells = run_exploration(env, cfg, seed=1, snapshot_every_s=600.0).snapshots[-1].grid.cells
+        known = cells != U
+        wrong.append(((cells != truth) & known & inside).sum() / (known & inside).sum())
+        outside.append(int((known & ~inside).sum()))
+    assert 0.0 < wrong[0] < 0.08 and wrong[1] > wrong[0]
+    assert outside[1] > outside[0]
+
+
+def test_glass_streaks_leave_free_cells_behind_walls_without_holes(env: Environment) -> None:
+    glass = SimConfig(lidar=LidarConfig(n_beams=180, max_range_m=8.0, pass_through_prob=0.05), max_time_s=1800.0)
+    run = run_exploration(env, glass, seed=2, snapshot_every_s=600.0)
+    cells = run.snapshots[-1].grid.cells
+    outside = env.grid.cells == U  # the void around the building
+    assert (cells[outside] == F).sum() > 0  # streaks through the outer wall
+    assert run.summary["final_area_fraction"] >= 0.99
