@@ -89,13 +89,13 @@ def test_score_fn_returns_spread_heat_in_the_grid_frame() -> None:
 
 
 def test_guided_strategy_explores_a_small_environment_end_to_end() -> None:
-    kwargs = guided_strategy_kwargs(UnknownNet(), query_every_s=20.0, image_size=64)
+    kwargs = guided_strategy_kwargs(UnknownNet(), query_every_s=5.0, image_size=64)
     sim, terminated = _run("saliency", kwargs, seed=3)
     assert terminated and sim.area_fraction > 0.95
     assert kwargs["score_fn"].n_calls >= 2  # queried again as the simulated time passed
     assert sim.strategy.n_queries == kwargs["score_fn"].n_calls
     # same seed, same run
-    again, _ = _run("saliency", guided_strategy_kwargs(UnknownNet(), query_every_s=20.0, image_size=64), seed=3)
+    again, _ = _run("saliency", guided_strategy_kwargs(UnknownNet(), query_every_s=5.0, image_size=64), seed=3)
     assert again.distance_m == pytest.approx(sim.distance_m) and again.time_s == pytest.approx(sim.time_s)
     nearest, t_nearest = _run("nearest", None, seed=3)
     assert t_nearest and nearest.area_fraction > 0.95
