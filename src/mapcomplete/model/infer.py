@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 
 from mapcomplete._validation import check_fraction, check_int_at_least
 from mapcomplete.errors import GridError, ModelError
-from mapcomplete.grid import OccupancyGrid, as_cells
+from mapcomplete.grid import Cell, OccupancyGrid, as_cells
 from mapcomplete.grid.image import map_to_model_image
 
 __all__ = ["DEFAULT_MODEL_DIR", "BACKENDS", "Prediction", "CompletenessEstimator", "default_model_dir"]
@@ -118,12 +118,14 @@ class CompletenessEstimator:
         backend: str = "auto",
         threshold: float = 0.5,
         num_threads: int = 1,
+        warmup: bool = True,
     ) -> CompletenessEstimator:
         """Load a model file (``.onnx`` / ``.pt``) or directory; ``None``: the shipped default model.
 
         ``threshold``: p_explored at or above which a map is called explored (0.5 default, 0.8
         conservative). ``num_threads``: CPU threads of the network (for the PyTorch backend this
-        sets ``torch.set_num_threads``, which is process-wide).
+        sets ``torch.set_num_threads``, which is process-wide). ``warmup``: run one prediction on a
+        tiny map at load time so the first real map does not pay for JIT compilation (~0.5 s).
         """
         if backend not in BACKENDS:
             raise ModelError(f"backend: expected one of {', '.join(BACKENDS)}, got {backend!r}")
@@ -154,7 +156,16 @@ class CompletenessEstimator:
 
             torch.set_num_threads(threads)
             est._open_torch()
+        if warmup:
+            est._warm_up()
         return est
+
+    def _warm_up(self) -> None:
+        """One prediction on a small map, so that JIT compilation (numba preprocessing) and
+        session start-up are paid at load time, not by the robot's first map."""
+        cells = np.full((8, 8), int(Cell.FREE), np.uint8)
+        cells[0, :] = int(Cell.OCCUPIED)
+        self.predict(OccupancyGrid(cells, 0.05))
 
     @staticmethod
     def _locate(root: Path) -> tuple[Path | None, Path | None]:
