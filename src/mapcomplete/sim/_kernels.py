@@ -114,33 +114,55 @@ def _is_frontier(cells, r, c):  # pragma: no cover
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _set_frontier(cells, frontier, ftile, r, c):  # pragma: no cover
+def _set_frontier(cells, frontier, ftile, frow, r, c):  # pragma: no cover
     v = _is_frontier(cells, r, c)
     if v != frontier[r, c]:
         frontier[r, c] = v
-        ftile[r // FRONTIER_TILE, c // FRONTIER_TILE] += 1 if v else -1
+        d = 1 if v else -1
+        ftile[r // FRONTIER_TILE, c // FRONTIER_TILE] += d
+        frow[r, c // FRONTIER_TILE] += d
 
 
 @numba.njit(cache=True, nogil=True)
-def _refresh_frontier(cells, frontier, ftile, r, c):  # pragma: no cover
+def _refresh_frontier(cells, frontier, ftile, frow, r, c):  # pragma: no cover
     """Recompute the frontier flag of (r, c) and its 4-neighbours; ``ftile`` counts the
-    frontier cells of every ``FRONTIER_TILE`` square tile."""
+    frontier cells of every ``FRONTIER_TILE`` square tile, ``frow[r, t]`` those of row ``r``
+    within tile column ``t``."""
     rows, cols = cells.shape
-    _set_frontier(cells, frontier, ftile, r, c)
+    _set_frontier(cells, frontier, ftile, frow, r, c)
     if r > 0:
-        _set_frontier(cells, frontier, ftile, r - 1, c)
+        _set_frontier(cells, frontier, ftile, frow, r - 1, c)
     if r + 1 < rows:
-        _set_frontier(cells, frontier, ftile, r + 1, c)
+        _set_frontier(cells, frontier, ftile, frow, r + 1, c)
     if c > 0:
-        _set_frontier(cells, frontier, ftile, r, c - 1)
+        _set_frontier(cells, frontier, ftile, frow, r, c - 1)
     if c + 1 < cols:
-        _set_frontier(cells, frontier, ftile, r, c + 1)
+        _set_frontier(cells, frontier, ftile, frow, r, c + 1)
+
+
+#: bits of the per-block flags kept next to the planner's block counts
+BF_TRAV = 1  # blocks[0] == 0: traversable
+BF_ESCAPE = 2  # blocks[1] == 0: usable near the start
+BF_FREE = 4  # blocks[2] > 0: some FREE cell (recovery)
+BF_TARGET = 8  # set only while a search runs: a frontier's traversable block
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _refresh_block(blocks, bflags, br, bc):  # pragma: no cover
+    f = 0
+    if blocks[0, br, bc] == 0:
+        f |= BF_TRAV
+    if blocks[1, br, bc] == 0:
+        f |= BF_ESCAPE
+    if blocks[2, br, bc] > 0:
+        f |= BF_FREE
+    bflags[br, bc] = f
 
 
 @numba.njit(cache=True, nogil=True)
-def _stamp(cells, infl, r, c, disc, delta, bad, k):  # pragma: no cover
+def _stamp(cells, infl, r, c, disc, delta, blocks, layer, bflags, k):  # pragma: no cover
     """Add ``delta`` (+-1) to ``infl`` over the disc around (r, c); keep the per-block count
-    ``bad`` of FREE cells with ``infl > 0`` in step."""
+    ``blocks[layer]`` of FREE cells with ``infl > 0`` (and ``bflags``) in step."""
     rows, cols = infl.shape
     for i in range(disc.shape[0]):
         rr = r + disc[i, 0]
@@ -150,20 +172,23 @@ def _stamp(cells, infl, r, c, disc, delta, bad, k):  # pragma: no cover
             infl[rr, cc] = old + delta
             if cells[rr, cc] == FREE:
                 if old == 0 and delta > 0:
-                    bad[rr // k, cc // k] += 1
+                    blocks[layer, rr // k, cc // k] += 1
+                    _refresh_block(blocks, bflags, rr // k, cc // k)
                 elif old + delta == 0 and delta < 0:
-                    bad[rr // k, cc // k] -= 1
+                    blocks[layer, rr // k, cc // k] -= 1
+                    _refresh_block(blocks, bflags, rr // k, cc // k)
 
 
 @numba.njit(cache=True, nogil=True)
-def _on_change(cells, truth, infl, infl_near, frontier, ftile, disc, disc_near, stats, blocks, k, r, c,
-               new):  # pragma: no cover
+def _on_change(cells, truth, infl, infl_near, frontier, ftile, frow, disc, disc_near, stats, blocks, bflags, k, r,
+               c, new):  # pragma: no cover
     """Book-keeping when cell (r, c) changes state: counters, known box, inflation, planner
     blocks, frontiers.
 
     ``blocks[0]`` counts, per ``k x k`` block, the cells that are not FREE or lie within the
     robot radius of an obstacle (a block is traversable at 0); ``blocks[1]`` the same with
-    the near disc (escape); ``blocks[2]`` counts FREE cells.
+    the near disc (escape); ``blocks[2]`` counts FREE cells. ``bflags`` holds the
+    ``BF_*`` bits of every block.
     """
     old = cells[r, c]
     br = r // k
@@ -181,6 +206,7 @@ def _on_change(cells, truth, infl, infl_near, frontier, ftile, disc, disc_near, 
             blocks[0, br, bc] -= 1
         if infl_near[r, c] == 0:
             blocks[1, br, bc] -= 1
+    _refresh_block(blocks, bflags, br, bc)
     stats[ST_CHANGED] += 1
     if old == UNKNOWN:
         stats[ST_KNOWN] += 1
@@ -195,12 +221,12 @@ def _on_change(cells, truth, infl, infl_near, frontier, ftile, disc, disc_near, 
         if c + 1 > stats[ST_C1]:
             stats[ST_C1] = c + 1
     if new == OCCUPIED:
-        _stamp(cells, infl, r, c, disc, 1, blocks[0], k)
-        _stamp(cells, infl_near, r, c, disc_near, 1, blocks[1], k)
+        _stamp(cells, infl, r, c, disc, 1, blocks, 0, bflags, k)
+        _stamp(cells, infl_near, r, c, disc_near, 1, blocks, 1, bflags, k)
     elif old == OCCUPIED:
-        _stamp(cells, infl, r, c, disc, -1, blocks[0], k)
-        _stamp(cells, infl_near, r, c, disc_near, -1, blocks[1], k)
-    _refresh_frontier(cells, frontier, ftile, r, c)
+        _stamp(cells, infl, r, c, disc, -1, blocks, 0, bflags, k)
+        _stamp(cells, infl_near, r, c, disc_near, -1, blocks, 1, bflags, k)
+    _refresh_frontier(cells, frontier, ftile, frow, r, c)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -219,6 +245,23 @@ def integrate_scan(cells, logodds, truth, infl, infl_near, frontier, ftile, disc
     ``frontier`` mask and
     ``stats`` in step with the log-odds.
     """
+    rows, cols = cells.shape
+    # per-row tile counts are not kept by this (reference) entry point
+    frow = np.zeros((rows, (cols + FRONTIER_TILE - 1) // FRONTIER_TILE), np.int32)
+    bflags = np.zeros((blocks.shape[1], blocks.shape[2]), np.uint8)
+    _integrate(cells, logodds, truth, infl, infl_near, frontier, ftile, frow, disc, disc_near, stats, blocks, bflags,
+               bk,
+               u0, v0, yaw, offsets, ranges, hits, valid, pass_range, max_range_cells, clear_on_no_return, lo_free,
+               lo_occ, lo_min, lo_max, occ_thr)
+
+
+@numba.njit(cache=True, nogil=True)
+def _integrate(cells, logodds, truth, infl, infl_near, frontier, ftile, frow, disc, disc_near, stats, blocks, bflags,
+               bk,
+               u0, v0, yaw, offsets, ranges, hits, valid, pass_range, max_range_cells, clear_on_no_return, lo_free,
+               lo_occ, lo_min, lo_max, occ_thr):  # pragma: no cover
+    """:func:`integrate_scan` that also keeps the per-row frontier counts ``frow`` and the block
+    flags ``bflags``."""
     rows, cols = cells.shape
     stats[ST_CHANGED] = 0
     for k in range(offsets.shape[0]):
@@ -263,16 +306,16 @@ def integrate_scan(cells, logodds, truth, infl, infl_near, frontier, ftile, disc
                     logodds[r, c] = lo
                     new = OCCUPIED if lo > occ_thr else FREE
                     if new != cells[r, c]:
-                        _on_change(cells, truth, infl, infl_near, frontier, ftile, disc, disc_near, stats, blocks, bk, r, c,
-                                   new)
+                        _on_change(cells, truth, infl, infl_near, frontier, ftile, frow, disc, disc_near, stats, blocks,
+                                   bflags, bk, r, c, new)
                 break
             if not (pr >= 0.0 and abs(t - pr) <= 1.5):
                 lo = max(logodds[r, c] + lo_free, lo_min)
                 logodds[r, c] = lo
                 new = OCCUPIED if lo > occ_thr else FREE
                 if new != cells[r, c]:
-                    _on_change(cells, truth, infl, infl_near, frontier, ftile, disc, disc_near, stats, blocks, bk, r, c,
-                                   new)
+                    _on_change(cells, truth, infl, infl_near, frontier, ftile, frow, disc, disc_near, stats, blocks,
+                               bflags, bk, r, c, new)
             if t_c < t_r:
                 t = t_c
                 t_c += t_dc
@@ -671,3 +714,364 @@ def group_frontiers_tiled(frontier, ftile, stamp, epoch, r0, r1, c0, c1):  # pra
                                     k += 1
     starts[g] = k
     return out_r[:k].copy(), out_c[:k].copy(), starts[: g + 1].copy()
+
+
+# ----------------------------------------------------------------------------------------
+# Kernels of the explorer's hot path. Each reproduces, bit for bit, what the reference
+# kernels above compute (the regression fixture tests/data/sim_regression.json checks
+# whole runs), with less work: no full-map passes, no per-call full-size allocations.
+
+
+@numba.njit(cache=True, nogil=True)
+def scan_update(truth, cells, logodds, infl, infl_near, frontier, ftile, frow, disc, disc_near, stats, blocks, bflags,
+                bk,
+                u_true, v_true, yaw_true, u_est, v_est, yaw_est, offsets, max_range_cells, passes, noise, valid,
+                clear_on_no_return, lo_free, lo_occ, lo_min, lo_max, occ_thr):  # pragma: no cover
+    """One whole scan: :func:`cast_beams` from the true pose (``passes`` flags glass beams),
+    Gaussian range ``noise`` (cell units; empty for none) clipped at 0, then the log-odds
+    update of :func:`integrate_scan` from the estimated pose, keeping ``frow`` as well."""
+    n = offsets.shape[0]
+    ranges = np.empty(n)
+    hits = np.empty(n, np.bool_)
+    cast_beams(truth, u_true, v_true, yaw_true, offsets, max_range_cells, passes, ranges, hits)
+    pass_range = np.full(n, -1.0)
+    any_pass = False
+    for i in range(n):
+        if passes[i]:
+            any_pass = True
+            break
+    if any_pass:
+        no_pass = np.zeros(n, np.bool_)
+        first = np.empty(n)
+        first_hit = np.empty(n, np.bool_)
+        cast_beams(truth, u_true, v_true, yaw_true, offsets, max_range_cells, no_pass, first, first_hit)
+        for i in range(n):
+            if passes[i] and first_hit[i]:
+                pass_range[i] = first[i]
+    if noise.shape[0] > 0:
+        for i in range(n):
+            x = ranges[i] + noise[i]
+            ranges[i] = x if x >= 0.0 else 0.0  # np.maximum(x, 0.0)
+    _integrate(cells, logodds, truth, infl, infl_near, frontier, ftile, frow, disc, disc_near, stats, blocks, bflags,
+               bk, u_est, v_est, yaw_est, offsets, ranges, hits, valid, pass_range, max_range_cells, clear_on_no_return,
+               lo_free, lo_occ, lo_min, lo_max, occ_thr)
+
+
+@numba.njit(cache=True, nogil=True)
+def group_frontiers_rows(frontier, ftile, frow, stamp, epoch, r0, r1, c0, c1):  # pragma: no cover
+    """:func:`group_frontiers_tiled` (same groups, same order) that also skips the rows of a
+    tile without frontier cells (``frow[r, tile column]`` counts them)."""
+    n = 0
+    t0r, t1r = r0 // FRONTIER_TILE, (r1 - 1) // FRONTIER_TILE + 1
+    t0c, t1c = c0 // FRONTIER_TILE, (c1 - 1) // FRONTIER_TILE + 1
+    for tr in range(t0r, t1r):
+        for tc in range(t0c, t1c):
+            n += ftile[tr, tc]
+    out_r = np.empty(n, np.int64)
+    out_c = np.empty(n, np.int64)
+    starts = np.empty(n + 1, np.int64)
+    k = 0
+    g = 0
+    for tr in range(t0r, t1r):
+        for tc in range(t0c, t1c):
+            if ftile[tr, tc] == 0:
+                continue
+            ca = max(c0, tc * FRONTIER_TILE)
+            cb = min(c1, (tc + 1) * FRONTIER_TILE)
+            for r in range(max(r0, tr * FRONTIER_TILE), min(r1, (tr + 1) * FRONTIER_TILE)):
+                if frow[r, tc] == 0:
+                    continue
+                for c in range(ca, cb):
+                    if not frontier[r, c] or stamp[r, c] == epoch:
+                        continue
+                    starts[g] = k
+                    g += 1
+                    stamp[r, c] = epoch
+                    out_r[k] = r
+                    out_c[k] = c
+                    head = k
+                    k += 1
+                    while head < k:
+                        cr = out_r[head]
+                        cc = out_c[head]
+                        head += 1
+                        for dr in range(-1, 2):
+                            for dc in range(-1, 2):
+                                rr = cr + dr
+                                c2 = cc + dc
+                                if (r0 <= rr < r1 and c0 <= c2 < c1 and frontier[rr, c2]
+                                        and stamp[rr, c2] != epoch):
+                                    stamp[rr, c2] = epoch
+                                    out_r[k] = rr
+                                    out_c[k] = c2
+                                    k += 1
+    starts[g] = k
+    return out_r[:k], out_c[:k], starts[: g + 1]
+
+
+@numba.njit(cache=True, nogil=True)
+def select_groups(rows, cols, starts, min_cells, exclude):  # pragma: no cover
+    """The groups that :func:`~mapcomplete.sim.frontiers.frontiers_from_groups` keeps (at
+    least ``min_cells`` cells, none where ``exclude``), compacted: ``(rows, cols, starts,
+    goals)`` with ``goals[i]`` the index (into the new ``rows``) of group i's goal cell
+    (:func:`group_goals`)."""
+    g = starts.shape[0] - 1
+    keep = np.zeros(g, np.bool_)
+    nk = 0
+    ncell = 0
+    for i in range(g):
+        a = starts[i]
+        b = starts[i + 1]
+        if b - a >= min_cells:
+            ok = True
+            for j in range(a, b):
+                if exclude[rows[j], cols[j]]:
+                    ok = False
+                    break
+            if ok:
+                keep[i] = True
+                nk += 1
+                ncell += b - a
+    f_rows = np.empty(ncell, np.int64)
+    f_cols = np.empty(ncell, np.int64)
+    f_starts = np.empty(nk + 1, np.int64)
+    goals = np.empty(nk, np.int64)
+    m = 0
+    q = 0
+    for i in range(g):
+        if not keep[i]:
+            continue
+        a = starts[i]
+        b = starts[i + 1]
+        f_starts[q] = m
+        mr = 0.0
+        mc = 0.0
+        for j in range(a, b):
+            f_rows[m + j - a] = rows[j]
+            f_cols[m + j - a] = cols[j]
+            mr += rows[j]
+            mc += cols[j]
+        mr /= b - a
+        mc /= b - a
+        best = np.inf
+        bj = a
+        for j in range(a, b):
+            d = (rows[j] - mr) ** 2 + (cols[j] - mc) ** 2
+            if d < best:
+                best = d
+                bj = j
+        goals[q] = m + bj - a
+        m += b - a
+        q += 1
+    f_starts[nk] = m
+    return f_rows, f_cols, f_starts, goals
+
+
+@numba.njit(cache=True, nogil=True)
+def plan_field(bflags, escape_bit, start_r, start_c, resolution_m, escape_m, f_rows, f_cols, k, nearest_only,
+               stop_slack_m, dist, done, touched, state):  # pragma: no cover
+    """:func:`dijkstra` over the whole block grid, in place, touching only what it reaches.
+
+    A block may be entered when it has ``BF_TRAV`` in ``bflags``, or ``escape_bit`` from a
+    block closer than ``escape_m`` to the start (diagonal moves need both side blocks
+    enterable). Targets are the traversable blocks of the frontier cells ``f_rows, f_cols``
+    (``k`` cells per block side, marked ``BF_TARGET`` during the search); the search stops
+    as :func:`dijkstra` does with ``stop_after`` = 1 (``nearest_only``) or the number of
+    targets. ``dist`` (block grid) holds the field on return until the next call, which
+    first resets the blocks listed in ``touched[:state[0]]``; ``done`` is all False between
+    calls. Blocks outside the known box are never enterable, so the field equals the
+    reference's over the box; the heap pops (distance, block index) in the same order.
+    """
+    inf = np.inf
+    nbr, nbc = dist.shape
+    for i in range(state[0]):
+        j = touched[i]
+        r = j // nbc
+        dist[r, j - r * nbc] = inf
+    state[0] = 0
+    nt = 0
+    tlist = np.empty(f_rows.shape[0], np.int64)
+    for j in range(f_rows.shape[0]):
+        br = f_rows[j] // k
+        bc = f_cols[j] // k
+        fl = bflags[br, bc]
+        if (fl & BF_TRAV) and not (fl & BF_TARGET):
+            bflags[br, bc] = fl | BF_TARGET
+            tlist[nt] = br * nbc + bc
+            nt += 1
+    stop_after = 1 if nearest_only else nt
+    step = resolution_m
+    diag = resolution_m * _SQRT2
+    s = start_r * nbc + start_c
+    dist[start_r, start_c] = 0.0
+    touched[0] = s
+    n_touched = 1
+    heap = [(0.0, s)]
+    settled_targets = 0
+    stop_dist = inf
+    trav_bit = np.uint8(BF_TRAV)
+    esc_bit = np.uint8(escape_bit)
+    while len(heap) > 0:
+        d, idx = heapq.heappop(heap)
+        r = idx // nbc
+        c = idx - r * nbc
+        if done[r, c]:
+            continue
+        if d > stop_dist:
+            break
+        done[r, c] = True
+        if bflags[r, c] & BF_TARGET:
+            settled_targets += 1
+            if stop_after > 0 and settled_targets == stop_after:
+                stop_dist = d + stop_slack_m
+        m = trav_bit | esc_bit if d < escape_m else trav_bit
+        for dr in range(-1, 2):
+            for dc in range(-1, 2):
+                if dr == 0 and dc == 0:
+                    continue
+                rr = r + dr
+                cc = c + dc
+                if rr < 0 or rr >= nbr or cc < 0 or cc >= nbc or done[rr, cc]:
+                    continue
+                if not (bflags[rr, cc] & m):
+                    continue
+                if dr != 0 and dc != 0:
+                    if not ((bflags[r + dr, c] & m) and (bflags[r, c + dc] & m)):
+                        continue
+                    nd = d + diag
+                else:
+                    nd = d + step
+                if nd < dist[rr, cc]:
+                    if dist[rr, cc] == inf:
+                        touched[n_touched] = rr * nbc + cc
+                        n_touched += 1
+                    dist[rr, cc] = nd
+                    heapq.heappush(heap, (nd, rr * nbc + cc))
+    # only settled blocks are exact: clear the rest when the search stopped early
+    for i in range(n_touched):
+        j = touched[i]
+        r = j // nbc
+        c = j - r * nbc
+        if stop_after > 0 and not done[r, c]:
+            dist[r, c] = inf
+        done[r, c] = False
+    for i in range(nt):
+        j = tlist[i]
+        r = j // nbc
+        c = j - r * nbc
+        bflags[r, c] &= ~np.uint8(BF_TARGET)
+    state[0] = n_touched
+
+
+@numba.njit(cache=True, nogil=True)
+def frontier_distances_blocks(dist, bflags, rows, cols, starts, k):  # pragma: no cover
+    """:func:`frontier_distances` over the whole block grid (traversable: ``BF_TRAV``)."""
+    g = starts.shape[0] - 1
+    out = np.full(g, np.inf)
+    arg = np.empty(g, np.int64)
+    for i in range(g):
+        arg[i] = starts[i]
+        for j in range(starts[i], starts[i + 1]):
+            br = rows[j] // k
+            bc = cols[j] // k
+            if (bflags[br, bc] & BF_TRAV) and dist[br, bc] < out[i]:
+                out[i] = dist[br, bc]
+                arg[i] = j
+    return out, arg
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _usable(bflags, field, thr, r, c):  # pragma: no cover
+    f = bflags[r, c]
+    return (f & BF_TRAV) != 0 or ((f & BF_ESCAPE) != 0 and field[r, c] < thr)
+
+
+@numba.njit(cache=True, nogil=True)
+def _line_clear_usable(bflags, field, thr, r0, c0, r1, c1):  # pragma: no cover
+    """:func:`_line_clear` over the mask ``BF_TRAV | (BF_ESCAPE & field < thr)``."""
+    dr = abs(r1 - r0)
+    dc = abs(c1 - c0)
+    sr = 1 if r1 > r0 else -1
+    sc = 1 if c1 > c0 else -1
+    r = r0
+    c = c0
+    err = dc - dr
+    n = dr + dc
+    for _ in range(n):
+        e2 = 2 * err
+        if e2 > -dr and e2 < dc:
+            if not (_usable(bflags, field, thr, r, c + sc) and _usable(bflags, field, thr, r + sr, c)):
+                return False
+            err += dc - dr
+            r += sr
+            c += sc
+            n -= 1
+        elif e2 > -dr:
+            err -= dr
+            c += sc
+        else:
+            err += dc
+            r += sr
+        if not _usable(bflags, field, thr, r, c):
+            return False
+    return True
+
+
+@numba.njit(cache=True, nogil=True)
+def shortcut_path_usable(path, bflags, field, thr, max_lookahead):  # pragma: no cover
+    """:func:`shortcut_path` over the mask ``BF_TRAV | (BF_ESCAPE & field < thr)`` (the
+    reference's ``trav | (escape & (field < thr))``), without building it."""
+    n = path.shape[0]
+    keep = [0]
+    i = 0
+    while i < n - 1:
+        best = i + 1
+        hi = min(n - 1, i + max_lookahead)
+        for j in range(i + 2, hi + 1):
+            if _line_clear_usable(bflags, field, thr, path[i, 0], path[i, 1], path[j, 0], path[j, 1]):
+                best = j
+        keep.append(best)
+        i = best
+    out = np.empty(len(keep), np.int64)
+    for q in range(len(keep)):
+        out[q] = keep[q]
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def path_waypoints(path_b, k, resolution_m, spacing_m):  # pragma: no cover
+    """Waypoints (local metres, ``(N, 2)`` x, y) at the centres of the blocks of ``path_b``,
+    legs split into pieces of at most ``spacing_m``; the first point is left out.
+
+    Same arithmetic, in the same order, as the reference's numpy loop (``a + (b - a) *
+    (j / n)`` from the previous point, ``hypot`` from the C library as ``np.hypot``)."""
+    n = path_b.shape[0]
+    xs = np.empty(n)
+    ys = np.empty(n)
+    for i in range(n):
+        ys[i] = (path_b[i, 0] * k + 0.5 * k) * resolution_m
+        xs[i] = (path_b[i, 1] * k + 0.5 * k) * resolution_m
+    ax = xs[0] if n > 0 else 0.0
+    ay = ys[0] if n > 0 else 0.0
+    out_x = [0.0]
+    out_y = [0.0]
+    for i in range(1, n):
+        bx = xs[i]
+        by = ys[i]
+        m = max(1, int(math.ceil(math.hypot(bx - ax, by - ay) / spacing_m)))
+        ex = ax
+        ey = ay
+        for j in range(1, m + 1):
+            f = j / m
+            ex = ax + (bx - ax) * f
+            ey = ay + (by - ay) * f
+            out_x.append(ex)
+            out_y.append(ey)
+        ax = ex
+        ay = ey
+    total = len(out_x) - 1
+    out = np.empty((total, 2))
+    for i in range(total):
+        out[i, 0] = out_x[i + 1]
+        out[i, 1] = out_y[i + 1]
+    return out

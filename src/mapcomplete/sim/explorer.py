@@ -32,7 +32,7 @@ from mapcomplete.errors import ConfigError, SimulationError
 from mapcomplete.grid import Cell, OccupancyGrid, Pose2D
 from mapcomplete.sim import _kernels as K
 from mapcomplete.sim.config import SimConfig
-from mapcomplete.sim.frontiers import Frontier, frontiers_from_groups
+from mapcomplete.sim.frontiers import Frontier
 from mapcomplete.sim.planning import disc_offsets
 from mapcomplete.sim.strategies import Strategy, make_strategy
 
@@ -76,7 +76,8 @@ class Observation:
     """
 
     def __init__(self, *, grid: OccupancyGrid | Callable[[], OccupancyGrid], pose: Pose2D, time_s: float,
-                 distance_m: float, frontiers: list[Frontier], area_fraction: float) -> None:
+                 distance_m: float, frontiers: list[Frontier] | Callable[[], list[Frontier]],
+                 area_fraction: float, n_frontiers: int | None = None) -> None:
         if isinstance(grid, OccupancyGrid):
             self.__dict__["grid"] = grid
         else:
@@ -84,13 +85,24 @@ class Observation:
         self.pose = pose
         self.time_s = float(time_s)
         self.distance_m = float(distance_m)
-        self.frontiers = frontiers
-        self.n_frontiers = len(frontiers)
+        if callable(frontiers):
+            # built on first access (``n_frontiers`` must then be given)
+            if n_frontiers is None:
+                raise SimulationError("Observation: n_frontiers is required with a frontier factory")
+            self._frontier_factory = frontiers
+            self.n_frontiers = int(n_frontiers)
+        else:
+            self.__dict__["frontiers"] = frontiers
+            self.n_frontiers = len(frontiers)
         self.area_fraction = float(area_fraction)
 
     @cached_property
     def grid(self) -> OccupancyGrid:
         return self._grid_factory()
+
+    @cached_property
+    def frontiers(self) -> list[Frontier]:
+        return self._frontier_factory()
 
     def __repr__(self) -> str:
         return (f"Observation(time_s={self.time_s:.1f}, pose={self.pose.as_tuple()}, "
@@ -100,6 +112,45 @@ class Observation:
 
 def _wrap(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+class _FrontierSet:
+    """The frontiers of one goal selection as flat arrays; :class:`Frontier` objects are
+    built only when asked for (most goal selections of ``nearest`` need one or two)."""
+
+    def __init__(self, rows: NDArray[np.int64], cols: NDArray[np.int64], starts: NDArray[np.int64],
+                 goals: NDArray[np.int64], resolution_m: float) -> None:
+        self.rows = rows
+        self.cols = cols
+        self.starts = starts
+        self.goals = goals
+        self.resolution_m = resolution_m
+        self._made: dict[int, Frontier] = {}
+        self._all: list[Frontier] | None = None
+
+    def __len__(self) -> int:
+        return int(self.goals.shape[0])
+
+    def get(self, i: int) -> Frontier:
+        f = self._made.get(i)
+        if f is None:
+            a, b = int(self.starts[i]), int(self.starts[i + 1])
+            rc = np.empty((b - a, 2), np.int64)
+            rc[:, 0] = self.rows[a:b]
+            rc[:, 1] = self.cols[a:b]
+            g = int(self.goals[i])
+            f = Frontier(cells=rc, goal=(int(self.rows[g]), int(self.cols[g])), size_m=(b - a) * self.resolution_m)
+            self._made[i] = f
+        return f
+
+    def all(self) -> list[Frontier]:
+        if self._all is None:
+            self._all = [self.get(i) for i in range(len(self))]
+        return self._all
+
+
+_NO_FRONTIERS = _FrontierSet(np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(1, np.int64),
+                             np.zeros(0, np.int64), 1.0)
 
 
 class ExplorationSim:
@@ -144,6 +195,13 @@ class ExplorationSim:
         self._k = max(1, int(round(mot.plan_resolution_m / self._res)))
         self._slow_window = int(math.ceil((mot.robot_radius_m + mot.slowdown_distance_m) / self._res))
         self._clearance = _truth_clearance_m(env)
+        mp = config.mapping
+        self._pose_sigma = np.array([mp.pose_noise_xy_m, mp.pose_noise_xy_m, mp.pose_noise_yaw_rad])
+        self._min_cells = config.frontiers.min_size_m / self._res - 1e-9
+        o = g.origin
+        self._origin_cs = (math.cos(o.yaw), math.sin(o.yaw))
+        self._no_pass = np.zeros(n, np.bool_)
+        self._no_noise = np.zeros(0)
         self._rng: np.random.Generator | None = None
         self.seed: int | None = None
 
@@ -156,8 +214,15 @@ class ExplorationSim:
 
     def _to_world(self, x: float, y: float, yaw: float) -> Pose2D:
         o = self.env.grid.origin
-        cy, sy = math.cos(o.yaw), math.sin(o.yaw)
+        cy, sy = self._origin_cs
         return Pose2D(o.x + cy * x - sy * y, o.y + sy * x + cy * y, _wrap(yaw + o.yaw))
+
+    def _world_xy(self) -> tuple[float, float]:
+        """The robot's world position (the x, y of :attr:`pose`, without building a Pose2D)."""
+        o = self.env.grid.origin
+        cy, sy = self._origin_cs
+        x, y = self._x, self._y
+        return float(o.x + cy * x - sy * y), float(o.y + sy * x + cy * y)
 
     # ------------------------------------------------------------------- state
     @property
@@ -182,7 +247,12 @@ class ExplorationSim:
 
     @property
     def frontiers(self) -> list[Frontier]:
-        return self._frontiers
+        return self._fset.all()
+
+    @property
+    def n_frontiers(self) -> int:
+        """Number of frontiers found at the latest goal selection (``len(frontiers)``)."""
+        return len(self._fset)
 
     @property
     def cells(self) -> NDArray[np.uint8]:
@@ -214,7 +284,7 @@ class ExplorationSim:
 
     def observation(self) -> Observation:
         return Observation(grid=self.grid(), pose=self.pose, time_s=self._time_s, distance_m=self._distance_m,
-                           frontiers=list(self._frontiers), area_fraction=self.area_fraction)
+                           frontiers=list(self._fset.all()), area_fraction=self.area_fraction)
 
     # ------------------------------------------------------------------- reset
     def reset(self, *, seed: int | None) -> Observation:
@@ -243,6 +313,14 @@ class ExplorationSim:
         self._front = np.zeros(shape, np.bool_)
         tile = K.FRONTIER_TILE
         self._ftile = np.zeros(((shape[0] + tile - 1) // tile, (shape[1] + tile - 1) // tile), np.int32)
+        self._frow = np.zeros((shape[0], self._ftile.shape[1]), np.int32)
+        # planner: flat views of the block counts, the distance field (inf where not reached by
+        # the latest search) and the search's scratch arrays, all over the whole block grid
+        self._bflags = np.zeros(nb, np.uint8)  # K.BF_* bits of every block, kept with the counts
+        self._dist = np.full(nb, np.inf)
+        self._done = np.zeros(nb, np.bool_)
+        self._touched = np.empty(nb[0] * nb[1], np.int64)
+        self._plan_state = np.zeros(1, np.int64)
         self._stamp = np.zeros(shape, np.int64)
         self._epoch = 0
         self._stats = np.zeros(K.N_STATS, np.int64)
@@ -254,15 +332,14 @@ class ExplorationSim:
         self._time_s = 0.0
         self._distance_m = 0.0
         self._speed = 0.0
-        self._waypoints = np.zeros((0, 2))
-        self._wp = 0
+        self._set_waypoints(np.zeros((0, 2)))
         self._goal_rc: tuple[int, int] | None = None
         self._goal_reached = False
         self._pause_s = 0.0
         self._since_replan_s = 0.0
         self._blacklist: list[tuple[int, int]] = []
         self._bl_mask = np.zeros(shape, np.bool_)
-        self._frontiers: list[Frontier] = []
+        self._fset = _NO_FRONTIERS
         self._terminated = False
         self._counters = {"scans": 0, "goal_selections": 0, "new_goals": 0, "blacklisted": 0, "collisions": 0,
                           "recoveries": 0}
@@ -304,7 +381,7 @@ class ExplorationSim:
             dt = min(self._pause_s, mot.scan_period_s)
             self._pause_s -= dt
             self._time_budget["paused_s"] += dt
-        elif self._wp < len(self._waypoints):
+        elif self._wp < self._n_wp:
             dt = self._drive()
         else:
             dt = mot.scan_period_s
@@ -320,7 +397,7 @@ class ExplorationSim:
     def _drive(self) -> float:
         """Drive (or turn in place) toward the next waypoints; returns the time taken."""
         mot = self.config.motion
-        tx, ty = self._waypoints[self._wp]
+        tx, ty = self._wp_list[self._wp]
         dx, dy = tx - self._x, ty - self._y
         seg = math.hypot(dx, dy)
         if seg < 1e-9:
@@ -340,8 +417,8 @@ class ExplorationSim:
         budget = mot.scan_every_m
         t_total = 0.0
         remaining_path = self._remaining_path_m()
-        while budget > 1e-9 and self._wp < len(self._waypoints):
-            tx, ty = self._waypoints[self._wp]
+        while budget > 1e-9 and self._wp < self._n_wp:
+            tx, ty = self._wp_list[self._wp]
             dx, dy = tx - self._x, ty - self._y
             seg = math.hypot(dx, dy)
             if seg < 1e-9:
@@ -375,7 +452,7 @@ class ExplorationSim:
             t_total += dt
             if ds >= seg - 1e-9:
                 self._wp += 1
-        if self._wp >= len(self._waypoints):
+        if self._wp >= self._n_wp:
             self._goal_reached = True
             self._speed = 0.0
         self._time_budget["driving_s"] += max(t_total, 1e-3)
@@ -394,14 +471,24 @@ class ExplorationSim:
         return False
 
     def _remaining_path_m(self) -> float:
-        if self._wp >= len(self._waypoints):
+        wp, n = self._wp, self._n_wp
+        if wp >= n:
             return 0.0
-        pts = self._waypoints[self._wp:]
-        first = math.hypot(pts[0, 0] - self._x, pts[0, 1] - self._y)
-        if len(pts) == 1:
+        tx, ty = self._wp_list[wp]
+        first = math.hypot(tx - self._x, ty - self._y)
+        if n - wp == 1:
             return first
-        d = np.diff(pts, axis=0)
-        return first + float(np.sqrt((d * d).sum(axis=1)).sum())
+        # the legs' lengths are those of np.diff of the remaining waypoints (computed once per path)
+        return first + float(self._seglen[wp:].sum())
+
+    def _set_waypoints(self, waypoints: NDArray[np.float64]) -> None:
+        """Set the path to follow (local metres, ``(N, 2)`` x, y) from its first point."""
+        self._waypoints = waypoints
+        self._wp_list: list[tuple[float, float]] = [(float(x), float(y)) for x, y in waypoints.tolist()]
+        self._n_wp = len(self._wp_list)
+        d = np.diff(waypoints, axis=0)
+        self._seglen = np.sqrt((d * d).sum(axis=1))
+        self._wp = 0
 
     def _slowdown_factor(self) -> float:
         mot = self.config.motion
@@ -424,35 +511,23 @@ class ExplorationSim:
             raise SimulationError("ExplorationSim: call reset(seed=...) first")
         n = self._offsets.shape[0]
         u0, v0 = self._x / self._res, self._y / self._res
-        passes = rng.random(n) < lid.pass_through_prob if lid.pass_through_prob > 0 else np.zeros(n, np.bool_)
-        ranges = np.empty(n)
-        hits = np.empty(n, np.bool_)
-        K.cast_beams(self._truth, u0, v0, self._yaw, self._offsets, self._max_range_cells, passes, ranges, hits)
-        pass_range = np.full(n, -1.0)
-        if passes.any():
-            no_pass = np.zeros(n, np.bool_)
-            first = np.empty(n)
-            first_hit = np.empty(n, np.bool_)
-            K.cast_beams(self._truth, u0, v0, self._yaw, self._offsets, self._max_range_cells, no_pass, first,
-                         first_hit)
-            sel = passes & first_hit
-            pass_range[sel] = first[sel]
+        # random draws in the reference order: glass, range noise, dropout, pose error
+        passes = rng.random(n) < lid.pass_through_prob if lid.pass_through_prob > 0 else self._no_pass
         if lid.range_noise_sigma_m > 0:
-            ranges = ranges + rng.normal(0.0, lid.range_noise_sigma_m / self._res, n)
-            np.maximum(ranges, 0.0, out=ranges)
+            noise = rng.normal(0.0, lid.range_noise_sigma_m / self._res, n)
+        else:
+            noise = self._no_noise
         valid = rng.random(n) >= lid.dropout_prob
         # pose error of the mapper: a mean-reverting random walk per scan
         if mp.pose_noise_xy_m > 0 or mp.pose_noise_yaw_rad > 0:
-            sig = np.array([mp.pose_noise_xy_m, mp.pose_noise_xy_m, mp.pose_noise_yaw_rad])
-            self._err = mp.pose_error_keep * self._err + rng.normal(0.0, 1.0, 3) * sig
+            self._err = mp.pose_error_keep * self._err + rng.normal(0.0, 1.0, 3) * self._pose_sigma
         ex, ey, eyaw = self._err
-        K.integrate_scan(
-            self._cells, self._logodds, self._truth, self._infl, self._infl_near, self._front, self._ftile,
-            self._disc,
-            self._disc_near, self._stats, self._blocks, self._k,
-            u0 + ex / self._res, v0 + ey / self._res, self._yaw + eyaw, self._offsets, ranges, hits, valid,
-            pass_range, self._max_range_cells, lid.clear_on_no_return, mp.logodds_free, mp.logodds_occupied,
-            mp.logodds_min, mp.logodds_max, mp.occupied_threshold,
+        K.scan_update(
+            self._truth, self._cells, self._logodds, self._infl, self._infl_near, self._front, self._ftile,
+            self._frow, self._disc, self._disc_near, self._stats, self._blocks, self._bflags, self._k,
+            u0, v0, self._yaw, u0 + ex / self._res, v0 + ey / self._res, self._yaw + eyaw, self._offsets,
+            self._max_range_cells, passes, noise, valid, lid.clear_on_no_return, mp.logodds_free,
+            mp.logodds_occupied, mp.logodds_min, mp.logodds_max, mp.occupied_threshold,
         )
         self._counters["scans"] += 1
         self._timing["scan_s"] += time.perf_counter() - t0
@@ -470,8 +545,7 @@ class ExplorationSim:
                       & (disc[:, 1] < self._bl_mask.shape[1]))
             self._bl_mask[disc[inside, 0], disc[inside, 1]] = True
         self._goal_rc = None
-        self._waypoints = np.zeros((0, 2))
-        self._wp = 0
+        self._set_waypoints(np.zeros((0, 2)))
         self._pause_s += self.config.motion.recovery_s
 
     def _replan(self) -> None:
@@ -503,51 +577,44 @@ class ExplorationSim:
         r1, c1 = min(rows, int(st[K.ST_R1]) + 1), min(cols, int(st[K.ST_C1]) + 1)
         t0 = time.perf_counter()
         self._epoch += 1
-        g_rows, g_cols, g_starts = K.group_frontiers_tiled(self._front, self._ftile, self._stamp, self._epoch,
-                                                           r0, r1, c0, c1)
-        frontiers = frontiers_from_groups(g_rows, g_cols, g_starts, resolution_m=self._res,
-                                          min_size_m=self.config.frontiers.min_size_m, exclude=self._bl_mask)
+        g_rows, g_cols, g_starts = K.group_frontiers_rows(self._front, self._ftile, self._frow, self._stamp,
+                                                          self._epoch, r0, r1, c0, c1)
+        f_rows, f_cols, f_starts, f_goals = K.select_groups(g_rows, g_cols, g_starts, self._min_cells,
+                                                            self._bl_mask)
+        fset = _FrontierSet(f_rows, f_cols, f_starts, f_goals, self._res)
+        self._fset = fset
         self._timing["frontier_s"] += time.perf_counter() - t0
-        self._frontiers = frontiers
-        if not frontiers:
+        if len(fset) == 0:
             self._finish()
             return
-        b0, b1, bc0, bc1 = r0 // k, (r1 + k - 1) // k, c0 // k, (c1 + k - 1) // k
-        trav_b = self._blocks[0, b0:b1, bc0:bc1] == 0
-        escape_b = self._blocks[1, b0:b1, bc0:bc1] == 0
-        loose_b = self._blocks[2, b0:b1, bc0:bc1] > 0
-        # a frontier is reached through its traversable blocks
-        f_rows = np.concatenate([f.cells[:, 0] for f in frontiers])
-        f_cols = np.concatenate([f.cells[:, 1] for f in frontiers])
-        f_starts = np.zeros(len(frontiers) + 1, np.int64)
-        np.cumsum([f.n_cells for f in frontiers], out=f_starts[1:])
-        targets = np.zeros(trav_b.shape, np.bool_)
-        targets[(f_rows - r0) // k, (f_cols - c0) // k] = True
-        targets &= trav_b
+        # one wavefront over the planner blocks (the whole block grid: blocks outside the known
+        # box are never enterable, so the field is that of the known box); a frontier is reached
+        # through its traversable blocks
         rr, rc = self._robot_rc()
-        start_b = ((rr - r0) // k, (rc - c0) // k)
+        sb_r, sb_c = rr // k, rc // k
         nearest_only = bool(getattr(self.strategy, "nearest_only", False))
         slack = float(getattr(self.strategy, "tie_tolerance_m", 0.0)) if nearest_only else 0.0
-        stop_after = 1 if nearest_only else int(targets.sum())
-        field = K.dijkstra(trav_b, escape_b, start_b[0], start_b[1], self._res * k,
-                           mot.robot_radius_m + 2.0 * self._res * k, targets, stop_after, slack)
-        dists, arg = K.frontier_distances(field, trav_b, f_rows, f_cols, f_starts, r0, c0, k)
+        step_m = self._res * k
+        escape_m = mot.robot_radius_m + 2.0 * self._res * k
+        K.plan_field(self._bflags, K.BF_ESCAPE, sb_r, sb_c, step_m, escape_m, f_rows, f_cols, k, nearest_only, slack,
+                     self._dist, self._done, self._touched, self._plan_state)
+        dists, arg = K.frontier_distances_blocks(self._dist, self._bflags, f_rows, f_cols, f_starts, k)
         reachable = np.flatnonzero(np.isfinite(dists))
         if reachable.size == 0:
             # stuck next to an obstacle (or boxed in by map noise): recovery behaviour, then leave
             # through any free block within a metre
-            field = K.dijkstra(trav_b, loose_b, start_b[0], start_b[1], self._res * k, 1.0, targets,
-                               stop_after, slack)
-            dists, arg = K.frontier_distances(field, trav_b, f_rows, f_cols, f_starts, r0, c0, k)
+            K.plan_field(self._bflags, K.BF_FREE, sb_r, sb_c, step_m, 1.0, f_rows, f_cols, k, nearest_only, slack,
+                         self._dist, self._done, self._touched, self._plan_state)
+            dists, arg = K.frontier_distances_blocks(self._dist, self._bflags, f_rows, f_cols, f_starts, k)
             reachable = np.flatnonzero(np.isfinite(dists))
             if reachable.size == 0:
                 self._finish()
                 return
             self._counters["recoveries"] += 1
             self._pause_s += mot.recovery_s
-        cand = [frontiers[i] for i in reachable]
+        cand = [fset.get(int(i)) for i in reachable]
         obs = Observation(grid=self.grid, pose=self.pose, time_s=self._time_s, distance_m=self._distance_m,
-                          frontiers=frontiers, area_fraction=self.area_fraction)
+                          frontiers=fset.all, n_frontiers=len(fset), area_fraction=self.area_fraction)
         choice = self.strategy.select(cand, dists[reachable], obs)
         if not (isinstance(choice, (int, np.integer)) and 0 <= int(choice) < len(cand)):
             raise SimulationError(f"strategy {self.strategy_name!r} returned {choice!r}, not an index "
@@ -555,7 +622,7 @@ class ExplorationSim:
         idx = int(reachable[int(choice)])
         j = int(arg[idx])
         goal = (int(f_rows[j]), int(f_cols[j]))
-        path_b = K.descend(field, (goal[0] - r0) // k, (goal[1] - c0) // k)
+        path_b = K.descend(self._dist, goal[0] // k, goal[1] // k)
         if path_b.shape[0] == 0:
             raise SimulationError("planner: no descent along a finite distance field (internal error)")
         old = self._goal_rc
@@ -563,33 +630,22 @@ class ExplorationSim:
             self._pause_s += mot.plan_pause_s
             self._counters["new_goals"] += 1
         self._goal_rc = goal
-        # straighten the grid path over blocks the robot may use (as a smoothing local planner)
-        usable = trav_b | (escape_b & (field < mot.robot_radius_m + 2.0 * self._res * k))
-        keep = K.shortcut_path(path_b, usable, _SHORTCUT_LOOKAHEAD)
-        self._set_path(path_b[keep], (r0, c0))
+        # straighten the grid path over blocks the robot may use (as a smoothing local planner):
+        # traversable ones, and escape ones near the start
+        keep = K.shortcut_path_usable(path_b, self._bflags, self._dist, escape_m, _SHORTCUT_LOOKAHEAD)
+        self._set_path(path_b[keep])
 
-    def _set_path(self, path_b: NDArray[np.int64], offset_rc: tuple[int, int]) -> None:
-        """Waypoints (local metres) at the centres of the path's corner blocks, split into legs of
-        at most ``waypoint_spacing_m``."""
-        k = self._k
-        ys = (offset_rc[0] + path_b[:, 0] * k + 0.5 * k) * self._res
-        xs = (offset_rc[1] + path_b[:, 1] * k + 0.5 * k) * self._res
-        pts = [np.array([xs[0], ys[0]])]
-        for i in range(1, len(xs)):
-            a, b = pts[-1], np.array([xs[i], ys[i]])
-            n = max(1, int(math.ceil(float(np.hypot(*(b - a))) / self.config.motion.waypoint_spacing_m)))
-            for j in range(1, n + 1):
-                pts.append(a + (b - a) * (j / n))
-        self._waypoints = np.array(pts[1:]).reshape(-1, 2)
-        self._wp = 0
+    def _set_path(self, path_b: NDArray[np.int64]) -> None:
+        """Waypoints (local metres) at the centres of the path's corner blocks (whole block grid),
+        split into legs of at most ``waypoint_spacing_m``."""
+        self._set_waypoints(K.path_waypoints(path_b, self._k, self._res, self.config.motion.waypoint_spacing_m))
         if path_b.shape[0] <= 1:
-            self._waypoints = np.zeros((0, 2))
+            self._set_waypoints(np.zeros((0, 2)))
             self._goal_reached = True
 
     def _finish(self) -> None:
         self._terminated = True
         self._goal_rc = None
-        self._waypoints = np.zeros((0, 2))
-        self._wp = 0
+        self._set_waypoints(np.zeros((0, 2)))
         self._speed = 0.0
         self._pause_s = 0.0

@@ -185,13 +185,13 @@ def run_exploration(
 
     def take() -> bool:
         snap = Snapshot(time_s=sim.time_s, grid=sim.grid(), pose=sim.pose, distance_m=sim.distance_m,
-                        n_frontiers=len(sim.frontiers), area_fraction=sim.area_fraction)
+                        n_frontiers=sim.n_frontiers, area_fraction=sim.area_fraction)
         snapshots.append(snap)
         return bool(observer(snap)) if observer is not None else False
 
     def track() -> None:
-        p = sim.pose
-        traj.append((p.x, p.y, sim.time_s))
+        x, y = sim._world_xy()  # the x, y of sim.pose
+        traj.append((x, y, sim.time_s))
         while sim.time_s >= baseline.next_check_s and not sim.terminated:
             baseline.record(baseline.next_check_s, sim.cells)
 
