@@ -869,7 +869,7 @@ def select_groups(rows, cols, starts, min_cells, exclude):  # pragma: no cover
 
 @numba.njit(cache=True, nogil=True)
 def plan_field(bflags, escape_bit, start_r, start_c, resolution_m, escape_m, f_rows, f_cols, k, nearest_only,
-               stop_slack_m, dist, done, touched, state):  # pragma: no cover
+               stop_slack_m, dist, touched, state, q_dist, q_idx):  # pragma: no cover
     """:func:`dijkstra` over the whole block grid, in place, touching only what it reaches.
 
     A block may be entered when it has ``BF_TRAV`` in ``bflags``, or ``escape_bit`` from a
@@ -878,9 +878,17 @@ def plan_field(bflags, escape_bit, start_r, start_c, resolution_m, escape_m, f_r
     (``k`` cells per block side, marked ``BF_TARGET`` during the search); the search stops
     as :func:`dijkstra` does with ``stop_after`` = 1 (``nearest_only``) or the number of
     targets. ``dist`` (block grid) holds the field on return until the next call, which
-    first resets the blocks listed in ``touched[:state[0]]``; ``done`` is all False between
-    calls. Blocks outside the known box are never enterable, so the field equals the
-    reference's over the box; the heap pops (distance, block index) in the same order.
+    first resets the blocks listed in ``touched[:state[0]]``. Blocks outside the known box
+    are never enterable, so the field equals the reference's over the box.
+
+    The field is the reference's bit for bit: a Dijkstra field is the unique fixed point
+    ``D(v) = min_u fl(D(u) + w(u, v))`` whatever order blocks of equal distance are settled
+    in, and the early stop keeps exactly the blocks with ``D <= stop_dist``. With only two
+    step lengths, two FIFO queues replace the heap (Dijkstra with one queue per edge
+    weight): blocks settle in nondecreasing distance, so each queue receives nondecreasing
+    distances and the smaller head is the next block. ``q_dist``, ``q_idx`` ``(2, cap)``
+    (``cap`` a power of two) hold the queues as rings; returns False, with everything
+    reset, when they overflow (the caller grows them and calls again).
     """
     inf = np.inf
     nbr, nbc = dist.shape
@@ -902,24 +910,39 @@ def plan_field(bflags, escape_bit, start_r, start_c, resolution_m, escape_m, f_r
     stop_after = 1 if nearest_only else nt
     step = resolution_m
     diag = resolution_m * _SQRT2
+    cap = q_dist.shape[1]
+    mask = cap - 1
     s = start_r * nbc + start_c
     dist[start_r, start_c] = 0.0
     touched[0] = s
     n_touched = 1
-    heap = [(0.0, s)]
+    # queue 0: straight moves, queue 1: diagonal moves; head / tail counters (ring indices & mask)
+    h0 = 0
+    t0 = 1
+    h1 = 0
+    t1 = 0
+    q_dist[0, 0] = 0.0
+    q_idx[0, 0] = s
     settled_targets = 0
     stop_dist = inf
+    overflow = False
     trav_bit = np.uint8(BF_TRAV)
     esc_bit = np.uint8(escape_bit)
-    while len(heap) > 0:
-        d, idx = heapq.heappop(heap)
+    while h0 < t0 or h1 < t1:
+        if h1 >= t1 or (h0 < t0 and q_dist[0, h0 & mask] <= q_dist[1, h1 & mask]):
+            d = q_dist[0, h0 & mask]
+            idx = q_idx[0, h0 & mask]
+            h0 += 1
+        else:
+            d = q_dist[1, h1 & mask]
+            idx = q_idx[1, h1 & mask]
+            h1 += 1
         r = idx // nbc
         c = idx - r * nbc
-        if done[r, c]:
-            continue
+        if d != dist[r, c]:
+            continue  # superseded by a shorter entry, already settled
         if d > stop_dist:
             break
-        done[r, c] = True
         if bflags[r, c] & BF_TARGET:
             settled_targets += 1
             if stop_after > 0 and settled_targets == stop_after:
@@ -931,7 +954,7 @@ def plan_field(bflags, escape_bit, start_r, start_c, resolution_m, escape_m, f_r
                     continue
                 rr = r + dr
                 cc = c + dc
-                if rr < 0 or rr >= nbr or cc < 0 or cc >= nbc or done[rr, cc]:
+                if rr < 0 or rr >= nbr or cc < 0 or cc >= nbc:
                     continue
                 if not (bflags[rr, cc] & m):
                     continue
@@ -941,26 +964,44 @@ def plan_field(bflags, escape_bit, start_r, start_c, resolution_m, escape_m, f_r
                     nd = d + diag
                 else:
                     nd = d + step
+                # settled blocks have dist <= d < nd: this skips them too
                 if nd < dist[rr, cc]:
                     if dist[rr, cc] == inf:
                         touched[n_touched] = rr * nbc + cc
                         n_touched += 1
                     dist[rr, cc] = nd
-                    heapq.heappush(heap, (nd, rr * nbc + cc))
-    # only settled blocks are exact: clear the rest when the search stopped early
+                    if dr != 0 and dc != 0:
+                        if t1 - h1 == cap:
+                            overflow = True
+                            break
+                        q_dist[1, t1 & mask] = nd
+                        q_idx[1, t1 & mask] = rr * nbc + cc
+                        t1 += 1
+                    else:
+                        if t0 - h0 == cap:
+                            overflow = True
+                            break
+                        q_dist[0, t0 & mask] = nd
+                        q_idx[0, t0 & mask] = rr * nbc + cc
+                        t0 += 1
+            if overflow:
+                break
+        if overflow:
+            break
+    # only settled blocks (D <= stop_dist) are exact: clear the rest when the search stopped early
     for i in range(n_touched):
         j = touched[i]
         r = j // nbc
         c = j - r * nbc
-        if stop_after > 0 and not done[r, c]:
+        if overflow or (stop_after > 0 and dist[r, c] > stop_dist):
             dist[r, c] = inf
-        done[r, c] = False
     for i in range(nt):
         j = tlist[i]
         r = j // nbc
         c = j - r * nbc
         bflags[r, c] &= ~np.uint8(BF_TARGET)
-    state[0] = n_touched
+    state[0] = 0 if overflow else n_touched
+    return not overflow
 
 
 @numba.njit(cache=True, nogil=True)

@@ -318,7 +318,8 @@ class ExplorationSim:
         # the latest search) and the search's scratch arrays, all over the whole block grid
         self._bflags = np.zeros(nb, np.uint8)  # K.BF_* bits of every block, kept with the counts
         self._dist = np.full(nb, np.inf)
-        self._done = np.zeros(nb, np.bool_)
+        self._queue_dist = np.empty((2, 1 << 14))
+        self._queue_idx = np.empty((2, 1 << 14), np.int64)
         self._touched = np.empty(nb[0] * nb[1], np.int64)
         self._plan_state = np.zeros(1, np.int64)
         self._stamp = np.zeros(shape, np.int64)
@@ -596,15 +597,13 @@ class ExplorationSim:
         slack = float(getattr(self.strategy, "tie_tolerance_m", 0.0)) if nearest_only else 0.0
         step_m = self._res * k
         escape_m = mot.robot_radius_m + 2.0 * self._res * k
-        K.plan_field(self._bflags, K.BF_ESCAPE, sb_r, sb_c, step_m, escape_m, f_rows, f_cols, k, nearest_only, slack,
-                     self._dist, self._done, self._touched, self._plan_state)
+        self._plan_field(K.BF_ESCAPE, sb_r, sb_c, step_m, escape_m, f_rows, f_cols, nearest_only, slack)
         dists, arg = K.frontier_distances_blocks(self._dist, self._bflags, f_rows, f_cols, f_starts, k)
         reachable = np.flatnonzero(np.isfinite(dists))
         if reachable.size == 0:
             # stuck next to an obstacle (or boxed in by map noise): recovery behaviour, then leave
             # through any free block within a metre
-            K.plan_field(self._bflags, K.BF_FREE, sb_r, sb_c, step_m, 1.0, f_rows, f_cols, k, nearest_only, slack,
-                         self._dist, self._done, self._touched, self._plan_state)
+            self._plan_field(K.BF_FREE, sb_r, sb_c, step_m, 1.0, f_rows, f_cols, nearest_only, slack)
             dists, arg = K.frontier_distances_blocks(self._dist, self._bflags, f_rows, f_cols, f_starts, k)
             reachable = np.flatnonzero(np.isfinite(dists))
             if reachable.size == 0:
@@ -634,6 +633,16 @@ class ExplorationSim:
         # traversable ones, and escape ones near the start
         keep = K.shortcut_path_usable(path_b, self._bflags, self._dist, escape_m, _SHORTCUT_LOOKAHEAD)
         self._set_path(path_b[keep])
+
+    def _plan_field(self, escape_bit: int, start_r: int, start_c: int, step_m: float, escape_m: float,
+                    f_rows: NDArray[np.int64], f_cols: NDArray[np.int64], nearest_only: bool, slack_m: float) -> None:
+        """Fill ``self._dist`` (see :func:`K.plan_field`), growing its queues when they overflow."""
+        while not K.plan_field(self._bflags, escape_bit, start_r, start_c, step_m, escape_m, f_rows, f_cols, self._k,
+                               nearest_only, slack_m, self._dist, self._touched, self._plan_state,
+                               self._queue_dist, self._queue_idx):
+            cap = 2 * self._queue_dist.shape[1]
+            self._queue_dist = np.empty((2, cap))
+            self._queue_idx = np.empty((2, cap), np.int64)
 
     def _set_path(self, path_b: NDArray[np.int64]) -> None:
         """Waypoints (local metres) at the centres of the path's corner blocks (whole block grid),
