@@ -249,19 +249,22 @@ def integrate_scan(cells, logodds, truth, infl, infl_near, frontier, ftile, disc
     # per-row tile counts are not kept by this (reference) entry point
     frow = np.zeros((rows, (cols + FRONTIER_TILE - 1) // FRONTIER_TILE), np.int32)
     bflags = np.zeros((blocks.shape[1], blocks.shape[2]), np.uint8)
-    _integrate(cells, logodds, truth, infl, infl_near, frontier, ftile, frow, disc, disc_near, stats, blocks, bflags,
-               bk,
-               u0, v0, yaw, offsets, ranges, hits, valid, pass_range, max_range_cells, clear_on_no_return, lo_free,
-               lo_occ, lo_min, lo_max, occ_thr)
+    sat = np.zeros((rows, cols), np.bool_)
+    _integrate(cells, logodds, sat, False, truth, infl, infl_near, frontier, ftile, frow, disc, disc_near, stats,
+               blocks, bflags, bk, u0, v0, yaw, offsets, ranges, hits, valid, pass_range, max_range_cells,
+               clear_on_no_return, lo_free, lo_occ, lo_min, lo_max, occ_thr)
 
 
 @numba.njit(cache=True, nogil=True)
-def _integrate(cells, logodds, truth, infl, infl_near, frontier, ftile, frow, disc, disc_near, stats, blocks, bflags,
-               bk,
-               u0, v0, yaw, offsets, ranges, hits, valid, pass_range, max_range_cells, clear_on_no_return, lo_free,
+def _integrate(cells, logodds, sat, skip_saturated, truth, infl, infl_near, frontier, ftile, frow, disc, disc_near,
+               stats, blocks, bflags, bk, u0, v0, yaw, offsets, ranges, hits, valid, pass_range, max_range_cells, clear_on_no_return, lo_free,
                lo_occ, lo_min, lo_max, occ_thr):  # pragma: no cover
-    """:func:`integrate_scan` that also keeps the per-row frontier counts ``frow`` and the block
-    flags ``bflags``."""
+    """:func:`integrate_scan` that also keeps the per-row frontier counts ``frow``, the block
+    flags ``bflags`` and ``sat``: True where the last update left the log-odds exactly at
+    ``lo_min``. With ``skip_saturated`` (the caller checks ``lo_free <= 0`` and that
+    ``lo_min`` is a float32), a free update of such a cell is skipped: it would store
+    ``max(lo_min + lo_free, lo_min) = lo_min`` again and leave the state as it is, so the
+    result is the same without touching the log-odds (most updates of a scan are these)."""
     rows, cols = cells.shape
     stats[ST_CHANGED] = 0
     for k in range(offsets.shape[0]):
@@ -304,14 +307,16 @@ def _integrate(cells, logodds, truth, infl, infl_near, frontier, ftile, frow, di
                 if hit:
                     lo = min(logodds[r, c] + lo_occ, lo_max)
                     logodds[r, c] = lo
+                    sat[r, c] = lo == lo_min
                     new = OCCUPIED if lo > occ_thr else FREE
                     if new != cells[r, c]:
                         _on_change(cells, truth, infl, infl_near, frontier, ftile, frow, disc, disc_near, stats, blocks,
                                    bflags, bk, r, c, new)
                 break
-            if not (pr >= 0.0 and abs(t - pr) <= 1.5):
+            if not (pr >= 0.0 and abs(t - pr) <= 1.5) and not (skip_saturated and sat[r, c]):
                 lo = max(logodds[r, c] + lo_free, lo_min)
                 logodds[r, c] = lo
+                sat[r, c] = lo == lo_min
                 new = OCCUPIED if lo > occ_thr else FREE
                 if new != cells[r, c]:
                     _on_change(cells, truth, infl, infl_near, frontier, ftile, frow, disc, disc_near, stats, blocks,
@@ -723,8 +728,8 @@ def group_frontiers_tiled(frontier, ftile, stamp, epoch, r0, r1, c0, c1):  # pra
 
 
 @numba.njit(cache=True, nogil=True)
-def scan_update(truth, cells, logodds, infl, infl_near, frontier, ftile, frow, disc, disc_near, stats, blocks, bflags,
-                bk,
+def scan_update(truth, cells, logodds, sat, skip_saturated, infl, infl_near, frontier, ftile, frow, disc, disc_near,
+                stats, blocks, bflags, bk,
                 u_true, v_true, yaw_true, u_est, v_est, yaw_est, offsets, max_range_cells, passes, noise, valid,
                 clear_on_no_return, lo_free, lo_occ, lo_min, lo_max, occ_thr):  # pragma: no cover
     """One whole scan: :func:`cast_beams` from the true pose (``passes`` flags glass beams),
@@ -752,15 +757,17 @@ def scan_update(truth, cells, logodds, infl, infl_near, frontier, ftile, frow, d
         for i in range(n):
             x = ranges[i] + noise[i]
             ranges[i] = x if x >= 0.0 else 0.0  # np.maximum(x, 0.0)
-    _integrate(cells, logodds, truth, infl, infl_near, frontier, ftile, frow, disc, disc_near, stats, blocks, bflags,
-               bk, u_est, v_est, yaw_est, offsets, ranges, hits, valid, pass_range, max_range_cells, clear_on_no_return,
+    _integrate(cells, logodds, sat, skip_saturated, truth, infl, infl_near, frontier, ftile, frow, disc, disc_near,
+               stats, blocks, bflags, bk, u_est, v_est, yaw_est, offsets, ranges, hits, valid, pass_range, max_range_cells, clear_on_no_return,
                lo_free, lo_occ, lo_min, lo_max, occ_thr)
 
 
 @numba.njit(cache=True, nogil=True)
-def group_frontiers_rows(frontier, ftile, frow, stamp, epoch, r0, r1, c0, c1):  # pragma: no cover
-    """:func:`group_frontiers_tiled` (same groups, same order) that also skips the rows of a
-    tile without frontier cells (``frow[r, tile column]`` counts them)."""
+def group_frontiers_rows(frontier, ftile, frow, r0, r1, c0, c1):  # pragma: no cover
+    """:func:`group_frontiers_tiled` (same groups, same order), faster: it also skips the rows
+    of a tile without frontier cells (``frow[r, tile column]`` counts them), and marks the
+    cells it has visited by clearing them in ``frontier`` (no stamp array), setting them
+    again before it returns."""
     n = 0
     t0r, t1r = r0 // FRONTIER_TILE, (r1 - 1) // FRONTIER_TILE + 1
     t0c, t1c = c0 // FRONTIER_TILE, (c1 - 1) // FRONTIER_TILE + 1
@@ -782,11 +789,11 @@ def group_frontiers_rows(frontier, ftile, frow, stamp, epoch, r0, r1, c0, c1):  
                 if frow[r, tc] == 0:
                     continue
                 for c in range(ca, cb):
-                    if not frontier[r, c] or stamp[r, c] == epoch:
+                    if not frontier[r, c]:
                         continue
                     starts[g] = k
                     g += 1
-                    stamp[r, c] = epoch
+                    frontier[r, c] = False
                     out_r[k] = r
                     out_c[k] = c
                     head = k
@@ -796,15 +803,18 @@ def group_frontiers_rows(frontier, ftile, frow, stamp, epoch, r0, r1, c0, c1):  
                         cc = out_c[head]
                         head += 1
                         for dr in range(-1, 2):
+                            rr = cr + dr
+                            if rr < r0 or rr >= r1:
+                                continue
                             for dc in range(-1, 2):
-                                rr = cr + dr
                                 c2 = cc + dc
-                                if (r0 <= rr < r1 and c0 <= c2 < c1 and frontier[rr, c2]
-                                        and stamp[rr, c2] != epoch):
-                                    stamp[rr, c2] = epoch
+                                if c0 <= c2 < c1 and frontier[rr, c2]:
+                                    frontier[rr, c2] = False
                                     out_r[k] = rr
                                     out_c[k] = c2
                                     k += 1
+    for i in range(k):
+        frontier[out_r[i], out_c[i]] = True
     starts[g] = k
     return out_r[:k], out_c[:k], starts[: g + 1]
 

@@ -198,6 +198,8 @@ class ExplorationSim:
         mp = config.mapping
         self._pose_sigma = np.array([mp.pose_noise_xy_m, mp.pose_noise_xy_m, mp.pose_noise_yaw_rad])
         self._min_cells = config.frontiers.min_size_m / self._res - 1e-9
+        # free updates of cells already at logodds_min change nothing and may be skipped
+        self._skip_saturated = bool(mp.logodds_free <= 0.0 and float(np.float32(mp.logodds_min)) == mp.logodds_min)
         o = g.origin
         self._origin_cs = (math.cos(o.yaw), math.sin(o.yaw))
         self._no_pass = np.zeros(n, np.bool_)
@@ -302,6 +304,7 @@ class ExplorationSim:
         shape = self._truth.shape
         self._cells = np.zeros(shape, np.uint8)
         self._logodds = np.zeros(shape, np.float32)
+        self._sat = np.zeros(shape, np.bool_)
         self._infl = np.zeros(shape, np.int32)
         self._infl_near = np.zeros(shape, np.int32)
         k = self._k
@@ -322,6 +325,8 @@ class ExplorationSim:
         self._queue_idx = np.empty((2, 1 << 14), np.int64)
         self._touched = np.empty(nb[0] * nb[1], np.int64)
         self._plan_state = np.zeros(1, np.int64)
+        # visit stamps of the reference grouping kernel K.group_frontiers_tiled (not used by the
+        # explorer, which groups with K.group_frontiers_rows; kept for checks against it)
         self._stamp = np.zeros(shape, np.int64)
         self._epoch = 0
         self._stats = np.zeros(K.N_STATS, np.int64)
@@ -524,8 +529,8 @@ class ExplorationSim:
             self._err = mp.pose_error_keep * self._err + rng.normal(0.0, 1.0, 3) * self._pose_sigma
         ex, ey, eyaw = self._err
         K.scan_update(
-            self._truth, self._cells, self._logodds, self._infl, self._infl_near, self._front, self._ftile,
-            self._frow, self._disc, self._disc_near, self._stats, self._blocks, self._bflags, self._k,
+            self._truth, self._cells, self._logodds, self._sat, self._skip_saturated, self._infl, self._infl_near,
+            self._front, self._ftile, self._frow, self._disc, self._disc_near, self._stats, self._blocks, self._bflags, self._k,
             u0, v0, self._yaw, u0 + ex / self._res, v0 + ey / self._res, self._yaw + eyaw, self._offsets,
             self._max_range_cells, passes, noise, valid, lid.clear_on_no_return, mp.logodds_free,
             mp.logodds_occupied, mp.logodds_min, mp.logodds_max, mp.occupied_threshold,
@@ -577,9 +582,7 @@ class ExplorationSim:
         c0 = (max(0, int(st[K.ST_C0]) - 1) // k) * k
         r1, c1 = min(rows, int(st[K.ST_R1]) + 1), min(cols, int(st[K.ST_C1]) + 1)
         t0 = time.perf_counter()
-        self._epoch += 1
-        g_rows, g_cols, g_starts = K.group_frontiers_rows(self._front, self._ftile, self._frow, self._stamp,
-                                                          self._epoch, r0, r1, c0, c1)
+        g_rows, g_cols, g_starts = K.group_frontiers_rows(self._front, self._ftile, self._frow, r0, r1, c0, c1)
         f_rows, f_cols, f_starts, f_goals = K.select_groups(g_rows, g_cols, g_starts, self._min_cells,
                                                             self._bl_mask)
         fset = _FrontierSet(f_rows, f_cols, f_starts, f_goals, self._res)
