@@ -1126,3 +1126,16 @@ def path_waypoints(path_b, k, resolution_m, spacing_m):  # pragma: no cover
         out[i, 0] = out_x[i + 1]
         out[i, 1] = out_y[i + 1]
     return out
+
+
+@numba.njit(cache=True, nogil=True)
+def leg_lengths(points):  # pragma: no cover
+    """``np.sqrt((d * d).sum(axis=1))`` with ``d = np.diff(points, axis=0)`` for ``(N, 2)``
+    points: the same operations, element by element."""
+    n = max(points.shape[0] - 1, 0)
+    out = np.empty(n)
+    for i in range(n):
+        dx = points[i + 1, 0] - points[i, 0]
+        dy = points[i + 1, 1] - points[i, 1]
+        out[i] = math.sqrt(dx * dx + dy * dy)
+    return out

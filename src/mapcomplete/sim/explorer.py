@@ -490,10 +490,9 @@ class ExplorationSim:
     def _set_waypoints(self, waypoints: NDArray[np.float64]) -> None:
         """Set the path to follow (local metres, ``(N, 2)`` x, y) from its first point."""
         self._waypoints = waypoints
-        self._wp_list: list[tuple[float, float]] = [(float(x), float(y)) for x, y in waypoints.tolist()]
+        self._wp_list: list[list[float]] = waypoints.tolist()
         self._n_wp = len(self._wp_list)
-        d = np.diff(waypoints, axis=0)
-        self._seglen = np.sqrt((d * d).sum(axis=1))
+        self._seglen = K.leg_lengths(waypoints)
         self._wp = 0
 
     def _slowdown_factor(self) -> float:
