@@ -32,9 +32,11 @@ def bench_one(name: str, *, seed: int) -> dict[str, Any]:
 
     family, size, env_seed, target = ENVS[name]
     env = generate_environment(family=family, size=size, rng=np.random.default_rng(env_seed))
+    c0 = time.process_time()
     t0 = time.perf_counter()
     run = run_exploration(env, seed=seed, snapshot_every_s=600.0)
     wall = time.perf_counter() - t0
+    cpu = time.process_time() - c0
     s = run.summary
     c = s["counters"]
     return {
@@ -49,6 +51,9 @@ def bench_one(name: str, *, seed: int) -> dict[str, Any]:
         "final_area_fraction": round(s["final_area_fraction"], 4),
         "wall_time_s": round(wall, 3),
         "sim_s_per_wall_s": round(s["sim_time_s"] / wall, 1),
+        # CPU seconds of this process: less sensitive than wall time to other jobs on the core
+        "cpu_time_s": round(cpu, 3),
+        "sim_s_per_cpu_s": round(s["sim_time_s"] / cpu, 1),
         "scans": c["scans"],
         "ms_per_scan": round(1000 * s["scan_wall_s"] / c["scans"], 4),
         "goal_selections": c["goal_selections"],

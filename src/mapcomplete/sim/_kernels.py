@@ -764,13 +764,15 @@ def scan_update(truth, cells, logodds, sat, skip_saturated, infl, infl_near, fro
 
 @numba.njit(cache=True, nogil=True)
 def group_frontiers_rows(frontier, ftile, frow, r0, r1, c0, c1):  # pragma: no cover
-    """:func:`group_frontiers_tiled` (same groups, same order), faster: it also skips the rows
-    of a tile without frontier cells (``frow[r, tile column]`` counts them), and marks the
-    cells it has visited by clearing them in ``frontier`` (no stamp array), setting them
-    again before it returns."""
+    """:func:`group_frontiers_tiled` (same groups, same order), faster: it marks the cells it
+    has visited by clearing them in ``frontier`` and counting them off ``ftile`` and ``frow``
+    (the frontier cells of a tile, of a tile's row), so it skips rows and tiles whose
+    frontier cells are all visited, and stops scanning a row or a tile once they are; the
+    three arrays are restored before it returns."""
+    tile = FRONTIER_TILE
     n = 0
-    t0r, t1r = r0 // FRONTIER_TILE, (r1 - 1) // FRONTIER_TILE + 1
-    t0c, t1c = c0 // FRONTIER_TILE, (c1 - 1) // FRONTIER_TILE + 1
+    t0r, t1r = r0 // tile, (r1 - 1) // tile + 1
+    t0c, t1c = c0 // tile, (c1 - 1) // tile + 1
     for tr in range(t0r, t1r):
         for tc in range(t0c, t1c):
             n += ftile[tr, tc]
@@ -783,9 +785,9 @@ def group_frontiers_rows(frontier, ftile, frow, r0, r1, c0, c1):  # pragma: no c
         for tc in range(t0c, t1c):
             if ftile[tr, tc] == 0:
                 continue
-            ca = max(c0, tc * FRONTIER_TILE)
-            cb = min(c1, (tc + 1) * FRONTIER_TILE)
-            for r in range(max(r0, tr * FRONTIER_TILE), min(r1, (tr + 1) * FRONTIER_TILE)):
+            ca = max(c0, tc * tile)
+            cb = min(c1, (tc + 1) * tile)
+            for r in range(max(r0, tr * tile), min(r1, (tr + 1) * tile)):
                 if frow[r, tc] == 0:
                     continue
                 for c in range(ca, cb):
@@ -794,6 +796,8 @@ def group_frontiers_rows(frontier, ftile, frow, r0, r1, c0, c1):  # pragma: no c
                     starts[g] = k
                     g += 1
                     frontier[r, c] = False
+                    frow[r, tc] -= 1
+                    ftile[tr, tc] -= 1
                     out_r[k] = r
                     out_c[k] = c
                     head = k
@@ -810,11 +814,21 @@ def group_frontiers_rows(frontier, ftile, frow, r0, r1, c0, c1):  # pragma: no c
                                 c2 = cc + dc
                                 if c0 <= c2 < c1 and frontier[rr, c2]:
                                     frontier[rr, c2] = False
+                                    frow[rr, c2 // tile] -= 1
+                                    ftile[rr // tile, c2 // tile] -= 1
                                     out_r[k] = rr
                                     out_c[k] = c2
                                     k += 1
+                    if frow[r, tc] == 0:
+                        break
+                if ftile[tr, tc] == 0:
+                    break
     for i in range(k):
-        frontier[out_r[i], out_c[i]] = True
+        r = out_r[i]
+        c = out_c[i]
+        frontier[r, c] = True
+        frow[r, c // tile] += 1
+        ftile[r // tile, c // tile] += 1
     starts[g] = k
     return out_r[:k], out_c[:k], starts[: g + 1]
 
