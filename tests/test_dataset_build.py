@@ -252,3 +252,38 @@ def test_process_pool_build_equals_serial_build(reference: Path, envs_dir: Path,
     assert (tmp_path / "pool" / "manifest.csv").read_bytes() == (reference / "manifest.csv").read_bytes()
     assert read_metadata(tmp_path / "pool") == read_metadata(reference)
     _same_run_files(tmp_path / "pool", reference)
+
+
+def test_sigterm_stops_the_worker_processes_too(tmp_path: Path) -> None:
+    psutil = pytest.importorskip("psutil")
+    from mapcomplete.envs import builtin_environment, save_environment
+
+    envs = tmp_path / "envs"
+    save_environment(builtin_environment("demo"), envs)  # a run takes seconds: long enough to catch
+    out = tmp_path / "terminated"
+    cmd = [sys.executable, "-m", "mapcomplete", "-q", "dataset", "build", "--envs", str(envs),
+           "--runs-per-env", "2", "--out", str(out), "--workers", "2", "--seed", "5"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    parent = psutil.Process(proc.pid)
+    deadline = time.monotonic() + 120.0
+    workers: list[Any] = []
+    try:
+        while time.monotonic() < deadline and proc.poll() is None:
+            workers = [c for c in parent.children(recursive=True) if "spawn_main" in " ".join(c.cmdline())]
+            if len(workers) >= 2:
+                break
+            time.sleep(0.05)
+        assert len(workers) >= 2, "the build did not start its worker processes"
+        time.sleep(1.0)  # the workers are inside their first run now
+        proc.terminate()  # SIGTERM, as `kill PID` or a job scheduler sends it
+        proc.wait(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    gone, alive = psutil.wait_procs(workers, timeout=2.0)
+    for p in alive:
+        p.kill()
+    assert not alive, f"worker processes outlived the build: {[p.pid for p in alive]}"
+    assert proc.returncode != 0
+    assert not (out / "manifest.csv").exists()

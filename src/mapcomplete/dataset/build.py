@@ -30,7 +30,9 @@ import math
 import multiprocessing
 import os
 import re
+import signal
 import sys
+import threading
 import time
 import zlib
 from collections.abc import Callable, Iterable, Iterator, Sequence
@@ -523,6 +525,25 @@ def _single_threaded_children() -> Iterator[None]:
                 os.environ[k] = v
 
 
+@contextlib.contextmanager
+def _sigterm_as_interrupt() -> Iterator[None]:
+    """Turn SIGTERM into KeyboardInterrupt while the pool runs, so that ``kill PID`` of the
+    build also stops its worker processes instead of orphaning them (``kill -9`` cannot be
+    caught; the workers then end when their current run does, and the build resumes)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def _run_local(tasks: Sequence[RunTask], workers: int) -> Iterator[RunOutcome]:
     if workers <= 1 or len(tasks) <= 1:
         for t in tasks:
@@ -531,12 +552,13 @@ def _run_local(tasks: Sequence[RunTask], workers: int) -> Iterator[RunOutcome]:
     ctx = multiprocessing.get_context("spawn")
     with _single_threaded_children():
         pool = ctx.Pool(processes=min(workers, len(tasks)))
-    try:
-        yield from pool.imap_unordered(build_run, tasks, chunksize=1)
-        pool.close()
-    finally:
-        pool.terminate()
-        pool.join()
+    with _sigterm_as_interrupt():
+        try:
+            yield from pool.imap_unordered(build_run, tasks, chunksize=1)
+            pool.close()
+        finally:
+            pool.terminate()
+            pool.join()
 
 
 def _run_dask(tasks: Sequence[RunTask], address: str) -> Iterator[RunOutcome]:
