@@ -259,7 +259,7 @@ class ExplorationSim:
     @property
     def cells(self) -> NDArray[np.uint8]:
         """The live partial-map cells (read-only view; it changes with every step)."""
-        v = self._cells.view()
+        v: NDArray[np.uint8] = self._cells.view()
         v.setflags(write=False)
         return v
 
@@ -302,7 +302,7 @@ class ExplorationSim:
         self._rng = np.random.default_rng(self.seed)
         self.strategy.reset(np.random.default_rng([self.seed, 1]))
         shape = self._truth.shape
-        self._cells = np.zeros(shape, np.uint8)
+        self._cells: NDArray[np.uint8] = np.zeros(shape, np.uint8)
         self._logodds = np.zeros(shape, np.float32)
         self._sat = np.zeros(shape, np.bool_)
         self._infl = np.zeros(shape, np.int32)
@@ -344,7 +344,7 @@ class ExplorationSim:
         self._pause_s = 0.0
         self._since_replan_s = 0.0
         self._blacklist: list[tuple[int, int]] = []
-        self._bl_mask = np.zeros(shape, np.bool_)
+        self._bl_mask: NDArray[np.bool_] = np.zeros(shape, np.bool_)
         self._fset = _NO_FRONTIERS
         self._terminated = False
         self._counters = {"scans": 0, "goal_selections": 0, "new_goals": 0, "blacklisted": 0, "collisions": 0,
@@ -505,7 +505,7 @@ class ExplorationSim:
         if edge_m >= mot.slowdown_distance_m:
             return 1.0
         f = mot.slowdown_speed_fraction
-        return f + (1.0 - f) * max(edge_m, 0.0) / mot.slowdown_distance_m
+        return float(f + (1.0 - f) * max(edge_m, 0.0) / mot.slowdown_distance_m)
 
     # -------------------------------------------------------------------- scan
     def _scan(self) -> None:
@@ -518,8 +518,9 @@ class ExplorationSim:
         u0, v0 = self._x / self._res, self._y / self._res
         # random draws in the reference order: glass, range noise, dropout, pose error
         passes = rng.random(n) < lid.pass_through_prob if lid.pass_through_prob > 0 else self._no_pass
+        noise: NDArray[np.float64]
         if lid.range_noise_sigma_m > 0:
-            noise = rng.normal(0.0, lid.range_noise_sigma_m / self._res, n)
+            noise = np.asarray(rng.normal(0.0, lid.range_noise_sigma_m / self._res, n), np.float64)
         else:
             noise = self._no_noise
         valid = rng.random(n) >= lid.dropout_prob
@@ -545,7 +546,7 @@ class ExplorationSim:
         if self._goal_rc is not None:
             self._blacklist.append(self._goal_rc)
             self._counters["blacklisted"] += 1
-            disc = self._bl_disc + np.array(self._goal_rc)
+            disc: NDArray[np.int64] = self._bl_disc + np.array(self._goal_rc)
             inside = ((disc[:, 0] >= 0) & (disc[:, 0] < self._bl_mask.shape[0]) & (disc[:, 1] >= 0)
                       & (disc[:, 1] < self._bl_mask.shape[1]))
             self._bl_mask[disc[inside, 0], disc[inside, 1]] = True
