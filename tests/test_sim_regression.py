@@ -27,8 +27,15 @@ import numpy as np
 import pytest
 
 from mapcomplete.envs import Environment
-from mapcomplete.grid import OccupancyGrid, Pose2D
-from mapcomplete.sim import ExplorationRun, SimConfig, run_exploration
+from mapcomplete.errors import SimulationError
+from mapcomplete.grid import Cell, OccupancyGrid, Pose2D
+from mapcomplete.sim import (
+    BaselineConfig,
+    BaselineTracker,
+    ExplorationRun,
+    SimConfig,
+    run_exploration,
+)
 
 FIXTURE = Path(__file__).parent / "data" / "sim_regression.json"
 
@@ -189,6 +196,30 @@ def test_digest_sees_a_one_cell_change() -> None:
                                 pose=s.pose, distance_m=s.distance_m, n_frontiers=s.n_frontiers,
                                 area_fraction=s.area_fraction)
     assert run_digest(run)["sha256"] != stored["digest"]["sha256"]
+
+
+def test_baseline_known_box_gives_the_same_norms() -> None:
+    """The run loop passes the known box to the baseline; the norms must not change."""
+    f, o = int(Cell.FREE), int(Cell.OCCUPIED)
+    m0 = np.zeros((4, 6), np.uint8)
+    m1 = m0.copy()
+    m1[1, 1:3] = f
+    m2 = m1.copy()
+    m2[2, 2] = o
+    m3 = m2.copy()
+    m3[1, 1] = o
+    boxes = [(0, 0, 0, 0), (1, 2, 1, 3), (1, 3, 1, 3), (1, 3, 1, 3)]
+    cfg = BaselineConfig(window_s=60.0, check_every_s=30.0, norm="l2", threshold=0.0)
+    full = BaselineTracker(cfg, resolution_m=0.5)
+    boxed = BaselineTracker(cfg, resolution_m=0.5)
+    for i, (m, box) in enumerate(zip([m0, m1, m2, m3], boxes)):
+        full.record(30.0 * i, m)
+        boxed.record(30.0 * i, m, known_box=box)
+    # t=60: m2 vs m0, three cells unknown -> known; t=90: m3 vs m1, one free -> occupied, one new
+    assert full.norms == pytest.approx([(60.0, 0.5 * (0.25 * 3) ** 0.5), (90.0, 0.5 * (0.25 + 1.0) ** 0.5)])
+    assert boxed.norms == full.norms
+    with pytest.raises(SimulationError, match="known_box"):
+        boxed.record(120.0, m3, known_box=(0, 5, 0, 6))
 
 
 if __name__ == "__main__":

@@ -280,6 +280,15 @@ class ExplorationSim:
         """Numbers of scans, goal selections, blacklisted goals and collisions so far."""
         return dict(self._counters)
 
+    def known_box(self) -> tuple[int, int, int, int] | None:
+        """(row0, row1, col0, col1), half-open: the bounding box of the known cells (every cell
+        outside it is UNKNOWN), or None before any cell is known."""
+        st = self._stats
+        r0, r1, c0, c1 = int(st[K.ST_R0]), int(st[K.ST_R1]), int(st[K.ST_C0]), int(st[K.ST_C1])
+        if r1 <= r0 or c1 <= c0:
+            return None
+        return (r0, r1, c0, c1)
+
     def grid(self) -> OccupancyGrid:
         """A snapshot of the partial map as an :class:`OccupancyGrid` (a copy)."""
         return OccupancyGrid(self._cells, self._res, self.env.grid.origin)

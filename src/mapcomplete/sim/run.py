@@ -42,7 +42,7 @@ from mapcomplete._version import __version__
 from mapcomplete.envs import Environment
 from mapcomplete.errors import SimulationError
 from mapcomplete.grid import OccupancyGrid, Pose2D, as_cells
-from mapcomplete.sim._kernels import image_difference_counts
+from mapcomplete.sim._kernels import boxed_difference_counts, image_difference_counts
 from mapcomplete.sim.config import BaselineConfig, SimConfig
 from mapcomplete.sim.explorer import ExplorationSim
 from mapcomplete.sim.strategies import Strategy
@@ -99,11 +99,19 @@ def map_difference_norm(a: NDArray[np.uint8], b: NDArray[np.uint8], *, resolutio
     if a.shape != b.shape:
         raise SimulationError(f"map_difference_norm: shapes differ, {a.shape} vs {b.shape}")
     n_half, n_full = image_difference_counts(np.ascontiguousarray(a, np.uint8), np.ascontiguousarray(b, np.uint8))
+    return _norm_from_counts(int(n_half), int(n_full), resolution_m=resolution_m, norm=norm)
+
+
+def _norm_from_counts(n_half: int, n_full: int, *, resolution_m: float, norm: str) -> float:
     if norm == "l2":
         return float(resolution_m * math.sqrt(0.25 * n_half + n_full))
     if norm == "l1":
         return float(resolution_m * resolution_m * (0.5 * n_half + n_full))
     raise SimulationError(f"map_difference_norm: norm must be 'l1' or 'l2', got {norm!r}")
+
+
+#: (row0, row1, col0, col1), half-open
+Box = tuple[int, int, int, int]
 
 
 class BaselineTracker:
@@ -118,31 +126,44 @@ class BaselineTracker:
         self.config = config
         self.resolution_m = resolution_m
         self._lag = int(round(config.window_s / config.check_every_s))
-        self._history: deque[NDArray[np.uint8]] = deque(maxlen=self._lag + 1)
+        # (box, cells inside the box): cells outside the box are UNKNOWN
+        self._history: deque[tuple[Box, NDArray[np.uint8]]] = deque(maxlen=self._lag + 1)
         self.next_check_s = 0.0
         self.fired_s: float | None = None
         self.norms: list[tuple[float, float]] = []
 
-    def record(self, t_s: float, cells: NDArray[np.uint8]) -> bool:
-        """Record the map at check time ``t_s``; returns True when the baseline fires now."""
-        self._history.append(cells.copy())
+    def record(self, t_s: float, cells: NDArray[np.uint8], *, known_box: Box | None = None) -> bool:
+        """Record the map at check time ``t_s``; returns True when the baseline fires now.
+
+        ``known_box`` (row0, row1, col0, col1), if given, promises that every cell outside
+        it is UNKNOWN: only the box is stored and compared (the same result, less work).
+        """
+        rows, cols = cells.shape
+        box = (0, rows, 0, cols) if known_box is None else tuple(int(v) for v in known_box)
+        if len(box) != 4 or not (0 <= box[0] <= box[1] <= rows and 0 <= box[2] <= box[3] <= cols):
+            raise SimulationError(f"known_box: expected (row0, row1, col0, col1) inside {cells.shape}, "
+                                  f"got {known_box!r}")
+        r0, r1, c0, c1 = box
+        self._history.append(((r0, r1, c0, c1), cells[r0:r1, c0:c1].copy()))
         self.next_check_s = t_s + self.config.check_every_s
         if len(self._history) <= self._lag or self.fired_s is not None:
             return False
-        value = map_difference_norm(self._history[-1], self._history[0], resolution_m=self.resolution_m,
-                                    norm=self.config.norm)
+        (ra, _, ca, _), a = self._history[-1]
+        (rb, _, cb, _), b = self._history[0]
+        n_half, n_full = boxed_difference_counts(a, ra, ca, b, rb, cb)
+        value = _norm_from_counts(int(n_half), int(n_full), resolution_m=self.resolution_m, norm=self.config.norm)
         self.norms.append((t_s, value))
         if value < self.config.threshold:
             self.fired_s = t_s
             return True
         return False
 
-    def finish_idle(self, t_end_s: float, cells: NDArray[np.uint8]) -> float:
+    def finish_idle(self, t_end_s: float, cells: NDArray[np.uint8], *, known_box: Box | None = None) -> float:
         """Baseline time if the robot stays idle from ``t_end_s`` with the map ``cells``."""
         t = max(self.next_check_s, 0.0)
         # after lag + 1 records of the same map the difference is zero, so this ends
         for _ in range(self._lag + 2):
-            if self.fired_s is not None or self.record(t, cells):
+            if self.fired_s is not None or self.record(t, cells, known_box=known_box):
                 break
             t = self.next_check_s
         if self.fired_s is None:  # cannot happen: an unchanged map gives a zero difference
@@ -193,7 +214,7 @@ def run_exploration(
         x, y = sim._world_xy()  # the x, y of sim.pose
         traj.append((x, y, sim.time_s))
         while sim.time_s >= baseline.next_check_s and not sim.terminated:
-            baseline.record(baseline.next_check_s, sim.cells)
+            baseline.record(baseline.next_check_s, sim.cells, known_box=sim.known_box())
 
     track()
     stopped_by_observer = take()
@@ -218,7 +239,7 @@ def run_exploration(
     t_end = sim.time_s
     t_frontiers = t_end if sim.terminated else None
     if baseline.fired_s is None and sim.terminated:
-        t_baseline: float | None = baseline.finish_idle(t_end, sim.cells)
+        t_baseline: float | None = baseline.finish_idle(t_end, sim.cells, known_box=sim.known_box())
     else:
         t_baseline = baseline.fired_s
     wall = time.perf_counter() - wall0
