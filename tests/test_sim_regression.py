@@ -209,7 +209,7 @@ def test_baseline_known_box_gives_the_same_norms() -> None:
     m3 = m2.copy()
     m3[1, 1] = o
     boxes = [(0, 0, 0, 0), (1, 2, 1, 3), (1, 3, 1, 3), (1, 3, 1, 3)]
-    cfg = BaselineConfig(window_s=60.0, check_every_s=30.0, norm="l2", threshold=0.0)
+    cfg = BaselineConfig(window_s=60.0, check_every_s=30.0, norm="l2", threshold=1e-6)
     full = BaselineTracker(cfg, resolution_m=0.5)
     boxed = BaselineTracker(cfg, resolution_m=0.5)
     for i, (m, box) in enumerate(zip([m0, m1, m2, m3], boxes)):
