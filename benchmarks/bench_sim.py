@@ -70,15 +70,13 @@ def main() -> None:
     args = ap.parse_args()
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})  # one core
-    # compile (or load cached) kernels outside the timings
-    from mapcomplete.envs import Environment
-    from mapcomplete.grid import Cell, OccupancyGrid, Pose2D
+    # compile (or load cached) kernels outside the timings: a short run of another small
+    # building goes through the code paths of a real run (first calls load the kernels)
+    from mapcomplete.envs.generate import generate_environment
     from mapcomplete.sim import SimConfig, run_exploration
 
-    cells = np.full((30, 30), int(Cell.OCCUPIED), np.uint8)
-    cells[1:29, 1:29] = int(Cell.FREE)
-    warm = Environment(name="warm", grid=OccupancyGrid(cells, 0.05), start=Pose2D(0.7, 0.7, 0.0))
-    run_exploration(warm, SimConfig(max_time_s=60.0), seed=0)
+    warm = generate_environment(family="house", size="small", rng=np.random.default_rng(0))
+    run_exploration(warm, SimConfig(max_time_s=120.0), seed=0)
     results = {name: bench_one(name, seed=args.seed) for name in args.sizes.split(",")}
     emit("sim", {"seed": args.seed, "one_core": True, "results": results})
 
