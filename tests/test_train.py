@@ -117,3 +117,22 @@ def test_cli_train(data: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str
     assert main(["train", "--config", str(tmp_path / "none.yaml"), "--data", str(data),
                  "--out", str(tmp_path / "x")]) == 2
     assert "error:" in capsys.readouterr().err
+
+
+def test_explored_weight_weighs_the_explored_class() -> None:
+    import math
+
+    import torch
+
+    from mapcomplete.model.train import compute_loss
+
+    logits = torch.tensor([[0.0, 0.0], [2.0, 0.0]])  # two maps, both with p_explored < 0.5
+    labels = torch.tensor([1, 0])  # first explored, second not-explored
+    areas = torch.zeros(2)
+    plain = compute_loss({"logits": logits}, labels, areas)
+    weighted = compute_loss({"logits": logits}, labels, areas, explored_weight=3.0)
+    ce0 = math.log(2.0)  # -log softmax([0, 0])[1]
+    ce1 = math.log(1.0 + math.exp(-2.0))  # -log softmax([2, 0])[0]
+    assert float(plain) == pytest.approx((ce0 + ce1) / 2)
+    # torch's weighted mean: sum(w_i * ce_i) / sum(w_i)
+    assert float(weighted) == pytest.approx((3.0 * ce0 + ce1) / 4.0)

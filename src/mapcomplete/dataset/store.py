@@ -344,9 +344,15 @@ def read_metadata(data_dir: str | os.PathLike[str]) -> dict[str, Any]:
 
 
 class DatasetStore:
-    """Read access to a data set directory; thread-safe, with a small cache of run files."""
+    """Read access to a data set directory; thread-safe, with a small cache of run files.
 
-    def __init__(self, path: str | os.PathLike[str], *, cache_runs: int = 64) -> None:
+    The cache holds at most ``cache_runs`` decompressed runs and about ``cache_bytes`` of
+    cells (always at least the latest run).
+    """
+
+    def __init__(
+        self, path: str | os.PathLike[str], *, cache_runs: int = 64, cache_bytes: int = 1 << 30
+    ) -> None:
         self.path = Path(path)
         if not self.path.is_dir():
             raise DatasetError(f"{self.path}: data set directory not found")
@@ -354,6 +360,7 @@ class DatasetStore:
         self._rows = read_manifest(self.path)
         self._cache: OrderedDict[str, RunRecord] = OrderedDict()
         self._cache_size = cache_runs
+        self._cache_bytes = cache_bytes  # a large building's run decompresses to hundreds of MB
         self._lock = threading.Lock()
 
     def rows(self, split: str | Sequence[str] | None = None) -> list[ManifestRow]:
@@ -375,7 +382,10 @@ class DatasetStore:
         rec = read_run(self.path / file)
         with self._lock:
             self._cache[file] = rec
-            while len(self._cache) > self._cache_size:
+            while len(self._cache) > 1 and (
+                len(self._cache) > self._cache_size
+                or sum(r.cells.nbytes for r in self._cache.values()) > self._cache_bytes
+            ):
                 self._cache.popitem(last=False)
         return rec
 

@@ -84,6 +84,7 @@ class TrainConfig:
     patience: int = 4  # epochs without improvement before stopping; 0 disables early stopping
     monitor: str = "val_loss"
     area_loss_weight: float = 1.0
+    explored_weight: float = 1.0  # class weight of 'explored' in the cross-entropy
     augment: bool = True
     zoom_max: float = 1.3
     threshold: float = 0.5  # for validation accuracy only
@@ -117,7 +118,7 @@ class TrainConfig:
             v = getattr(self, name)
             if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < 1):
                 raise ConfigError(f"{name}: expected an integer >= 1 or null, got {v!r}")
-        for name in ("lr", "area_loss_weight"):
+        for name in ("lr", "area_loss_weight", "explored_weight"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
                 raise ConfigError(f"{name}: expected a number > 0, got {v!r}")
@@ -191,12 +192,25 @@ class TrainResult:
 
 
 def compute_loss(
-    outputs: dict[str, torch.Tensor], labels: torch.Tensor, areas: torch.Tensor, *, area_loss_weight: float = 1.0
+    outputs: dict[str, torch.Tensor],
+    labels: torch.Tensor,
+    areas: torch.Tensor,
+    *,
+    area_loss_weight: float = 1.0,
+    explored_weight: float = 1.0,
 ) -> torch.Tensor:
-    """Cross-entropy on ``logits`` (classifier) + ``area_loss_weight`` x MSE on ``area`` (regressor)."""
+    """Cross-entropy on ``logits`` (classifier) + ``area_loss_weight`` x MSE on ``area`` (regressor).
+
+    ``explored_weight`` weighs the explored class in the cross-entropy (not-explored has weight 1):
+    explored maps are the minority of an exploration's snapshots.
+    """
     loss = torch.zeros((), device=labels.device)
     if "logits" in outputs:
-        loss = loss + nn.functional.cross_entropy(outputs["logits"], labels)
+        weight = None
+        if explored_weight != 1.0:
+            weight = torch.ones(2, device=labels.device)
+            weight[EXPLORED_INDEX] = explored_weight
+        loss = loss + nn.functional.cross_entropy(outputs["logits"], labels, weight=weight)
     if "area" in outputs:
         loss = loss + area_loss_weight * nn.functional.mse_loss(outputs["area"], areas)
     return loss
@@ -236,6 +250,7 @@ def train_one_epoch(
     *,
     device: str | torch.device = "cpu",
     area_loss_weight: float = 1.0,
+    explored_weight: float = 1.0,
     progress: bool = False,
     desc: str = "train",
 ) -> dict[str, float]:
@@ -249,7 +264,8 @@ def train_one_epoch(
         labels = labels.to(device, dtype=torch.long)
         areas = areas.to(device, dtype=torch.float32)
         optimizer.zero_grad(set_to_none=True)
-        loss = compute_loss(model(images), labels, areas, area_loss_weight=area_loss_weight)
+        loss = compute_loss(model(images), labels, areas, area_loss_weight=area_loss_weight,
+                            explored_weight=explored_weight)
         if not torch.isfinite(loss):
             raise ModelError(f"training diverged: loss is {loss.item()} (lower lr?)")
         loss.backward()
@@ -268,6 +284,7 @@ def validate(
     device: str | torch.device = "cpu",
     threshold: float = 0.5,
     area_loss_weight: float = 1.0,
+    explored_weight: float = 1.0,
     progress: bool = False,
     desc: str = "val",
 ) -> dict[str, float]:
@@ -290,7 +307,8 @@ def validate(
         labels = labels.to(device, dtype=torch.long)
         areas = areas.to(device, dtype=torch.float32)
         out = model(images)
-        total += float(compute_loss(out, labels, areas, area_loss_weight=area_loss_weight).item()) * len(labels)
+        loss = compute_loss(out, labels, areas, area_loss_weight=area_loss_weight, explored_weight=explored_weight)
+        total += float(loss.item()) * len(labels)
         n += len(labels)
         ys.append(labels.cpu())
         ya.append(areas.cpu())
@@ -437,9 +455,11 @@ def train(
         sampler.set_epoch(epoch)
         desc = f"epoch {epoch + 1}/{config.epochs}"
         tr = train_one_epoch(model, train_loader, optimizer, device=device, area_loss_weight=config.area_loss_weight,
+                             explored_weight=config.explored_weight,
                              progress=progress, desc=desc)
         va = validate(model, val_loader, device=device, threshold=config.threshold,
-                      area_loss_weight=config.area_loss_weight, progress=progress, desc=f"{desc} val")
+                      area_loss_weight=config.area_loss_weight,
+                             explored_weight=config.explored_weight, progress=progress, desc=f"{desc} val")
         epoch += 1
         dt = time.perf_counter() - t0
         elapsed_s += dt
@@ -472,13 +492,15 @@ def train(
     best_state = read_checkpoint(out / "best.pt")
     model.load_state_dict(best_state["state_dict"])
     val_metrics = validate(model, val_loader, device=device, threshold=config.threshold,
-                           area_loss_weight=config.area_loss_weight)
+                           area_loss_weight=config.area_loss_weight,
+                             explored_weight=config.explored_weight)
     test_metrics = None
     if config.test_split and config.test_split in store.splits():
         test_ds = MapImageDataset(store, config.test_split, image_size=config.image_size, augment=False,
                                   seed=config.seed, in_chans=config.in_chans, cache=False)
         test_metrics = validate(model, _loader(test_ds, config, sampler=None), device=device,
-                                threshold=config.threshold, area_loss_weight=config.area_loss_weight)
+                                threshold=config.threshold, area_loss_weight=config.area_loss_weight,
+                             explored_weight=config.explored_weight)
     model_path = save_checkpoint(out / "model.pt", model.cpu(), epoch=best_epoch, val_metrics=val_metrics,
                                  test_metrics=test_metrics, train_config=config.to_dict(),
                                  threshold=config.threshold)
