@@ -168,6 +168,18 @@ class MapImageDataset(Dataset[tuple[torch.Tensor, int, float]]):
         self.zoom_range = (float(zoom_range[0]), float(zoom_range[1]))
         self.epoch = 0
         self._cache: list[NDArray[np.uint8] | None] | None = [None] * len(rows) if cache else None
+        if self._cache is not None:
+            self.fill_cache()
+
+    def fill_cache(self) -> None:
+        """Preprocess every map once, run file by run file, so that each (compressed, possibly
+        large) run file is read once instead of once per randomly ordered item."""
+        if self._cache is None:
+            return
+        order = sorted(range(len(self.rows)), key=lambda i: (self.rows[i].file, self.rows[i].snapshot))
+        for i in order:
+            if self._cache[i] is None:
+                self._cache[i] = _to_codes(self._preprocess(i))
 
     def __len__(self) -> int:
         return len(self.rows)
