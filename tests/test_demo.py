@@ -1,0 +1,54 @@
+"""``mapcomplete demo`` end to end on the built-in environment and the shipped model."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from PIL import Image
+
+from mapcomplete.cli.main import main
+
+
+def test_demo_end_to_end_with_a_short_budget(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "demo"
+    assert main(["demo", "--max-time", "240", "--every", "30", "--seed", "1", "--out", str(out), "--json"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["env"] == "demo" and res["seed"] == 1 and res["criterion"] == "cnn(theta=0.5)"
+    assert res["n_maps"] >= 8  # t = 0, 30, ..., 240 s
+    assert res["T_s"] > 0
+    if res["t_hat_s"] is not None:
+        assert 0.0 <= res["t_hat_s"] <= res["T_s"]
+        assert res["time_saved_fraction"] == pytest.approx((res["T_s"] - res["t_hat_s"]) / res["T_s"])
+        assert 0.0 <= res["area_at_stop_true"] <= 1.0
+    with Image.open(out / "demo.png") as img:
+        assert img.width > 800 and img.height > 300
+    saved = json.loads((out / "demo.json").read_text())
+    assert len(saved["series"]["t_s"]) == res["n_maps"]
+    assert saved["series"]["t_s"] == sorted(saved["series"]["t_s"])
+    assert all(0.0 <= p <= 1.0 for p in saved["series"]["p_explored"])
+    assert saved["sim_summary"]["seed"] == 1
+
+
+def test_demo_is_deterministic(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    runs = []
+    for k in range(2):
+        assert main(["demo", "--max-time", "120", "--seed", "3", "--out", str(tmp_path / f"d{k}"), "--json"]) == 0
+        res = json.loads(capsys.readouterr().out)
+        res.pop("wall_time_s")
+        res.pop("figure")
+        runs.append(res)
+    assert runs[0] == runs[1]
+
+
+def test_demo_bad_environment_is_one_error_line(tmp_path: Path) -> None:
+    proc = subprocess.run(
+        [sys.executable, "-m", "mapcomplete", "demo", "--env", str(tmp_path / "missing.yaml"), "--out", str(tmp_path)],
+        capture_output=True, text=True,
+    )
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error:") and "missing" in lines[0]
