@@ -269,3 +269,25 @@ def test_cli_evaluate_with_simulated_envs(batch_data: Path, tiny_model: Path, tm
     assert len(sim_runs) == 2 and all(r["T_s"] > 0 for r in sim_runs)
     assert (out / "simulated_data" / "manifest.csv").is_file()
     assert metrics["source"]["extra_data"] == [str(out / "simulated_data")]
+
+
+def test_frontier_counts_are_zero_once_the_explorer_has_no_reachable_frontier() -> None:
+    import numpy as np
+
+    from mapcomplete.dataset.store import RunRecord
+    from mapcomplete.evaluation.runner import _reachable_frontiers
+    from mapcomplete.grid import Pose2D
+
+    n = 4
+    rec = RunRecord(
+        env="e", run=0, seed=1, resolution_m=0.1, origin=Pose2D(), cells=np.zeros((n, 2, 2), np.uint8),
+        times_s=np.array([0.0, 30.0, 60.0, 660.0]), poses=np.zeros((n, 3)), distance_m=np.zeros(n),
+        n_frontiers=np.array([5, 3, 2, 2]), area_fraction=np.zeros(n), largest_cluster_m2=np.zeros(n),
+        explored=np.zeros(n, bool), T_s=660.0, t_bar_s=float("nan"),
+        extra={"summary": {"T_frontiers_s": 45.0}},
+    )
+    # the two unreachable frontiers left at 60 s and 660 s do not count: the explorer stopped at 45 s
+    assert _reachable_frontiers(rec, [0, 1, 2, 3]) == [5, 3, 0, 0]
+    assert _reachable_frontiers(rec, [1, 3]) == [3, 0]
+    rec.extra = {}
+    assert _reachable_frontiers(rec, [0, 1, 2, 3]) == [5, 3, 2, 2]

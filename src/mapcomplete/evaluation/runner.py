@@ -215,6 +215,25 @@ def _check_protocol(protocol: str, store: DatasetStore, notes: list[str]) -> flo
     return every_s
 
 
+def _reachable_frontiers(rec: Any, idx: Sequence[int]) -> list[int]:
+    """Frontier counts as the explorer knows them online.
+
+    A run file stores the frontiers found at each snapshot, unreachable ones included (goals
+    behind inflated walls that the planner cannot reach); the explorer itself stops at
+    ``T_frontiers_s`` when none of them is reachable, which is what the ``frontiers`` criterion
+    (explore_lite's stop) must see. From that time on the count is 0.
+    """
+    summary = rec.extra.get("summary") if isinstance(rec.extra, dict) else None
+    t_front = summary.get("T_frontiers_s") if isinstance(summary, dict) else None
+    out = []
+    for i in idx:
+        n = int(rec.n_frontiers[i])
+        if t_front is not None and float(rec.times_s[i]) >= float(t_front):
+            n = 0
+        out.append(n)
+    return out
+
+
 def evaluate_dataset(
     data: DatasetStore | str | os.PathLike[str],
     predictor: BatchPredictor,
@@ -297,11 +316,12 @@ def evaluate_dataset(
             has_area = False
         times = rec.times_s[idx]
         areas = rec.area_fraction[idx]
+        n_frontiers = _reachable_frontiers(rec, idx)
         inputs = [
             CriterionInput(
                 time_s=float(times[k]),
                 grid=grids[k],
-                n_frontiers=int(rec.n_frontiers[i]),
+                n_frontiers=n_frontiers[k],
                 p_explored=preds[k][0],
                 area_estimate=preds[k][1],
             )
