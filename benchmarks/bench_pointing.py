@@ -135,7 +135,7 @@ def main(argv: list[str] | None = None) -> int:
     envs_dir = Path(args.envs or store.metadata.get("envs_dir", ""))
     if not envs_dir.is_dir():
         raise DatasetError(f"{envs_dir}: environments directory not found; pass --envs")
-    rows = [r for r in store.rows(args.split) if not r.explored]
+    rows = [r for r in store.rows(None if args.split == "all" else args.split) if not r.explored]
     if not rows:
         raise DatasetError(f"{args.data}: no not-explored map in split {args.split!r}")
     rng = np.random.default_rng(args.seed)
