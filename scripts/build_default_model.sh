@@ -12,11 +12,19 @@ SEED=${SEED:-2026}
 CONFIG=${CONFIG:-configs/default.yaml}
 mkdir -p "$WORK"
 
-# 1. 87 buildings: 45 medium, 30 small, 12 large (> 10,000 m2), every family mixed.
+# 1. 87 buildings: 45 medium, 30 small, 12 large (> 10,000 m2), every family mixed; then keep 3
+#    of the large ones (institutional, irregular, house): on 2 cores the other large buildings
+#    take 10-60 min per run (the 400+-room offices need > 4 h of simulated time).
 if [ ! -f "$WORK/envs/.done" ]; then
-  mapcomplete envs generate --count 45 --seed 2026 --size medium --out "$WORK/envs"
-  mapcomplete envs generate --count 30 --seed 2027 --size small --out "$WORK/envs"
-  mapcomplete envs generate --count 12 --seed 2028 --size large --out "$WORK/envs"
+  mapcomplete envs generate --count 45 --seed 2026 --size medium --out "$WORK/envs-all"
+  mapcomplete envs generate --count 30 --seed 2027 --size small --out "$WORK/envs-all"
+  mapcomplete envs generate --count 12 --seed 2028 --size large --out "$WORK/envs-all"
+  mkdir -p "$WORK/envs"
+  for f in "$WORK"/envs-all/*.yaml; do
+    n=$(basename "$f" .yaml)
+    case $n in env_2028_000[3-9]|env_2028_001[01]) continue ;; esac
+    cp "$WORK/envs-all/$n".{yaml,pgm,json} "$WORK/envs/"
+  done
   touch "$WORK/envs/.done"
 fi
 
@@ -32,25 +40,23 @@ if [ ! -f "$WORK/model/model.pt" ]; then
 fi
 mapcomplete export "$WORK/model" --out "$WORK/model/model.onnx"
 
-# 4. Evaluation data on the test-split buildings only (the same runs: run seeds depend only on
-#    the seed, the building and the run index), batch (600 s) and online (30 s) protocols.
-python - "$WORK" "$SEED" <<'PY'
-import shutil, sys
+# 4. Evaluation data on the test-split buildings of the training data set (their runs 0-3 are
+#    the same runs: run seeds depend only on the seed, the building and the run index), 10 runs
+#    each, batch (600 s) and online (30 s) protocols.
+python - "$WORK" <<'PY'
+import csv, shutil, sys
 from pathlib import Path
-from mapcomplete.dataset.splits import split_environments
-from mapcomplete.envs import list_environments
-work, seed = Path(sys.argv[1]), int(sys.argv[2])
-names = [p.stem for p in list_environments(work / "envs")]
-test = work / "envs-test"
-test.mkdir(exist_ok=True)
-for name, split in split_environments(names, seed=seed).items():
-    if split == "test":
-        for ext in ("yaml", "pgm", "json"):
-            shutil.copy2(work / "envs" / f"{name}.{ext}", test / f"{name}.{ext}")
+work = Path(sys.argv[1])
+with open(work / "data-train" / "manifest.csv", newline="") as fh:
+    test = sorted({row["env"] for row in csv.DictReader(fh) if row["split"] == "test"})
+(work / "envs-test").mkdir(exist_ok=True)
+for name in test:
+    for ext in ("yaml", "pgm", "json"):
+        shutil.copy2(work / "envs" / f"{name}.{ext}", work / "envs-test" / f"{name}.{ext}")
 PY
-mapcomplete dataset build --envs "$WORK/envs-test" --runs-per-env 4 --protocol batch --workers 2 \
+mapcomplete dataset build --envs "$WORK/envs-test" --runs-per-env 10 --protocol batch --workers 2 \
   --seed "$SEED" --out "$WORK/data-batch"
-mapcomplete dataset build --envs "$WORK/envs-test" --runs-per-env 4 --protocol online --workers 2 \
+mapcomplete dataset build --envs "$WORK/envs-test" --runs-per-env 10 --protocol online --workers 2 \
   --seed "$SEED" --out "$WORK/data-online"
 
 # 5. The reference's tables for every criterion.
@@ -63,6 +69,16 @@ mapcomplete evaluate --model "$WORK/model" --data "$WORK/data-online" --protocol
 DEST=src/mapcomplete/data/model
 mkdir -p "$DEST"
 cp "$WORK/model/model.onnx" "$WORK/model/model.pt" "$WORK/model/config.yaml" "$WORK/model/metrics.json" "$DEST/"
-cp "$WORK/eval-batch/metrics.json" "$DEST/eval_batch.json"
-cp "$WORK/eval-online/metrics.json" "$DEST/eval_online.json"
+python - "$WORK" "$DEST" <<'PY'
+import json, sys
+from pathlib import Path
+from mapcomplete._io import atomic_write_json
+work, dest = Path(sys.argv[1]), Path(sys.argv[2])
+for proto in ("batch", "online"):
+    d = json.loads((work / f"eval-{proto}" / "metrics.json").read_text())
+    for c in d["stopping"]["criteria"].values():
+        c.pop("runs", None)  # per-run rows stay in the evaluation folder
+    d["note"] = "summary of 'mapcomplete evaluate' (per-run rows dropped)"
+    atomic_write_json(dest / f"eval_{proto}.json", d)
+PY
 echo "shipped to $DEST"
