@@ -16,7 +16,7 @@ def add_map_options(parser: argparse.ArgumentParser) -> None:
     """Options that say how to read an image map (ignored for YAML and npz)."""
     parser.add_argument("--resolution", type=float, default=None, metavar="M",
                         help="metres per pixel, required for plain images")
-    parser.add_argument("--threshold", type=float, default=None, metavar="P",
+    parser.add_argument("--occupied-thresh", type=float, default=None, metavar="P",
                         help="images only: darkness in [0,1] above which a pixel is an obstacle "
                              "(default: map_server's trinary rule)")
     parser.add_argument("--negate", action="store_true", help="images only: white means occupied")
@@ -25,7 +25,7 @@ def add_map_options(parser: argparse.ArgumentParser) -> None:
 def load_map_arg(path: str, args: argparse.Namespace) -> OccupancyGrid:
     from mapcomplete.mapio import load_map
 
-    return load_map(path, resolution_m=args.resolution, threshold=args.threshold, negate=args.negate)
+    return load_map(path, resolution_m=args.resolution, threshold=args.occupied_thresh, negate=args.negate)
 
 
 def print_json(obj: Any) -> None:

@@ -8,6 +8,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from mapcomplete.cli.common import add_map_options, load_map_arg
+
 ORDER = 54
 
 
@@ -25,11 +27,7 @@ def register(sub: Any) -> None:
                    help="p_explored at or above which a map is explored (default 0.5; 0.8 is conservative)")
     p.add_argument("--backend", choices=("auto", "onnx", "torch"), default="auto",
                    help="inference backend (default auto: ONNX when available)")
-    p.add_argument("--resolution", type=float, default=None, metavar="M",
-                   help="metres per pixel, required for plain images")
-    p.add_argument("--occupied-thresh", type=float, default=None, metavar="P",
-                   help="images only: darkness in [0,1] above which a pixel is an obstacle")
-    p.add_argument("--negate", action="store_true", help="images only: white means occupied")
+    add_map_options(p)
     p.add_argument("--json", action="store_true", help="one JSON object per map, one per line")
     p.add_argument("--saliency", default=None, metavar="OUT.png",
                    help="also write a Grad-CAM saliency image (with several maps: OUT_<map name>.png)")
@@ -43,17 +41,12 @@ def _saliency_path(out: Path, map_path: Path, n_maps: int) -> Path:
 
 
 def run(args: argparse.Namespace) -> int:
-    from mapcomplete.errors import MapCompleteError, ModelError
-    from mapcomplete.mapio import load_map
+    from mapcomplete.errors import ModelError
     from mapcomplete.model.infer import CompletenessEstimator
 
     grids = []
     for name in args.maps:  # read and check every map first: a bad file stops before any output
-        try:
-            grid = load_map(name, resolution_m=args.resolution, threshold=args.occupied_thresh,
-                            negate=args.negate)
-        except MapCompleteError as exc:  # keep the promised single 'error:' line
-            raise type(exc)(" ".join(str(exc).split())) from None
+        grid = load_map_arg(name, args)  # cli.main prints any error as one 'error:' line
         if not grid.known_mask.any():
             raise ModelError(f"{name}: the map has no known cell (all unknown); there is nothing to estimate")
         grids.append(grid)
