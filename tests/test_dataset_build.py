@@ -287,3 +287,34 @@ def test_sigterm_stops_the_worker_processes_too(tmp_path: Path) -> None:
     assert not alive, f"worker processes outlived the build: {[p.pid for p in alive]}"
     assert proc.returncode != 0
     assert not (out / "manifest.csv").exists()
+
+
+def test_idle_snapshots_fill_the_wait_between_the_end_of_exploration_and_T(
+    reference: Path, envs_dir: Path, tmp_path: Path
+) -> None:
+    out = tmp_path / "idle"
+    _build(envs_dir, out, idle_snapshots=True)
+    assert read_metadata(out)["params"]["idle_snapshots"] is True
+    assert "idle_snapshots" not in read_metadata(reference)["params"]  # old builds keep their parameters
+    n_idle_runs = 0
+    for f_idle, f_ref in zip(_run_files(out), _run_files(reference)):
+        ri, rr = read_run(f_idle), read_run(f_ref)
+        t_end = ri.extra["summary"]["T_frontiers_s"]
+        assert ri.T_s == rr.T_s and ri.seed == rr.seed
+        # every snapshot of the plain build is there, at the same time, with the same map
+        common = [int(np.flatnonzero(ri.times_s == t)[0]) for t in rr.times_s]
+        np.testing.assert_array_equal(ri.cells[common], rr.cells)
+        extra = sorted(set(range(ri.n_snapshots)) - set(common))
+        if t_end is None or t_end >= ri.T_s - EVERY_S:
+            assert not extra
+            continue
+        n_idle_runs += 1
+        # the added maps are the protocol ticks of the idle period: copies of the final map
+        assert extra, f"{f_idle}: no idle snapshot although exploration ended at {t_end} s < T = {ri.T_s} s"
+        ticks = ri.times_s[extra]
+        assert np.all(ticks > t_end) and np.all(ticks < ri.T_s)
+        np.testing.assert_allclose(ticks / EVERY_S, np.round(ticks / EVERY_S))
+        for i in extra:
+            np.testing.assert_array_equal(ri.cells[i], ri.cells[-1])
+        assert np.all(np.diff(ri.times_s) > 0)
+    assert n_idle_runs >= 1

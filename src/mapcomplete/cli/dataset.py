@@ -39,6 +39,9 @@ def register(sub: Any) -> None:
                    help="Dask scheduler address (tcp://host:8786): run the build on that cluster")
     b.add_argument("--max-time", type=float, default=None, metavar="S",
                    help="simulated seconds at most per run (default: the simulator's max_time_s)")
+    b.add_argument("--idle-snapshots", action="store_true",
+                   help="also keep the maps of the idle period between the end of exploration and T "
+                        "(for evaluating criteria such as 'frontiers' that fire there)")
     b.add_argument("--sim-config", default=None, metavar="FILE",
                    help="YAML/JSON file of simulator parameters (SimConfig.to_dict() layout)")
     b.add_argument("--alpha", type=float, default=None, help="label rule: A_t threshold (default 0.7)")
@@ -104,6 +107,7 @@ def run_build(args: argparse.Namespace) -> int:
         snapshot_every_s=args.snapshot_every,
         workers=args.workers,
         seed=args.seed,
+        idle_snapshots=args.idle_snapshots,
         sim_config=_load_sim_config(args.sim_config) if args.sim_config else None,
         max_time_s=args.max_time,
         label_rule=LabelRule(**rule_kw),

@@ -183,7 +183,9 @@ def _sim_snapshot_period(every_s: float, check_every_s: float) -> tuple[float, b
     return every_s, False
 
 
-def _select_snapshots(snaps: Sequence[Any], *, every_s: float, T_s: float, exact_at_T: bool) -> list[Any]:
+def _select_snapshots(
+    snaps: Sequence[Any], *, every_s: float, T_s: float, exact_at_T: bool, idle: bool = False
+) -> list[Any]:
     """The protocol's snapshots up to ``T_s``, then the map at ``T_s`` (its time set to ``T_s``).
 
     The protocol's snapshot ``m`` is the first simulator snapshot at or after ``m * every_s``
@@ -191,6 +193,10 @@ def _select_snapshots(snaps: Sequence[Any], *, every_s: float, T_s: float, exact
     first snapshot at or after ``T`` (the step at which the baseline recorded the map it
     fired on) or, when exploration ended before ``T``, the final map (it no longer changes).
     Without an exact snapshot at ``T`` the last snapshot before ``T`` stands in.
+
+    With ``idle``, when exploration ended before ``T`` the protocol's snapshots of the idle
+    period are kept too: copies of the final map at every ``m * every_s`` up to ``T`` (the maps a
+    robot standing still would save), so criteria that fire there (``frontiers``) are seen firing.
     """
     import dataclasses
 
@@ -209,6 +215,15 @@ def _select_snapshots(snaps: Sequence[Any], *, every_s: float, T_s: float, exact
     else:
         at_T = max([i for i, s in enumerate(snaps) if s.time_s <= T_s + _TIME_TOL_S], default=0)
     out = [snaps[i] for i in kept if i != at_T]
+    if idle and at_T == len(snaps) - 1:
+        final = snaps[-1]
+        if kept and kept[-1] == at_T:
+            out.append(final)  # the final map was a protocol snapshot: keep it at its own time
+        m = next_m
+        while m * every_s < T_s - _TIME_TOL_S:
+            if m * every_s > final.time_s + _TIME_TOL_S:
+                out.append(dataclasses.replace(final, time_s=float(m * every_s)))
+            m += 1
     last = snaps[at_T]
     if exact_at_T or at_T == len(snaps) - 1:
         last = dataclasses.replace(last, time_s=float(T_s))
@@ -232,6 +247,7 @@ class RunTask:
     strategy: str = "nearest"
     max_attempts: int = DEFAULT_MAX_ATTEMPTS
     min_final_area_fraction: float = MIN_FINAL_AREA_FRACTION
+    idle_snapshots: bool = False
 
     @property
     def rel_path(self) -> str:
@@ -310,7 +326,8 @@ def build_run(task: RunTask) -> RunOutcome:
         t_baseline = _finite_or_none(summary.get("T_baseline_s"))
         fired = t_baseline is not None
         T_s = t_baseline if fired else sim_time_s
-        snaps = _select_snapshots(run.snapshots, every_s=task.snapshot_every_s, T_s=T_s, exact_at_T=exact_at_T)
+        snaps = _select_snapshots(run.snapshots, every_s=task.snapshot_every_s, T_s=T_s, exact_at_T=exact_at_T,
+                                  idle=task.idle_snapshots)
         cells = np.empty((len(snaps), r1 - r0, c1 - c0), np.uint8)
         a_t = np.empty(len(snaps), np.float64)
         cluster = np.empty(len(snaps), np.float64)
@@ -661,6 +678,7 @@ def build_dataset(
     scheduler_address: str | None = None,
     progress: bool = True,
     on_run_done: Callable[[RunOutcome], None] | None = None,
+    idle_snapshots: bool = False,
 ) -> BuildReport:
     """Build (or finish building) a data set in ``out_dir`` from the environments in ``envs_dir``.
 
@@ -682,6 +700,9 @@ def build_dataset(
         scheduler_address: a Dask scheduler address (``tcp://host:8786``); runs go there.
         progress: tqdm progress bar on stderr.
         on_run_done: called in this process after each run finishes (for tests and tools).
+        idle_snapshots: also keep the protocol's snapshots between the end of exploration and
+            ``T`` (copies of the final map: the robot is idle while the baseline waits), for
+            evaluating criteria that fire there. Recorded in the parameters only when set.
     """
     envs_path = Path(envs_dir)
     out = Path(out_dir)
@@ -725,6 +746,7 @@ def build_dataset(
         "split_fractions": [float(f) for f in split_fractions],
         "max_attempts": attempts,
         "min_final_area_fraction": MIN_FINAL_AREA_FRACTION,
+        **({"idle_snapshots": True} if idle_snapshots else {}),
         "environments": {
             e.name: {"file": p.name, "sha256": _file_sha256(_env_files(p))} for e, p in zip(envs, env_files)
         },
@@ -747,6 +769,7 @@ def build_dataset(
             label_rule=rule.to_dict(),
             strategy=strategy,
             max_attempts=attempts,
+            idle_snapshots=bool(idle_snapshots),
         )
         for e, p in zip(envs, env_files)
         for k in range(n_runs)
