@@ -54,9 +54,9 @@ for name in test:
     for ext in ("yaml", "pgm", "json"):
         shutil.copy2(work / "envs" / f"{name}.{ext}", work / "envs-test" / f"{name}.{ext}")
 PY
-mapcomplete dataset build --envs "$WORK/envs-test" --runs-per-env 10 --protocol batch --workers 2 \
+mapcomplete dataset build --envs "$WORK/envs-test" --runs-per-env 10 --protocol batch --idle-snapshots --workers 2 \
   --seed "$SEED" --out "$WORK/data-batch"
-mapcomplete dataset build --envs "$WORK/envs-test" --runs-per-env 10 --protocol online --workers 2 \
+mapcomplete dataset build --envs "$WORK/envs-test" --runs-per-env 10 --protocol online --idle-snapshots --workers 2 \
   --seed "$SEED" --out "$WORK/data-online"
 
 # 5. The reference's tables for every criterion.
