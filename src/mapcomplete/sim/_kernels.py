@@ -36,6 +36,31 @@ FRONTIER_TILE = 32
 _SQRT2 = math.sqrt(2.0)
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _dda_start(u0, v0, dx, dy):  # pragma: no cover
+    """Start of a grid walk (Amanatides-Woo) from (u0, v0) cells along (dx, dy):
+    the start cell, the steps, the ray parameters of the first column/row faces and their spacing."""
+    c = int(math.floor(u0))
+    r = int(math.floor(v0))
+    step_c = 1 if dx > 0 else -1
+    step_r = 1 if dy > 0 else -1
+    if dx != 0.0:
+        t_dc = abs(1.0 / dx)
+        nb = (c + 1 - u0) if dx > 0 else (u0 - c)
+        t_c = nb * t_dc
+    else:
+        t_dc = math.inf
+        t_c = math.inf
+    if dy != 0.0:
+        t_dr = abs(1.0 / dy)
+        nb = (r + 1 - v0) if dy > 0 else (v0 - r)
+        t_r = nb * t_dr
+    else:
+        t_dr = math.inf
+        t_r = math.inf
+    return c, r, step_c, step_r, t_c, t_r, t_dc, t_dr
+
+
 @numba.njit(cache=True, nogil=True)
 def cast_beams(truth, u0, v0, yaw, offsets, max_range_cells, pass_through, ranges, hits):  # pragma: no cover
     """Ray-cast every beam in the full map (OCCUPIED stops a beam).
@@ -49,24 +74,7 @@ def cast_beams(truth, u0, v0, yaw, offsets, max_range_cells, pass_through, range
         a = yaw + offsets[k]
         dx = math.cos(a)
         dy = math.sin(a)
-        c = int(math.floor(u0))
-        r = int(math.floor(v0))
-        step_c = 1 if dx > 0 else -1
-        step_r = 1 if dy > 0 else -1
-        if dx != 0.0:
-            t_dc = abs(1.0 / dx)
-            nb = (c + 1 - u0) if dx > 0 else (u0 - c)
-            t_c = nb * t_dc
-        else:
-            t_dc = math.inf
-            t_c = math.inf
-        if dy != 0.0:
-            t_dr = abs(1.0 / dy)
-            nb = (r + 1 - v0) if dy > 0 else (v0 - r)
-            t_r = nb * t_dr
-        else:
-            t_dr = math.inf
-            t_r = math.inf
+        c, r, step_c, step_r, t_c, t_r, t_dc, t_dr = _dda_start(u0, v0, dx, dy)
         passes = 1 if pass_through[k] else 0
         hit = False
         t = 0.0
@@ -279,25 +287,8 @@ def _integrate(cells, logodds, sat, skip_saturated, truth, infl, infl_near, fron
         a = yaw + offsets[k]
         dx = math.cos(a)
         dy = math.sin(a)
-        c = int(math.floor(u0))
-        r = int(math.floor(v0))
         pr = pass_range[k]
-        step_c = 1 if dx > 0 else -1
-        step_r = 1 if dy > 0 else -1
-        if dx != 0.0:
-            t_dc = abs(1.0 / dx)
-            nb = (c + 1 - u0) if dx > 0 else (u0 - c)
-            t_c = nb * t_dc
-        else:
-            t_dc = math.inf
-            t_c = math.inf
-        if dy != 0.0:
-            t_dr = abs(1.0 / dy)
-            nb = (r + 1 - v0) if dy > 0 else (v0 - r)
-            t_r = nb * t_dr
-        else:
-            t_dr = math.inf
-            t_r = math.inf
+        c, r, step_c, step_r, t_c, t_r, t_dc, t_dr = _dda_start(u0, v0, dx, dy)
         t = 0.0
         while True:
             if r < 0 or r >= rows or c < 0 or c >= cols:
