@@ -8,11 +8,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numpy.typing import NDArray
 from scipy import ndimage
 
 from mapcomplete.errors import EvaluationError
 from mapcomplete.grid import MODEL_VALUE, Cell, OccupancyGrid
+from mapcomplete.sim.frontiers import frontier_mask
 
 __all__ = [
     "map_difference_norm",
@@ -100,9 +100,6 @@ def map_entropy_bits(grid: OccupancyGrid) -> float:
     return float(np.count_nonzero(window == int(Cell.UNKNOWN)))
 
 
-_FOUR = np.array([[0, 1, 0], [1, 1, 1], [0, 1, 0]], bool)
-
-
 def count_frontiers(grid: OccupancyGrid, *, min_cells: int = 3) -> int:
     """Number of frontiers: 8-connected groups of >= ``min_cells`` free cells next to unknown.
 
@@ -110,10 +107,7 @@ def count_frontiers(grid: OccupancyGrid, *, min_cells: int = 3) -> int:
     outside the grid do not count as unknown. Used when the map source does not
     report frontiers; it does not check reachability.
     """
-    free = grid.mask(Cell.FREE)
-    unknown = grid.mask(Cell.UNKNOWN)
-    near_unknown = ndimage.binary_dilation(unknown, structure=_FOUR, border_value=0)
-    frontier: NDArray[np.bool_] = free & near_unknown
+    frontier = frontier_mask(grid)  # the explorer's own definition of a frontier cell
     if not frontier.any():
         return 0
     labels, n = ndimage.label(frontier, structure=np.ones((3, 3), bool))
