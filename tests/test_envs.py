@@ -183,3 +183,60 @@ def test_cli_generate_and_show(tmp_path: Path, capsys: pytest.CaptureFixture[str
     assert main(["envs", "generate", "--count", "1", "--seed", "1", "--out", str(out), "--family", "x"]) == 2
     assert "unknown environment family 'x'" in capsys.readouterr().err
     assert main(["envs", "show", str(tmp_path / "missing"), "--out", str(png)]) == 2
+
+
+# --- properties over random seeds (hypothesis) -------------------------------------------------
+
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+from mapcomplete.envs.geometry import clip_polygon, fill_polygon_mask, regular_polygon  # noqa: E402
+
+
+@settings(max_examples=12, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**32 - 1), family=st.sampled_from(FAMILIES.names()))
+def test_properties_random_seeds(seed: int, family: str) -> None:
+    env = generate_environment(family=family, size="small", rng=np.random.default_rng(seed), resolution_m=RES)
+    check_environment(env)
+    spec = SIZES["small"]
+    assert spec.min_area_m2 <= env.free_area_m2 <= spec.max_area_m2
+    assert spec.min_rooms <= env.metadata["n_rooms"] <= spec.max_rooms
+
+
+@settings(max_examples=60, deadline=None, derandomize=True)
+@given(
+    n=st.integers(3, 40),
+    cx=st.floats(1.0, 9.0), cy=st.floats(1.0, 9.0), radius=st.floats(0.05, 6.0), phase=st.floats(0.0, 6.3),
+    angle=st.floats(0.0, 6.3), offset=st.floats(-3.0, 3.0),
+)
+def test_split_polygon_halves_tile_the_whole(n: int, cx: float, cy: float, radius: float, phase: float,
+                                             angle: float, offset: float) -> None:
+    """A polygon cut by a line: the halves' cells are disjoint and together are the polygon's cells."""
+    shape, res = (200, 200), 0.05
+    poly = regular_polygon(cx, cy, radius, n, phase)
+    nx, ny = float(np.cos(angle)), float(np.sin(angle))
+    c = nx * cx + ny * cy + offset
+    left = clip_polygon(poly, [(nx, ny, c)])
+    right = clip_polygon(poly, [(-nx, -ny, -c)])
+
+    def full(p: np.ndarray) -> np.ndarray:
+        out = np.zeros(shape, bool)
+        found = fill_polygon_mask(p, shape, res) if len(p) else None
+        if found is not None:
+            (r0, r1, c0, c1), m = found
+            out[r0:r1, c0:c1] = m
+        return out
+
+    whole, a, b = full(poly), full(left), full(right)
+    assert not (a & b).any()
+    # a cell centre exactly on the cut line may fall to neither half only through rounding of the
+    # clipped vertices; allow none here: the union must be the whole
+    assert ((a | b) == whole).all()
+    # cell centres inside by the even-odd rule, checked against matplotlib's point-in-polygon
+    from matplotlib.path import Path as MplPath
+
+    rr, cc = np.nonzero(np.ones(shape, bool))
+    pts = np.stack([(cc + 0.5) * res, (rr + 0.5) * res], axis=1)
+    ref = MplPath(poly).contains_points(pts).reshape(shape)
+    # matplotlib's boundary convention differs on edges: compare away from them
+    assert (whole != ref).sum() <= 4 * n

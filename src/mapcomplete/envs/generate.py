@@ -13,8 +13,8 @@ from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
-from scipy import ndimage as ndi
 
 from mapcomplete._validation import check_int_at_least, check_positive_finite
 from mapcomplete.envs.environment import Environment
@@ -65,24 +65,47 @@ class Raster:
 
 
 def _square_dilate(mask: NDArray[np.bool_], half: int) -> NDArray[np.bool_]:
+    """Dilation by the ``(2 half + 1)``-cell square (cells outside the array count as empty)."""
     if half <= 0:
         return mask
-    m = mask.view(np.uint8)
-    m = ndi.maximum_filter1d(m, 2 * half + 1, axis=1)
-    m = ndi.maximum_filter1d(m, 2 * half + 1, axis=0)
-    return np.asarray(m, dtype=bool)
+    return _square_dilate_kernel(np.ascontiguousarray(mask), half)
+
+
+@njit(cache=True)
+def _square_dilate_kernel(mask: NDArray[np.bool_], half: int) -> NDArray[np.bool_]:
+    # separable: along rows, then along columns; only set cells spread (walls are sparse)
+    rows, cols = mask.shape
+    tmp = np.zeros((rows, cols), np.bool_)
+    for r in range(rows):
+        for c in range(cols):
+            if mask[r, c]:
+                for cc in range(max(0, c - half), min(cols, c + half + 1)):
+                    tmp[r, cc] = True
+    out = np.zeros((rows, cols), np.bool_)
+    for r in range(rows):
+        for c in range(cols):
+            if tmp[r, c]:
+                for rr in range(max(0, r - half), min(rows, r + half + 1)):
+                    out[rr, c] = True
+    return out
+
+
+@njit(cache=True)
+def _boundary_kernel(values: NDArray[Any]) -> NDArray[np.bool_]:
+    rows, cols = values.shape
+    out = np.zeros((rows, cols), np.bool_)
+    for r in range(rows):
+        for c in range(cols):
+            v = values[r, c]
+            if (c + 1 < cols and values[r, c + 1] != v) or (c > 0 and values[r, c - 1] != v) \
+                    or (r + 1 < rows and values[r + 1, c] != v) or (r > 0 and values[r - 1, c] != v):
+                out[r, c] = True
+    return out
 
 
 def _boundary(values: NDArray[Any]) -> NDArray[np.bool_]:
     """Cells with a 4-neighbour of a different value."""
-    out = np.zeros(values.shape, bool)
-    d = values[:, 1:] != values[:, :-1]
-    out[:, 1:] |= d
-    out[:, :-1] |= d
-    d = values[1:, :] != values[:-1, :]
-    out[1:, :] |= d
-    out[:-1, :] |= d
-    return out
+    return _boundary_kernel(np.ascontiguousarray(values))
 
 
 def rasterise(layout: Layout, resolution_m: float, *, margin_m: float = MARGIN_M) -> Raster:

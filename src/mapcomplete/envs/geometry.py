@@ -11,6 +11,7 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 
 __all__ = [
@@ -69,27 +70,48 @@ def polygon_area(poly: Polygon) -> float:
     return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
 
 
-def clip_polygon(poly: Polygon, planes: Sequence[HalfPlane]) -> Polygon:
-    """Sutherland–Hodgman: ``poly`` ∩ the half-planes; an empty ``(0, 2)`` array if nothing is left."""
-    pts = [tuple(p) for p in np.asarray(poly, dtype=np.float64)]
-    for nx, ny, c in planes:
-        if not pts:
+@njit(cache=True)
+def _clip_kernel(poly: NDArray[np.float64], planes: NDArray[np.float64]) -> NDArray[np.float64]:
+    # Sutherland–Hodgman on preallocated buffers; each plane adds at most one vertex per edge
+    cap = poly.shape[0] * 2 + 2 * planes.shape[0] + 4
+    cur = np.empty((cap, 2), np.float64)
+    nxt = np.empty((cap, 2), np.float64)
+    n = poly.shape[0]
+    cur[:n] = poly
+    for k in range(planes.shape[0]):
+        if n == 0:
             break
-        out: list[tuple[float, float]] = []
-        n = len(pts)
+        nx, ny, c = planes[k, 0], planes[k, 1], planes[k, 2]
+        m = 0
         for i in range(n):
-            p, q = pts[i], pts[(i + 1) % n]
-            dp = nx * p[0] + ny * p[1] - c
-            dq = nx * q[0] + ny * q[1] - c
+            j = i + 1 if i + 1 < n else 0
+            px, py = cur[i, 0], cur[i, 1]
+            qx, qy = cur[j, 0], cur[j, 1]
+            dp = nx * px + ny * py - c
+            dq = nx * qx + ny * qy - c
             if dp <= 0.0:
-                out.append(p)
+                nxt[m, 0] = px
+                nxt[m, 1] = py
+                m += 1
             if (dp <= 0.0) != (dq <= 0.0):
                 t = dp / (dp - dq)
-                out.append((p[0] + t * (q[0] - p[0]), p[1] + t * (q[1] - p[1])))
-        pts = out
-    if len(pts) < 3:
+                nxt[m, 0] = px + t * (qx - px)
+                nxt[m, 1] = py + t * (qy - py)
+                m += 1
+        cur, nxt = nxt, cur
+        n = m
+    if n < 3:
         return np.zeros((0, 2), np.float64)
-    return np.array(pts, dtype=np.float64)
+    return cur[:n].copy()
+
+
+def clip_polygon(poly: Polygon, planes: Sequence[HalfPlane]) -> Polygon:
+    """Sutherland–Hodgman: ``poly`` ∩ the half-planes; an empty ``(0, 2)`` array if nothing is left."""
+    pts = np.ascontiguousarray(poly, dtype=np.float64).reshape(-1, 2)
+    pl = np.asarray(planes, dtype=np.float64).reshape(-1, 3)
+    if pts.shape[0] == 0:
+        return np.zeros((0, 2), np.float64)
+    return _clip_kernel(pts, np.ascontiguousarray(pl))
 
 
 def clip_segment(
@@ -135,8 +157,8 @@ def fill_polygon_mask(
     """Cells whose centres lie inside ``poly`` (even–odd rule) as ``(window, mask)``, or ``None``.
 
     ``window`` is ``(r0, r1, c0, c1)`` (half-open) and ``mask`` its ``[r1-r0, c1-c0]`` part.
-    Vectorised per edge over the polygon's bounding window, so the cost is
-    (number of edges) x (window cells). Two polygons sharing an edge never both
+    A numba scan over the polygon's bounding window: each edge toggles, on the rows it
+    crosses, the cells left of the crossing. Two polygons sharing an edge never both
     claim a cell and leave no gap between them.
     """
     poly = np.asarray(poly, dtype=np.float64)
@@ -146,22 +168,36 @@ def fill_polygon_mask(
     if win is None:
         return None
     r0, r1, c0, c1 = win
-    xs = (np.arange(c0, c1, dtype=np.float64) + 0.5) * resolution_m
-    ys = (np.arange(r0, r1, dtype=np.float64) + 0.5) * resolution_m
+    return win, _fill_kernel(np.ascontiguousarray(poly), r0, r1, c0, c1, float(resolution_m))
+
+
+@njit(cache=True)
+def _fill_kernel(
+    poly: NDArray[np.float64], r0: int, r1: int, c0: int, c1: int, res: float
+) -> NDArray[np.bool_]:
+    # even-odd rule: every edge crossing a row's centre line toggles the cells left of the crossing
     inside = np.zeros((r1 - r0, c1 - c0), dtype=np.bool_)
+    xs = (np.arange(c0, c1).astype(np.float64) + 0.5) * res
+    ys = (np.arange(r0, r1).astype(np.float64) + 0.5) * res
     n = poly.shape[0]
+    ncol = c1 - c0
     for i in range(n):
-        x0, y0 = poly[i]
-        x1, y1 = poly[(i + 1) % n]
+        x0, y0 = poly[i, 0], poly[i, 1]
+        j = i + 1 if i + 1 < n else 0
+        x1, y1 = poly[j, 0], poly[j, 1]
         if y0 == y1:
             continue
-        crosses = (y0 > ys) != (y1 > ys)
-        if not crosses.any():
-            continue
-        rows = np.flatnonzero(crosses)
-        xc = x0 + (ys[rows] - y0) * ((x1 - x0) / (y1 - y0))
-        inside[rows] ^= xs[None, :] < xc[:, None]
-    return win, inside
+        slope = (x1 - x0) / (y1 - y0)
+        for r in range(r1 - r0):
+            y = ys[r]
+            if (y0 > y) != (y1 > y):
+                xc = x0 + (y - y0) * slope
+                for c in range(ncol):
+                    if xs[c] < xc:
+                        inside[r, c] = not inside[r, c]
+                    else:
+                        break
+    return inside
 
 
 def fill_polygon(target: NDArray[np.generic], poly: Polygon, value: int | bool, resolution_m: float) -> None:

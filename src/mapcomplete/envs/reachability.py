@@ -10,8 +10,8 @@ footprint is the *discrete disc* ``{(di, dj): di² + dj² <= (r / res)²}``.
   ground-truth free cells of an environment.
 
 Erosion and dilation are exact for the discrete disc and run in numba: a
-per-row distance to the nearest blocking cell, then ``2R + 1`` comparisons per
-cell — much faster than a 2-D footprint filter or a distance transform.
+per-row distance to the nearest blocking cell, then ``2R + 1`` contiguous row
+comparisons per row — much faster than a 2-D footprint filter or a distance transform.
 """
 
 from __future__ import annotations
@@ -85,18 +85,18 @@ def _row_distance(mask: NDArray[np.bool_], target: bool) -> NDArray[np.int32]:
 
 @njit(cache=True)
 def _disc_erode(mask: NDArray[np.bool_], half_widths: NDArray[np.int64]) -> NDArray[np.bool_]:
+    # row by row, AND over the disc's rows; the inner loop runs along a contiguous row
     rows, cols = mask.shape
     reach = half_widths.shape[0] - 1
     dist = _row_distance(mask, False)
     out = np.zeros((rows, cols), np.bool_)
     for r in range(reach, rows - reach):
         for c in range(cols):
-            ok = True
-            for dy in range(-reach, reach + 1):
-                if dist[r + dy, c] <= half_widths[abs(dy)]:
-                    ok = False
-                    break
-            out[r, c] = ok
+            out[r, c] = True
+        for dy in range(-reach, reach + 1):
+            h = half_widths[abs(dy)]
+            for c in range(cols):
+                out[r, c] &= dist[r + dy, c] > h
     return out
 
 
@@ -107,12 +107,13 @@ def _disc_dilate(mask: NDArray[np.bool_], half_widths: NDArray[np.int64]) -> NDA
     dist = _row_distance(mask, True)
     out = np.zeros((rows, cols), np.bool_)
     for r in range(rows):
-        for c in range(cols):
-            for dy in range(-reach, reach + 1):
-                rr = r + dy
-                if 0 <= rr < rows and dist[rr, c] <= half_widths[abs(dy)]:
-                    out[r, c] = True
-                    break
+        for dy in range(-reach, reach + 1):
+            rr = r + dy
+            if rr < 0 or rr >= rows:
+                continue
+            h = half_widths[abs(dy)]
+            for c in range(cols):
+                out[r, c] |= dist[rr, c] <= h
     return out
 
 
