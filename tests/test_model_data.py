@@ -112,3 +112,38 @@ def test_max_maps_is_a_deterministic_subset(store: DatasetStore, tmp_path: Path)
     a = MapImageDataset(store, "train", image_size=16, augment=False, seed=1, max_maps=7)
     b = MapImageDataset(store, "train", image_size=16, augment=False, seed=1, max_maps=7)
     assert len(a) == 7 and a.rows == b.rows
+
+
+def test_rotate_image_refits_and_keeps_values() -> None:
+    from mapcomplete.model.data import rotate_image
+
+    cells = np.ones((30, 60), np.uint8)  # a free 30 x 60 room with a wall on one long side
+    cells[0, :] = 2
+    img, _ = map_to_model_image(cells, size=32)
+    out = rotate_image(img, np.pi / 2)
+    assert out.shape == (32, 32) and set(np.unique(out)) <= {0.0, H, 1.0}
+    # a quarter turn of a centred image is the quarter turn itself
+    np.testing.assert_array_equal(out, np.rot90(img, -1))
+    tilted = rotate_image(img, 0.5)
+    assert set(np.unique(tilted)) == {0.0, H, 1.0}
+    # re-fitted: the known pixels touch the border again (nothing was cut off, nothing shrank away)
+    known = tilted != H
+    rows, cols = np.flatnonzero(known.any(axis=1)), np.flatnonzero(known.any(axis=0))
+    assert max(rows[-1] - rows[0], cols[-1] - cols[0]) + 1 >= 31
+    with pytest.raises(GridError):
+        rotate_image(np.zeros((4, 5), np.float32), 0.3)
+
+
+def test_rotate_prob_zero_keeps_the_old_augmentation_stream() -> None:
+    img, _ = map_to_model_image(np.eye(12, dtype=np.uint8) + 1, size=16)
+    a = augment_image(img, np.random.default_rng(3))
+    b = augment_image(img, np.random.default_rng(3), rotate_prob=0.0)
+    np.testing.assert_array_equal(a, b)
+    turned = [augment_image(img, np.random.default_rng(s), rotate_prob=1.0, zoom_range=(1.0, 1.0))
+              for s in range(8)]
+    plain = [augment_image(img, np.random.default_rng(s), zoom_range=(1.0, 1.0)) for s in range(8)]
+    assert any(not np.array_equal(t, p) for t, p in zip(turned, plain))
+    for t in turned:
+        assert set(np.unique(t)) <= {0.0, H, 1.0}
+    with pytest.raises(Exception, match="rotate_prob"):
+        augment_image(img, np.random.default_rng(0), rotate_prob=1.5)

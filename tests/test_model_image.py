@@ -68,3 +68,36 @@ def test_image_does_not_depend_on_where_the_map_sits_in_its_grid() -> None:
 def test_map_without_known_cell_is_an_error() -> None:
     with pytest.raises(GridError, match="no known cell"):
         map_to_model_image(OccupancyGrid.unknown((4, 4), 0.1), size=8)
+
+
+def test_rotate_cells_quarter_and_half_turns_written_out() -> None:
+    from mapcomplete.grid.image import rotate_cells
+
+    a = np.array([[1, 1, 2], [0, 1, 0]], np.uint8)
+    # counter-clockwise in the map frame (rows grow along +y): a clockwise turn on screen
+    np.testing.assert_array_equal(rotate_cells(a, np.pi / 2), [[0, 1], [1, 1], [0, 2]])
+    np.testing.assert_array_equal(rotate_cells(a, np.pi), [[0, 1, 0], [2, 1, 1]])
+    np.testing.assert_array_equal(rotate_cells(a, 0.0), a)
+    np.testing.assert_array_equal(rotate_cells(a, 2 * np.pi), a)
+
+
+def test_rotate_cells_45_degrees_keeps_values_and_area() -> None:
+    from mapcomplete.grid.image import rotate_cells
+
+    sq = np.full((20, 20), 1, np.uint8)
+    sq[0, :] = sq[-1, :] = sq[:, 0] = sq[:, -1] = 2  # walls around a free room
+    r = rotate_cells(sq, np.pi / 4)
+    assert r.shape == (29, 29)  # ceil(20 * sqrt 2)
+    assert set(np.unique(r)) == {0, 1, 2}
+    assert r[0, 0] == 0 and r[-1, -1] == 0  # the canvas corners come from outside: unknown
+    assert abs(int(np.count_nonzero(r)) - 400) <= 4 * 20  # nearest cell: area kept up to the rim
+    assert r[14, 14] == 1  # the middle stays free
+
+
+def test_rotate_cells_bad_input() -> None:
+    from mapcomplete.grid.image import rotate_cells
+
+    with pytest.raises(GridError, match="finite"):
+        rotate_cells(np.ones((3, 3), np.uint8), float("nan"))
+    with pytest.raises(GridError):
+        rotate_cells(np.ones((2, 3, 4), np.uint8), 0.1)

@@ -27,7 +27,7 @@ from mapcomplete.errors import GridError
 from mapcomplete.grid.cells import Cell
 from mapcomplete.grid.occupancy import OccupancyGrid, as_cells
 
-__all__ = ["ImageTransform", "map_to_model_image", "image_to_grid_cells"]
+__all__ = ["ImageTransform", "map_to_model_image", "image_to_grid_cells", "rotate_cells"]
 
 _FREE = int(Cell.FREE)
 _OCC = int(Cell.OCCUPIED)
@@ -134,4 +134,48 @@ def image_to_grid_cells(
     pi = (rr[rin] * transform.size) // transform.side_cells
     pj = (cc[cin] * transform.size) // transform.side_cells
     out[np.ix_(rin, cin)] = v[np.ix_(pi, pj)]
+    return out
+
+
+def rotate_cells(cells: NDArray[Any], angle_rad: float) -> NDArray[np.uint8]:
+    """``cells`` ([rows, cols] of :class:`Cell` values) rotated by ``angle_rad`` about their centre.
+
+    Counter-clockwise in the map frame (rows grow along +y). The output is the smallest
+    square-pixel canvas that holds the whole rotated input; each output cell takes its
+    nearest input cell (values stay exact) and cells that come from outside the input are
+    UNKNOWN. What a map built in a frame turned by ``angle_rad`` looks like: the map frame
+    of a SLAM run is the robot's start pose, so real maps are rarely axis-aligned.
+    """
+    src = as_cells(cells, name="cells")
+    if src.ndim != 2:
+        raise GridError(f"cells: expected a 2-D array, got shape {src.shape}")
+    a = float(angle_rad)
+    if not np.isfinite(a):
+        raise GridError(f"angle_rad: expected a finite number, got {angle_rad!r}")
+    rows, cols = src.shape
+    if rows == 0 or cols == 0:
+        return src.copy()
+    c, s = float(np.cos(a)), float(np.sin(a))
+    out_rows = int(np.ceil(abs(s) * cols + abs(c) * rows - 1e-9))
+    out_cols = int(np.ceil(abs(c) * cols + abs(s) * rows - 1e-9))
+    return _rotate_kernel(np.ascontiguousarray(src), c, s, max(out_rows, 1), max(out_cols, 1))
+
+
+@numba.njit(cache=True, nogil=True)
+def _rotate_kernel(src: np.ndarray, c: float, s: float, out_rows: int, out_cols: int) -> np.ndarray:  # pragma: no cover
+    rows, cols = src.shape
+    out = np.zeros((out_rows, out_cols), np.uint8)  # Cell.UNKNOWN == 0
+    cy_in, cx_in = rows / 2.0, cols / 2.0
+    cy_out, cx_out = out_rows / 2.0, out_cols / 2.0
+    for i in range(out_rows):
+        y = i + 0.5 - cy_out
+        for j in range(out_cols):
+            x = j + 0.5 - cx_out
+            # inverse rotation: output centre (x, y) -> input centre
+            xs = c * x + s * y + cx_in
+            ys = -s * x + c * y + cy_in
+            ci = int(np.floor(xs))
+            ri = int(np.floor(ys))
+            if 0 <= ri < rows and 0 <= ci < cols:
+                out[i, j] = src[ri, ci]
     return out

@@ -4,7 +4,10 @@ Every map goes through :func:`mapcomplete.grid.image.map_to_model_image` (crop t
 cells, centre, pad with unknown, resize), the same preprocessing as inference.
 
 Augmentation (training split only, as in the reference): horizontal and vertical flips,
-90-degree rotations and a zoom factor in [1.0, 1.3]. The zoom shrinks the map by the factor
+90-degree rotations and a zoom factor in [1.0, 1.3]; optionally (``rotate_prob`` > 0) a
+rotation by an arbitrary angle, because a SLAM map's frame is the robot's start pose and real
+maps are rarely axis-aligned (the rotated map is re-cropped and re-fitted, so nothing is cut
+off). The zoom shrinks the map by the factor
 and pads it with unknown, so no known cell is cut off (cutting one could turn a
 not-explored map into one that looks explored). Shrinking uses the preprocessing's own
 resize rule (an obstacle pixel wins, so thin walls survive), so the image keeps exactly the
@@ -26,7 +29,7 @@ from torch.utils.data import Dataset
 from mapcomplete.dataset.store import DatasetStore, ManifestRow
 from mapcomplete.errors import ConfigError, DatasetError, GridError
 from mapcomplete.grid import Cell
-from mapcomplete.grid.image import map_to_model_image
+from mapcomplete.grid.image import map_to_model_image, rotate_cells
 from mapcomplete.model.nets import EXPLORED_INDEX, NOT_EXPLORED_INDEX
 
 __all__ = [
@@ -35,6 +38,7 @@ __all__ = [
     "augment_image",
     "zoom_out",
     "flip_rotate",
+    "rotate_image",
 ]
 
 UNKNOWN_VALUE = 0.5
@@ -105,18 +109,47 @@ def _shrink_square(cells: NDArray[np.uint8], inner: int) -> NDArray[np.float32]:
     return out.reshape(inner, inner)
 
 
+def rotate_image(image: NDArray[np.float32], angle_rad: float) -> NDArray[np.float32]:
+    """A square model image rotated by ``angle_rad``, re-cropped to its known pixels and re-fitted.
+
+    Values stay in {0, 0.5, 1} (nearest pixel, then the preprocessing's resize rule).
+    """
+    img = np.asarray(image, dtype=np.float32)
+    if img.ndim != 2 or img.shape[0] != img.shape[1]:
+        raise GridError(f"rotate_image: expected a square 2-D image, got shape {img.shape}")
+    cells = _CODE_TO_CELL[_to_codes(img)]
+    rotated = rotate_cells(cells, angle_rad)
+    if not (rotated != int(Cell.UNKNOWN)).any():
+        return img.copy()
+    out, _ = map_to_model_image(rotated, size=img.shape[0])
+    return out
+
+
 def augment_image(
-    image: NDArray[np.float32], rng: np.random.Generator, *, zoom_range: tuple[float, float] = (1.0, 1.3)
+    image: NDArray[np.float32], rng: np.random.Generator, *, zoom_range: tuple[float, float] = (1.0, 1.3),
+    rotate_prob: float = 0.0,
 ) -> NDArray[np.float32]:
-    """A random flip / 90-degree rotation / zoom-out of a square model image (values kept)."""
+    """A random flip / 90-degree rotation / zoom-out of a square model image (values kept).
+
+    With probability ``rotate_prob`` the image is also rotated by an angle drawn uniformly
+    in [0, 2π) (:func:`rotate_image`) before the zoom.
+    """
     lo, hi = float(zoom_range[0]), float(zoom_range[1])
     if not 1.0 <= lo <= hi:
         raise ConfigError(f"zoom_range: expected 1 <= low <= high, got {zoom_range!r}")
+    p = float(rotate_prob)
+    if not 0.0 <= p <= 1.0:
+        raise ConfigError(f"rotate_prob: expected a number in [0, 1], got {rotate_prob!r}")
     flip_rows = bool(rng.integers(2))
     flip_cols = bool(rng.integers(2))
     k90 = int(rng.integers(4))
     factor = float(rng.uniform(lo, hi)) if hi > lo else lo
     out = flip_rotate(image, flip_rows=flip_rows, flip_cols=flip_cols, k90=k90)
+    if p > 0.0:  # no draws at p = 0: the augmentation stream stays what it was without rotation
+        turn = float(rng.random()) < p
+        angle = float(rng.uniform(0.0, 2.0 * np.pi))
+        if turn:
+            out = rotate_image(out, angle)
     return zoom_out(out, factor) if factor > 1.0 else out
 
 
@@ -140,6 +173,7 @@ class MapImageDataset(Dataset[tuple[torch.Tensor, int, float]]):
         seed: int,
         in_chans: int = 1,
         zoom_range: tuple[float, float] = (1.0, 1.3),
+        rotate_prob: float = 0.0,
         cache: bool = True,
         max_maps: int | None = None,
     ) -> None:
@@ -166,6 +200,10 @@ class MapImageDataset(Dataset[tuple[torch.Tensor, int, float]]):
         self.seed = int(seed)
         self.in_chans = in_chans
         self.zoom_range = (float(zoom_range[0]), float(zoom_range[1]))
+        if isinstance(rotate_prob, bool) or not isinstance(rotate_prob, (int, float)) \
+                or not 0.0 <= rotate_prob <= 1.0:
+            raise ConfigError(f"rotate_prob: expected a number in [0, 1], got {rotate_prob!r}")
+        self.rotate_prob = float(rotate_prob)
         self.epoch = 0
         self._cache: list[NDArray[np.uint8] | None] | None = [None] * len(rows) if cache else None
         if self._cache is not None:
@@ -220,7 +258,7 @@ class MapImageDataset(Dataset[tuple[torch.Tensor, int, float]]):
         img = self.base_image(index)
         if self.augment:
             rng = np.random.default_rng([self.seed, self.epoch, int(index)])
-            img = augment_image(img, rng, zoom_range=self.zoom_range)
+            img = augment_image(img, rng, zoom_range=self.zoom_range, rotate_prob=self.rotate_prob)
         return img
 
     def __getitem__(self, index: int) -> tuple[torch.Tensor, int, float]:

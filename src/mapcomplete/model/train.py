@@ -87,6 +87,7 @@ class TrainConfig:
     explored_weight: float = 1.0  # class weight of 'explored' in the cross-entropy
     augment: bool = True
     zoom_max: float = 1.3
+    rotate_prob: float = 0.0  # probability of an arbitrary-angle rotation (training augmentation)
     threshold: float = 0.5  # for validation accuracy only
     seed: int = 0
     num_threads: int = 2
@@ -127,6 +128,9 @@ class TrainConfig:
             raise ConfigError(f"weight_decay: expected a number >= 0, got {self.weight_decay!r}")
         if not isinstance(self.zoom_max, (int, float)) or not 1.0 <= self.zoom_max <= 4.0:
             raise ConfigError(f"zoom_max: expected a number in [1, 4], got {self.zoom_max!r}")
+        if isinstance(self.rotate_prob, bool) or not isinstance(self.rotate_prob, (int, float)) \
+                or not 0.0 <= self.rotate_prob <= 1.0:
+            raise ConfigError(f"rotate_prob: expected a number in [0, 1], got {self.rotate_prob!r}")
         if not isinstance(self.threshold, (int, float)) or not 0.0 <= self.threshold <= 1.0:
             raise ConfigError(f"threshold: expected a number in [0, 1], got {self.threshold!r}")
         if not isinstance(self.dropout, (int, float)) or not 0.0 <= self.dropout < 1.0:
@@ -405,6 +409,7 @@ def train(
     zoom = (1.0, float(config.zoom_max))
     train_ds = MapImageDataset(store, config.train_split, image_size=config.image_size, augment=config.augment,
                                seed=config.seed, in_chans=config.in_chans, zoom_range=zoom,
+                               rotate_prob=config.rotate_prob,
                                cache=config.cache_images, max_maps=config.max_train_maps)
     val_ds = MapImageDataset(store, config.val_split, image_size=config.image_size, augment=False,
                              seed=config.seed, in_chans=config.in_chans, cache=config.cache_images,

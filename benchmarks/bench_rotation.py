@@ -1,0 +1,107 @@
+"""Robustness to the map frame: a model on test maps turned by arbitrary angles.
+
+A SLAM map's frame is the robot's start pose, so a real building rarely appears
+axis-aligned, while the simulator builds its maps in the building's own frame. This
+benchmark turns each map of a data-set split at full resolution
+(:func:`mapcomplete.grid.image.rotate_cells`, nearest cell) by each angle, then runs the
+model exactly as ``predict`` does, and reports accuracy, false-explored rate, balanced
+accuracy and area MAE per angle (and for one random angle per map). The labels do not
+change under rotation, so a model that generalises scores the same at every angle.
+
+Usage::
+
+    python benchmarks/bench_rotation.py --data DATA [--model MODEL ...] [--split test]
+        [--angles 0 15 30 45 90] [--max-maps 500] [--seed 0]
+
+``--model`` may be given several times (default: the shipped model). Prints one JSON object.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import emit  # noqa: E402
+from mapcomplete.dataset.store import DatasetStore  # noqa: E402
+from mapcomplete.grid.image import rotate_cells  # noqa: E402
+from mapcomplete.model.infer import CompletenessEstimator  # noqa: E402
+
+
+def scores(p: np.ndarray, area: np.ndarray | None, explored: np.ndarray, truth_area: np.ndarray,
+           threshold: float) -> dict[str, Any]:
+    pred = p >= threshold
+    tp = int(np.sum(pred & explored))
+    tn = int(np.sum(~pred & ~explored))
+    n_exp, n_not = int(explored.sum()), int((~explored).sum())
+    out: dict[str, Any] = {
+        "accuracy": float(np.mean(pred == explored)),
+        "false_explored_rate": float(np.mean(pred & ~explored)),
+        "balanced_accuracy": 0.5 * ((tp / n_exp if n_exp else 1.0) + (tn / n_not if n_not else 1.0)),
+    }
+    if area is not None:
+        out["area_mae"] = float(np.mean(np.abs(np.clip(area, 0.0, 1.0) - truth_area)))
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--data", required=True)
+    ap.add_argument("--model", action="append", default=None, help="model directory or file (repeatable)")
+    ap.add_argument("--split", default="test")
+    ap.add_argument("--angles", type=float, nargs="+", default=[0.0, 15.0, 30.0, 45.0, 90.0],
+                    help="degrees")
+    ap.add_argument("--max-maps", type=int, default=500)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--threshold", type=float, default=0.5)
+    args = ap.parse_args()
+    store = DatasetStore(args.data)
+    rows = store.rows(None if args.split == "all" else args.split)
+    rng = np.random.default_rng(args.seed)
+    if len(rows) > args.max_maps:
+        pick = np.sort(rng.choice(len(rows), args.max_maps, replace=False))
+        rows = [rows[int(i)] for i in pick]
+    random_angles = rng.uniform(0.0, 360.0, len(rows))
+    explored = np.array([r.explored for r in rows], bool)
+    truth_area = np.array([r.area_fraction for r in rows], np.float64)
+    models = [CompletenessEstimator.load(m, threshold=args.threshold) for m in (args.model or [None])]
+    t0 = time.perf_counter()
+    settings: list[tuple[str, Any]] = [(f"{a:g}", a) for a in args.angles] + [("random", None)]
+    results: dict[str, dict[str, Any]] = {str(m.source): {} for m in models}
+    for key, angle in settings:
+        p_all = {str(m.source): [] for m in models}
+        a_all: dict[str, list[float]] = {str(m.source): [] for m in models}
+        for i, row in enumerate(rows):
+            grid = store.load_grid(row)
+            deg = random_angles[i] if angle is None else angle
+            cells = rotate_cells(grid.cells, math.radians(deg)) if deg % 360.0 else grid.cells
+            for m in models:
+                pred = m.predict(cells)
+                p_all[str(m.source)].append(pred.p_explored)
+                if pred.area_fraction is not None:
+                    a_all[str(m.source)].append(pred.area_fraction)
+        for m in models:
+            k = str(m.source)
+            area = np.array(a_all[k]) if a_all[k] else None
+            results[k][key] = scores(np.array(p_all[k]), area, explored, truth_area, args.threshold)
+    for per in results.values():
+        base = per[settings[0][0]]
+        rot = [per[s] for s, _ in settings[1:]]
+        per["worst_accuracy_drop"] = float(max(base["accuracy"] - r["accuracy"] for r in rot))
+        if "area_mae" in base:
+            per["worst_area_mae_rise"] = float(max(r["area_mae"] - base["area_mae"] for r in rot))
+    emit("rotation", {
+        "data": str(args.data), "split": args.split, "maps": len(rows),
+        "explored_fraction": float(explored.mean()), "seed": args.seed, "threshold": args.threshold,
+        "angles_deg": args.angles, "models": results, "wall_s": time.perf_counter() - t0,
+    })
+
+
+if __name__ == "__main__":
+    main()
