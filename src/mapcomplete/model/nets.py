@@ -143,6 +143,33 @@ class TinyBackbone(Backbone):
         return [self.stem, *list(self.blocks)]
 
 
+class SmallBackbone(Backbone):
+    """A five-stage CNN of about 0.6 M parameters: two 3x3 convolutions per stage.
+
+    Ten times the compute of ``tiny`` (about 65 MFLOPs at 128 px) and still a few ms per
+    map on one CPU core; the stem and each stage are freeze groups.
+    """
+
+    def __init__(self, *, in_chans: int, widths: Sequence[int] = (16, 32, 64, 128, 128)) -> None:
+        super().__init__()
+        self.stem = _conv_bn_relu(in_chans, widths[0], 2)
+        stages = []
+        for i, w in enumerate(widths):
+            c_in = widths[max(0, i - 1)]
+            stages.append(nn.Sequential(_conv_bn_relu(c_in, w, 2 if i else 1), _conv_bn_relu(w, w, 1)))
+        self.blocks = nn.Sequential(*stages)
+        self.first_conv = "stem.0"
+        self.classifier_key = "classifier"
+        self.out_channels = int(widths[-1])
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        out: torch.Tensor = self.blocks(self.stem(x))
+        return out
+
+    def freeze_groups(self) -> list[nn.Module]:
+        return [self.stem, *list(self.blocks)]
+
+
 @dataclass(frozen=True)
 class ModelSpec:
     """A registered backbone: how to build it and what it is."""
@@ -209,6 +236,11 @@ MODELS.add(
     "tiny",
     ModelSpec(name="tiny", build=lambda in_chans: TinyBackbone(in_chans=in_chans),
               description="four-stage custom CNN, about 25 k parameters (tests, quick experiments)"),
+)
+MODELS.add(
+    "small",
+    ModelSpec(name="small", build=lambda in_chans: SmallBackbone(in_chans=in_chans),
+              description="five-stage custom CNN, two convolutions per stage, about 0.6 M parameters"),
 )
 
 
