@@ -240,3 +240,4 @@ def test_split_polygon_halves_tile_the_whole(n: int, cx: float, cy: float, radiu
     ref = MplPath(poly).contains_points(pts).reshape(shape)
     # matplotlib's boundary convention differs on edges: compare away from them
     assert (whole != ref).sum() <= 4 * n
+

@@ -244,7 +244,7 @@ def _build(
         cells[reach.free] = int(Cell.FREE)
         area = float(np.count_nonzero(reach.free)) * res * res
         room_labels = raster.labels[reach.free]
-        n_rooms = int(np.unique(room_labels[room_labels >= raster.room_label_min]).size)
+        n_rooms = int(np.count_nonzero(np.bincount(room_labels)[raster.room_label_min:]))
         door_ok = _doors_passable(layout, reach.centres, res)
         if not spec.accepts(area, n_rooms) or not door_ok:
             last = f"area {area:.1f} m2, {n_rooms} rooms, doors passable: {door_ok}"
