@@ -154,11 +154,13 @@ def rotate_cells(cells: NDArray[Any], angle_rad: float) -> NDArray[np.uint8]:
         raise GridError(f"angle_rad: expected a finite number, got {angle_rad!r}")
     rows, cols = src.shape
     if rows == 0 or cols == 0:
-        return src.copy()
+        empty: NDArray[np.uint8] = src.copy()
+        return empty
     c, s = float(np.cos(a)), float(np.sin(a))
     out_rows = int(np.ceil(abs(s) * cols + abs(c) * rows - 1e-9))
     out_cols = int(np.ceil(abs(c) * cols + abs(s) * rows - 1e-9))
-    return _rotate_kernel(np.ascontiguousarray(src), c, s, max(out_rows, 1), max(out_cols, 1))
+    out: NDArray[np.uint8] = _rotate_kernel(np.ascontiguousarray(src), c, s, max(out_rows, 1), max(out_cols, 1))
+    return out
 
 
 @numba.njit(cache=True, nogil=True)
