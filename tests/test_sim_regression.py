@@ -71,6 +71,9 @@ CASES: dict[str, dict[str, Any]] = {
                              "config": {"max_time_s": 600.0}},
     "demo_budget_s8": {"env": ("builtin", "demo"), "seed": 8, "snapshot_every_s": 60.0,
                        "config": {"max_time_s": 400.0, "baseline": {"threshold": 3.0}}},
+    # the idealised explorer (simulator version 1: stops when no frontier is reachable)
+    "demo_idealised_s0": {"env": ("builtin", "demo"), "seed": 0, "snapshot_every_s": 600.0,
+                          "config": {"frontiers": {"attempt_unreachable": False}}},
 }
 
 

@@ -253,3 +253,31 @@ def test_glass_streaks_leave_free_cells_behind_walls_without_holes(env: Environm
     outside = env.grid.cells == U  # the void around the building
     assert (cells[outside] == F).sum() > 0  # streaks through the outer wall
     assert run.summary["final_area_fraction"] >= 0.99
+
+
+def test_unreachable_frontiers_are_tried_then_blacklisted() -> None:
+    """explore_lite's way: with no reachable frontier left, each remaining one is sent as a goal,
+    costs ``recovery_s`` and is blacklisted; the idealised explorer stops at once."""
+    from mapcomplete.envs import builtin_environment
+    from mapcomplete.sim import FrontierConfig, SimConfig
+
+    env = builtin_environment("demo")
+    ideal = run_exploration(env, SimConfig(frontiers=FrontierConfig(attempt_unreachable=False)), seed=0,
+                            snapshot_every_s=600.0)
+    real = run_exploration(env, SimConfig(), seed=0, snapshot_every_s=600.0)
+    n = real.summary["counters"]["unreachable_attempts"]
+    assert ideal.summary["counters"]["unreachable_attempts"] == 0
+    assert n >= 1 and real.summary["counters"]["blacklisted"] >= n
+    rec = SimConfig().motion.recovery_s
+    # the same exploration up to the idealised end, then n attempts of recovery_s each
+    assert real.summary["T_frontiers_s"] == pytest.approx(ideal.summary["T_frontiers_s"] + n * rec, abs=1e-6)
+    assert real.summary["final_area_fraction"] == pytest.approx(ideal.summary["final_area_fraction"], abs=1e-3)
+    assert real.summary["simulator_version"] == "2"
+
+
+def test_attempt_unreachable_must_be_a_bool() -> None:
+    from mapcomplete.errors import ConfigError
+    from mapcomplete.sim import SimConfig
+
+    with pytest.raises(ConfigError, match="attempt_unreachable"):
+        SimConfig.from_dict({"frontiers": {"attempt_unreachable": "yes"}})

@@ -4,6 +4,7 @@ No torch here: a learned strategy (``saliency``) receives its score function fro
 """
 
 from mapcomplete.sim.config import (
+    SIM_VERSION,
     BaselineConfig,
     FrontierConfig,
     LidarConfig,
@@ -33,6 +34,7 @@ from mapcomplete.sim.strategies import (
 )
 
 __all__ = [
+    "SIM_VERSION",
     "SimConfig",
     "LidarConfig",
     "MappingConfig",

@@ -20,6 +20,7 @@ from typing import Any, TypeVar
 from mapcomplete.errors import ConfigError
 
 __all__ = [
+    "SIM_VERSION",
     "LidarConfig",
     "MappingConfig",
     "MotionConfig",
@@ -29,6 +30,11 @@ __all__ = [
 ]
 
 T = TypeVar("T")
+
+#: version of the simulator's results: bumped whenever the same seed and config give other runs
+#: (data sets record it; a build refuses to resume with another one). 2: unreachable frontiers
+#: are tried explore_lite's way (``FrontierConfig.attempt_unreachable``).
+SIM_VERSION = "2"
 
 
 def _check_range(owner: str, name: str, value: Any, lo: float, hi: float, *,
@@ -183,13 +189,24 @@ class MotionConfig:
 
 @dataclass(frozen=True)
 class FrontierConfig:
-    """Frontier detection (explore_lite's ``min_frontier_size``)."""
+    """Frontier detection (explore_lite's ``min_frontier_size``) and unreachable frontiers."""
 
     #: frontiers shorter than this are ignored, metres (cells × resolution)
     min_size_m: float = 0.6
+    #: explore_lite does not know which frontiers the robot can reach: it sends the nearest
+    #: one (straight-line distance) to move_base, which fails after its planner patience and
+    #: recovery behaviours, and only then is the goal blacklisted. When True, once no
+    #: reachable frontier is left the robot tries the remaining ones this way, nearest first,
+    #: each costing ``motion.recovery_s``, before exploration ends. When False exploration
+    #: ends as soon as no frontier is reachable (an idealised explorer).
+    attempt_unreachable: bool = True
 
     def __post_init__(self) -> None:
         _check_range("FrontierConfig", "min_size_m", self.min_size_m, 0.0, 1e6)
+        if not isinstance(self.attempt_unreachable, bool):
+            raise ConfigError(
+                f"FrontierConfig.attempt_unreachable: expected true or false, got {self.attempt_unreachable!r}"
+            )
 
 
 @dataclass(frozen=True)

@@ -357,7 +357,7 @@ class ExplorationSim:
         self._fset = _NO_FRONTIERS
         self._terminated = False
         self._counters = {"scans": 0, "goal_selections": 0, "new_goals": 0, "blacklisted": 0, "collisions": 0,
-                          "recoveries": 0}
+                          "recoveries": 0, "unreachable_attempts": 0}
         self._timing = {"scan_s": 0.0, "replan_s": 0.0, "frontier_s": 0.0}
         self._time_budget = {"driving_s": 0.0, "turning_s": 0.0, "paused_s": 0.0, "waiting_s": 0.0}
         self._scan()
@@ -619,7 +619,10 @@ class ExplorationSim:
             dists, arg = K.frontier_distances_blocks(self._dist, self._bflags, f_rows, f_cols, f_starts, k)
             reachable = np.flatnonzero(np.isfinite(dists))
             if reachable.size == 0:
-                self._finish()
+                if self.config.frontiers.attempt_unreachable:
+                    self._attempt_unreachable(fset, rr, rc)
+                else:
+                    self._finish()
                 return
             self._counters["recoveries"] += 1
             self._pause_s += mot.recovery_s
@@ -645,6 +648,16 @@ class ExplorationSim:
         # traversable ones, and escape ones near the start
         keep = K.shortcut_path_usable(path_b, self._bflags, self._dist, escape_m, _SHORTCUT_LOOKAHEAD)
         self._set_path(path_b[keep])
+
+    def _attempt_unreachable(self, fset: _FrontierSet, robot_r: int, robot_c: int) -> None:
+        """explore_lite's way with a frontier it cannot reach: send the nearest one (straight
+        line to its goal cell), wait for move_base to give up (``recovery_s``), blacklist it."""
+        g = fset.goals
+        d2 = (fset.rows[g] - robot_r) ** 2 + (fset.cols[g] - robot_c) ** 2
+        i = int(np.argmin(d2))
+        self._goal_rc = (int(fset.rows[g[i]]), int(fset.cols[g[i]]))
+        self._counters["unreachable_attempts"] += 1
+        self._blacklist_goal()
 
     def _plan_field(self, escape_bit: int, start_r: int, start_c: int, step_m: float, escape_m: float,
                     f_rows: NDArray[np.int64], f_cols: NDArray[np.int64], nearest_only: bool, slack_m: float) -> None:

@@ -43,7 +43,7 @@ from mapcomplete.envs import Environment
 from mapcomplete.errors import SimulationError
 from mapcomplete.grid import OccupancyGrid, Pose2D, as_cells
 from mapcomplete.sim._kernels import boxed_difference_counts, image_difference_counts
-from mapcomplete.sim.config import BaselineConfig, SimConfig
+from mapcomplete.sim.config import SIM_VERSION, BaselineConfig, SimConfig
 from mapcomplete.sim.explorer import ExplorationSim
 from mapcomplete.sim.strategies import Strategy
 
@@ -247,6 +247,7 @@ def run_exploration(
     summary: dict[str, Any] = {
         "format_version": RUN_FORMAT_VERSION,
         "mapcomplete_version": __version__,
+        "simulator_version": SIM_VERSION,
         "env": env.name,
         "seed": int(seed),
         "strategy": sim.strategy_name,
