@@ -136,3 +136,18 @@ def test_explored_weight_weighs_the_explored_class() -> None:
     assert float(plain) == pytest.approx((ce0 + ce1) / 2)
     # torch's weighted mean: sum(w_i * ce_i) / sum(w_i)
     assert float(weighted) == pytest.approx((3.0 * ce0 + ce1) / 4.0)
+
+
+def test_cosine_schedule_written_out(data: Path, tmp_path: Path) -> None:
+    from mapcomplete.model.train import epoch_lr
+
+    cfg = TrainConfig(**{**FAST, "lr": 1e-3}, epochs=5, lr_schedule="cosine", lr_min_fraction=0.0)
+    got = [epoch_lr(cfg, e) for e in range(5)]
+    assert got == pytest.approx([1e-3, 8.5355339e-4, 5e-4, 1.4644661e-4, 0.0], abs=1e-10)
+    assert epoch_lr(cfg.replace(lr_schedule="constant"), 3) == 1e-3
+    res = train(cfg.replace(epochs=3, lr_min_fraction=0.1), data_dir=data, out_dir=tmp_path / "m", progress=False)
+    assert [r["lr"] for r in res.history] == pytest.approx([1e-3, 5.5e-4, 1e-4])
+    with pytest.raises(ConfigError, match="constant, cosine"):
+        TrainConfig(**FAST, lr_schedule="step")
+    with pytest.raises(ConfigError, match="lr_min_fraction"):
+        TrainConfig(**FAST, lr_min_fraction=2.0)

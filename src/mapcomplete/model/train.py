@@ -43,6 +43,8 @@ from mapcomplete.model.nets import EXPLORED_INDEX, MODELS, TASKS, CompletenessNe
 
 __all__ = [
     "MONITORS",
+    "LR_SCHEDULES",
+    "epoch_lr",
     "TrainConfig",
     "TrainResult",
     "load_config",
@@ -51,6 +53,9 @@ __all__ = [
     "validate",
     "train",
 ]
+
+#: Learning-rate schedules (set once per epoch; closed form, so a resumed run continues it).
+LR_SCHEDULES = ("constant", "cosine")
 
 #: Validation metrics that early stopping and best.pt can follow, with their direction.
 MONITORS: dict[str, str] = {
@@ -78,6 +83,8 @@ class TrainConfig:
     freeze_blocks: int = 0
     dropout: float = 0.1
     lr: float = 1e-3
+    lr_schedule: str = "constant"  # "constant" or "cosine" (per epoch, from lr down to lr * lr_min_fraction)
+    lr_min_fraction: float = 0.02
     weight_decay: float = 0.0
     batch_size: int = 32
     epochs: int = 20
@@ -103,6 +110,11 @@ class TrainConfig:
         MODELS.get(self.model)  # RegistryError listing the valid names
         if self.task not in TASKS:
             raise ConfigError(f"task: expected one of {', '.join(TASKS)}, got {self.task!r}")
+        if self.lr_schedule not in LR_SCHEDULES:
+            raise ConfigError(f"lr_schedule: expected one of {', '.join(LR_SCHEDULES)}, got {self.lr_schedule!r}")
+        if isinstance(self.lr_min_fraction, bool) or not isinstance(self.lr_min_fraction, (int, float)) \
+                or not 0.0 <= self.lr_min_fraction <= 1.0:
+            raise ConfigError(f"lr_min_fraction: expected a number in [0, 1], got {self.lr_min_fraction!r}")
         if self.monitor not in MONITORS:
             raise ConfigError(f"monitor: expected one of {', '.join(MONITORS)}, got {self.monitor!r}")
         if self.task == "regressor" and self.monitor in ("val_accuracy", "val_balanced_accuracy"):
@@ -160,6 +172,16 @@ class TrainConfig:
 
     def to_yaml(self) -> str:
         return yaml.safe_dump(self.to_dict(), sort_keys=False)
+
+
+def epoch_lr(config: TrainConfig, epoch: int) -> float:
+    """The learning rate of (0-based) ``epoch``: ``lr``, or a cosine from ``lr`` at epoch 0 down to
+    ``lr * lr_min_fraction`` at the last of ``epochs``."""
+    if config.lr_schedule == "constant" or config.epochs <= 1:
+        return float(config.lr)
+    lo = float(config.lr) * float(config.lr_min_fraction)
+    frac = min(max(epoch / (config.epochs - 1), 0.0), 1.0)
+    return lo + 0.5 * (float(config.lr) - lo) * (1.0 + math.cos(math.pi * frac))
 
 
 def load_config(path: str | os.PathLike[str]) -> TrainConfig:
@@ -459,6 +481,9 @@ def train(
         train_ds.set_epoch(epoch)
         sampler.set_epoch(epoch)
         desc = f"epoch {epoch + 1}/{config.epochs}"
+        lr_now = epoch_lr(config, epoch)
+        for group in optimizer.param_groups:
+            group["lr"] = lr_now
         tr = train_one_epoch(model, train_loader, optimizer, device=device, area_loss_weight=config.area_loss_weight,
                              explored_weight=config.explored_weight,
                              progress=progress, desc=desc)
@@ -471,7 +496,7 @@ def train(
         row = {"epoch": float(epoch), "train_loss": tr["loss"], "val_loss": va["loss"],
                "val_accuracy": va["accuracy"], "val_balanced_accuracy": va["balanced_accuracy"],
                "val_false_explored_rate": va["false_explored_rate"], "val_area_mae": va["area_mae"],
-               "lr": float(config.lr), "train_images_per_s": tr["images"] / max(tr["time_s"], 1e-9),
+               "lr": lr_now, "train_images_per_s": tr["images"] / max(tr["time_s"], 1e-9),
                "epoch_time_s": dt}
         history.append(row)
         value = row[config.monitor]
