@@ -85,6 +85,7 @@ def test_unknown_parameter_lists_valid_ones() -> None:
         ("cnn-conservative", {"k": 0}),
         ("cnn-conservative", {"combine": "xor"}),
         ("cnn-conservative", {"area_threshold": 2.0}),
+        ("cnn-conservative", {"hold_s": -1.0}),
         ("baseline", {"window_s": -1.0}),
         ("baseline", {"threshold": math.nan}),
         ("baseline", {"norm": "l3"}),
@@ -198,6 +199,11 @@ A = [0.5, 0.6, 0.7, 0.8, 0.95]
         ({"k": 2, "area_threshold": 0.9}, 4),  # k met at 3 but Â=0.8 < 0.9
         ({"k": 3, "area_threshold": 0.75, "combine": "or"}, 3),  # Â=0.8 >= 0.75 first
         ({"k": 2, "theta": 0.8}, None),
+        ({"hold_s": 0.0}, 0),  # held for 0 s: the first explored map, like cnn
+        ({"hold_s": 600.0}, 3),  # the streak starts at index 2 (1200 s); 1800 - 1200 >= 600
+        ({"hold_s": 601.0}, 4),
+        ({"hold_s": 10.0, "k": 99}, 3),  # k ignored when hold_s is set
+        ({"hold_s": 1e6}, None),
     ],
 )
 def test_conservative(params: dict[str, object], expected: int | None) -> None:

@@ -85,7 +85,10 @@ class ConservativeCnnCriterion(Criterion):
     ``k`` consecutive observations with ``p_explored >= theta`` and/or (``combine``
     ``"and"``/``"or"``) the area estimate ``Â_t >= area_threshold``. With
     ``area_threshold=None`` only the consecutive-maps rule applies. ``k`` counts
-    observations, so its meaning in time depends on the snapshot period.
+    observations, so its meaning in time depends on the snapshot period; ``hold_s``
+    instead asks the explored call to have held for that many seconds (from the first
+    observation of the current streak to this one), the same rule at any period.
+    With ``hold_s`` set, ``k`` is ignored.
     """
 
     name = "cnn-conservative"
@@ -98,9 +101,14 @@ class ConservativeCnnCriterion(Criterion):
         k: int = 2,
         area_threshold: float | None = None,
         combine: str = "and",
+        hold_s: float | None = None,
     ) -> None:
         self.theta = _theta(self.name, theta)
         self.k = check_int_at_least(f"criterion {self.name!r}: k", k, 1, exc=ConfigError)
+        if hold_s is not None and (isinstance(hold_s, bool) or not isinstance(hold_s, (int, float))
+                                   or not math.isfinite(hold_s) or hold_s < 0):
+            raise ConfigError(f"criterion {self.name!r}: hold_s: expected seconds >= 0 or None, got {hold_s!r}")
+        self.hold_s = None if hold_s is None else float(hold_s)
         self.area_threshold = (
             None
             if area_threshold is None
@@ -113,15 +121,28 @@ class ConservativeCnnCriterion(Criterion):
 
     @property
     def params(self) -> dict[str, Any]:
-        return {"theta": self.theta, "k": self.k, "area_threshold": self.area_threshold, "combine": self.combine}
+        out: dict[str, Any] = {"theta": self.theta, "k": self.k, "area_threshold": self.area_threshold,
+                               "combine": self.combine}
+        if self.hold_s is not None:
+            out["hold_s"] = self.hold_s
+        return out
 
     def _reset_state(self) -> None:
         self._run = 0
+        self._since: float | None = None
 
     def _observe(self, obs: CriterionInput) -> bool:
         assert obs.p_explored is not None  # checked by Criterion.observe (needs_model)
-        self._run = self._run + 1 if obs.p_explored >= self.theta else 0
-        consecutive = self._run >= self.k
+        explored = obs.p_explored >= self.theta
+        self._run = self._run + 1 if explored else 0
+        if not explored:
+            self._since = None
+        elif self._since is None:
+            self._since = obs.time_s
+        if self.hold_s is None:
+            consecutive = self._run >= self.k
+        else:
+            consecutive = self._since is not None and obs.time_s - self._since >= self.hold_s
         if self.area_threshold is None:
             return consecutive
         if obs.area_estimate is None:
