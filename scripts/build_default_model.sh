@@ -30,8 +30,11 @@ fi
 
 # 2. Training data: 4 nearest-frontier runs per building, a snapshot every 120 s (denser than the
 #    batch protocol's 600 s, so a 2-core machine gets enough maps near the explored boundary).
+#    Built with the idealised explorer (configs/sim-idealised.yaml: simulator version 1's runs,
+#    bit for bit), which is what the shipped model was trained on; it differs from version 2
+#    only after exploration, where version 2 tries the unreachable frontiers.
 mapcomplete dataset build --envs "$WORK/envs" --runs-per-env 4 --snapshot-every 120 --workers 2 \
-  --seed "$SEED" --out "$WORK/data-train"
+  --sim-config configs/sim-idealised.yaml --seed "$SEED" --out "$WORK/data-train"
 
 # 3. Train and export.
 if [ ! -f "$WORK/model/model.pt" ]; then
@@ -40,9 +43,10 @@ if [ ! -f "$WORK/model/model.pt" ]; then
 fi
 mapcomplete export "$WORK/model" --out "$WORK/model/model.onnx"
 
-# 4. Evaluation data on the test-split buildings of the training data set (their runs 0-3 are
-#    the same runs: run seeds depend only on the seed, the building and the run index), 10 runs
-#    each, batch (600 s) and online (30 s) protocols.
+# 4. Evaluation data on the test-split buildings of the training data set (run seeds depend
+#    only on the seed, the building and the run index), 10 runs each, batch (600 s) and online
+#    (30 s) protocols, with the default simulator (version 2: unreachable frontiers are tried
+#    explore_lite's way, so explore_lite's own stop comes as late as on a robot).
 python - "$WORK" <<'PY'
 import csv, shutil, sys
 from pathlib import Path
