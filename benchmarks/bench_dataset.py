@@ -6,6 +6,11 @@ the wall time of the reference's data set (100 environments, 20,000 batch maps) 
 measured snapshots/s (the simulation dominates; labels and writing are included).
 
     python benchmarks/bench_dataset.py [--envs 4] [--runs-per-env 2] [--workers 2] [--size medium]
+        [--envs-dir DIR] [--idle-snapshots]
+
+``--envs-dir`` builds over existing environments instead (e.g. the shipped model's test
+buildings), ``--idle-snapshots`` keeps the maps of the idle wait (``dataset build
+--idle-snapshots``; they cost no simulation, so the projection with them is optimistic).
 """
 
 from __future__ import annotations
@@ -46,13 +51,20 @@ def main() -> None:
     ap.add_argument("--size", default="medium")
     ap.add_argument("--protocol", choices=("batch", "online"), default="batch")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--envs-dir", default=None, help="existing environments (instead of generating --envs)")
+    ap.add_argument("--idle-snapshots", action="store_true")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        envs_dir = Path(tmp) / "envs"
-        source = make_envs(envs_dir, count=args.envs, size=args.size, seed=args.seed)
+        if args.envs_dir:
+            envs_dir = Path(args.envs_dir)
+            source = str(envs_dir)
+        else:
+            envs_dir = Path(tmp) / "envs"
+            source = make_envs(envs_dir, count=args.envs, size=args.size, seed=args.seed)
         t0 = time.perf_counter()
         report = build_dataset(envs_dir, Path(tmp) / "data", runs_per_env=args.runs_per_env,
-                               protocol=args.protocol, workers=args.workers, seed=args.seed, progress=False)
+                               protocol=args.protocol, workers=args.workers, seed=args.seed, progress=False,
+                               idle_snapshots=args.idle_snapshots)
         wall = time.perf_counter() - t0
         rows = read_manifest(Path(tmp) / "data")
         sizes = [f.stat().st_size for f in (Path(tmp) / "data" / "runs").rglob("*.npz")]
@@ -63,6 +75,7 @@ def main() -> None:
         {
             "source": source,
             "protocol": args.protocol,
+            "idle_snapshots": args.idle_snapshots,
             "workers": report.workers,
             "envs": report.n_envs,
             "runs": report.n_runs,
