@@ -104,6 +104,18 @@ def test_shipped_configs_parse() -> None:
     assert ref.augment and ref.freeze_blocks > 0 and ref.patience > 0
     default = load_config(root / "default.yaml")
     assert default.task == "two-head"
+    experiments = sorted((root / "experiments").glob("*.yaml"))
+    assert experiments, "the candidate configs of the default-model comparison are missing"
+    for path in experiments:
+        load_config(path)  # every documented candidate still parses
+
+
+def test_idealised_sim_config_parses() -> None:
+    from mapcomplete.sim import SimConfig
+
+    root = Path(__file__).resolve().parent.parent / "configs"
+    data = yaml.safe_load((root / "sim-idealised.yaml").read_text())
+    assert SimConfig.from_dict(data).frontiers.attempt_unreachable is False
 
 
 def test_cli_train(data: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
