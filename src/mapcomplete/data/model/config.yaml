@@ -1,4 +1,4 @@
-model: tiny
+model: small
 task: two-head
 image_size: 128
 in_chans: 1
@@ -6,15 +6,18 @@ pretrained: null
 freeze_blocks: 0
 dropout: 0.1
 lr: 0.001
+lr_schedule: cosine
+lr_min_fraction: 0.02
 weight_decay: 0.0
 batch_size: 32
 epochs: 30
-patience: 6
+patience: 0
 monitor: val_loss
 area_loss_weight: 1.0
 explored_weight: 4.0
 augment: true
 zoom_max: 1.3
+rotate_prob: 0.0
 threshold: 0.5
 seed: 0
 num_threads: 2
