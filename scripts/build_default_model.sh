@@ -5,7 +5,7 @@
 #
 # Every step is deterministic (seeds below) and resumable: rerun the script after an
 # interruption and finished steps are skipped or resumed. About 1 h on 2 CPU cores
-# (data set ~45 min, training a few minutes, evaluation data ~15 min).
+# (data set ~45 min, training ~11 min, evaluation data ~4 min).
 set -euo pipefail
 WORK=${WORK:-work/ship}
 SEED=${SEED:-2026}
