@@ -122,41 +122,19 @@ def _conv_bn_relu(c_in: int, c_out: int, stride: int) -> nn.Sequential:
     )
 
 
-class TinyBackbone(Backbone):
-    """A four-stage CNN of about 25 k parameters, for tests and quick experiments."""
+class _StagedCNN(Backbone):
+    """A stride-2 stem and a sequence of stages; stage ``i`` starts with a stride-2 convolution
+    (stride 1 for the first) followed by ``convs_per_stage - 1`` stride-1 ones. The stem and each
+    stage are freeze groups."""
 
-    def __init__(self, *, in_chans: int, widths: Sequence[int] = (8, 16, 32, 64)) -> None:
+    def __init__(self, *, in_chans: int, widths: Sequence[int], convs_per_stage: int) -> None:
         super().__init__()
         self.stem = _conv_bn_relu(in_chans, widths[0], 2)
-        self.blocks = nn.Sequential(
-            *[_conv_bn_relu(widths[max(0, i - 1)], w, 2 if i else 1) for i, w in enumerate(widths)]
-        )
-        self.first_conv = "stem.0"
-        self.classifier_key = "classifier"
-        self.out_channels = int(widths[-1])
-
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        out: torch.Tensor = self.blocks(self.stem(x))
-        return out
-
-    def freeze_groups(self) -> list[nn.Module]:
-        return [self.stem, *list(self.blocks)]
-
-
-class SmallBackbone(Backbone):
-    """A five-stage CNN of about 0.6 M parameters: two 3x3 convolutions per stage.
-
-    Ten times the compute of ``tiny`` (about 65 MFLOPs at 128 px) and still a few ms per
-    map on one CPU core; the stem and each stage are freeze groups.
-    """
-
-    def __init__(self, *, in_chans: int, widths: Sequence[int] = (16, 32, 64, 128, 128)) -> None:
-        super().__init__()
-        self.stem = _conv_bn_relu(in_chans, widths[0], 2)
-        stages = []
+        stages: list[nn.Module] = []
         for i, w in enumerate(widths):
-            c_in = widths[max(0, i - 1)]
-            stages.append(nn.Sequential(_conv_bn_relu(c_in, w, 2 if i else 1), _conv_bn_relu(w, w, 1)))
+            first = _conv_bn_relu(widths[max(0, i - 1)], w, 2 if i else 1)
+            rest = [_conv_bn_relu(w, w, 1) for _ in range(convs_per_stage - 1)]
+            stages.append(nn.Sequential(first, *rest) if rest else first)
         self.blocks = nn.Sequential(*stages)
         self.first_conv = "stem.0"
         self.classifier_key = "classifier"
@@ -168,6 +146,24 @@ class SmallBackbone(Backbone):
 
     def freeze_groups(self) -> list[nn.Module]:
         return [self.stem, *list(self.blocks)]
+
+
+class TinyBackbone(_StagedCNN):
+    """A four-stage CNN of about 25 k parameters, for tests and quick experiments."""
+
+    def __init__(self, *, in_chans: int, widths: Sequence[int] = (8, 16, 32, 64)) -> None:
+        super().__init__(in_chans=in_chans, widths=widths, convs_per_stage=1)
+
+
+class SmallBackbone(_StagedCNN):
+    """A five-stage CNN of about 0.6 M parameters: two 3x3 convolutions per stage.
+
+    Ten times the compute of ``tiny`` (about 65 MFLOPs at 128 px) and still a few ms per
+    map on one CPU core.
+    """
+
+    def __init__(self, *, in_chans: int, widths: Sequence[int] = (16, 32, 64, 128, 128)) -> None:
+        super().__init__(in_chans=in_chans, widths=widths, convs_per_stage=2)
 
 
 @dataclass(frozen=True)
