@@ -26,6 +26,7 @@ import torch
 from numpy.typing import NDArray
 from torch.utils.data import Dataset
 
+from mapcomplete._validation import check_fraction
 from mapcomplete.dataset.store import DatasetStore, ManifestRow
 from mapcomplete.errors import ConfigError, DatasetError, GridError
 from mapcomplete.grid import Cell
@@ -137,9 +138,7 @@ def augment_image(
     lo, hi = float(zoom_range[0]), float(zoom_range[1])
     if not 1.0 <= lo <= hi:
         raise ConfigError(f"zoom_range: expected 1 <= low <= high, got {zoom_range!r}")
-    p = float(rotate_prob)
-    if not 0.0 <= p <= 1.0:
-        raise ConfigError(f"rotate_prob: expected a number in [0, 1], got {rotate_prob!r}")
+    p = check_fraction("rotate_prob", rotate_prob, exc=ConfigError)
     flip_rows = bool(rng.integers(2))
     flip_cols = bool(rng.integers(2))
     k90 = int(rng.integers(4))
@@ -200,10 +199,7 @@ class MapImageDataset(Dataset[tuple[torch.Tensor, int, float]]):
         self.seed = int(seed)
         self.in_chans = in_chans
         self.zoom_range = (float(zoom_range[0]), float(zoom_range[1]))
-        if isinstance(rotate_prob, bool) or not isinstance(rotate_prob, (int, float)) \
-                or not 0.0 <= rotate_prob <= 1.0:
-            raise ConfigError(f"rotate_prob: expected a number in [0, 1], got {rotate_prob!r}")
-        self.rotate_prob = float(rotate_prob)
+        self.rotate_prob = check_fraction("rotate_prob", rotate_prob, exc=ConfigError)
         self.epoch = 0
         self._cache: list[NDArray[np.uint8] | None] | None = [None] * len(rows) if cache else None
         if self._cache is not None:
