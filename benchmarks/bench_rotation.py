@@ -1,4 +1,5 @@
-"""Robustness to the map frame: a model on test maps turned by arbitrary angles.
+"""Robustness to the map frame and resolution: a model on test maps turned by arbitrary angles
+or coarsened to a larger cell size.
 
 A SLAM map's frame is the robot's start pose, so a real building rarely appears
 axis-aligned, while the simulator builds its maps in the building's own frame. This
@@ -7,11 +8,15 @@ benchmark turns each map of a data-set split at full resolution
 model exactly as ``predict`` does, and reports accuracy, false-explored rate, balanced
 accuracy and area MAE per angle (and for one random angle per map). The labels do not
 change under rotation, so a model that generalises scores the same at every angle.
+``--coarsen K ...`` also scores the unturned maps with cells K times larger (K x K blocks:
+occupied if any cell is, else free if at least as many are free as unknown, else unknown —
+what a mapper at K times the resolution step would roughly produce; real robot maps come at
+0.025–0.1 m).
 
 Usage::
 
     python benchmarks/bench_rotation.py --data DATA [--model MODEL ...] [--split test]
-        [--angles 0 15 30 45 90] [--max-maps 500] [--seed 0]
+        [--angles 0 15 30 45 90] [--coarsen 2 4] [--max-maps 500] [--seed 0]
 
 ``--model`` may be given several times (default: the shipped model). Prints one JSON object.
 """
@@ -30,6 +35,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import emit  # noqa: E402
 from mapcomplete.dataset.store import DatasetStore  # noqa: E402
+from mapcomplete.grid import Cell  # noqa: E402
 from mapcomplete.grid.image import rotate_cells  # noqa: E402
 from mapcomplete.model.infer import CompletenessEstimator  # noqa: E402
 
@@ -50,6 +56,21 @@ def scores(p: np.ndarray, area: np.ndarray | None, explored: np.ndarray, truth_a
     return out
 
 
+def coarsen(cells: np.ndarray, k: int) -> np.ndarray:
+    """``cells`` on a grid of ``k`` x ``k`` blocks (see the module docstring)."""
+    if k < 2:
+        raise SystemExit(f"--coarsen: expected factors >= 2, got {k}")
+    rows, cols = (cells.shape[0] // k) * k, (cells.shape[1] // k) * k
+    blocks = cells[:rows, :cols].reshape(rows // k, k, cols // k, k)
+    occ = (blocks == int(Cell.OCCUPIED)).any(axis=(1, 3))
+    free = (blocks == int(Cell.FREE)).sum(axis=(1, 3))
+    unknown = (blocks == int(Cell.UNKNOWN)).sum(axis=(1, 3))
+    out = np.full(occ.shape, int(Cell.UNKNOWN), np.uint8)
+    out[free >= unknown] = int(Cell.FREE)
+    out[occ] = int(Cell.OCCUPIED)
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--data", required=True)
@@ -57,6 +78,7 @@ def main() -> None:
     ap.add_argument("--split", default="test")
     ap.add_argument("--angles", type=float, nargs="+", default=[0.0, 15.0, 30.0, 45.0, 90.0],
                     help="degrees")
+    ap.add_argument("--coarsen", type=int, nargs="*", default=[], help="cell-size factors (>= 2)")
     ap.add_argument("--max-maps", type=int, default=500)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threshold", type=float, default=0.5)
@@ -73,14 +95,18 @@ def main() -> None:
     models = [CompletenessEstimator.load(m, threshold=args.threshold) for m in (args.model or [None])]
     t0 = time.perf_counter()
     settings: list[tuple[str, Any]] = [(f"{a:g}", a) for a in args.angles] + [("random", None)]
+    settings += [(f"coarsen_{k}", ("coarsen", k)) for k in args.coarsen]
     results: dict[str, dict[str, Any]] = {str(m.source): {} for m in models}
     for key, angle in settings:
         p_all = {str(m.source): [] for m in models}
         a_all: dict[str, list[float]] = {str(m.source): [] for m in models}
         for i, row in enumerate(rows):
             grid = store.load_grid(row)
-            deg = random_angles[i] if angle is None else angle
-            cells = rotate_cells(grid.cells, math.radians(deg)) if deg % 360.0 else grid.cells
+            if isinstance(angle, tuple):
+                cells = coarsen(grid.cells, angle[1])
+            else:
+                deg = random_angles[i] if angle is None else angle
+                cells = rotate_cells(grid.cells, math.radians(deg)) if deg % 360.0 else grid.cells
             for m in models:
                 pred = m.predict(cells)
                 p_all[str(m.source)].append(pred.p_explored)
@@ -92,7 +118,7 @@ def main() -> None:
             results[k][key] = scores(np.array(p_all[k]), area, explored, truth_area, args.threshold)
     for per in results.values():
         base = per[settings[0][0]]
-        rot = [per[s] for s, _ in settings[1:]]
+        rot = [per[s] for s, a in settings[1:] if not isinstance(a, tuple)]
         per["worst_accuracy_drop"] = float(max(base["accuracy"] - r["accuracy"] for r in rot))
         if "area_mae" in base:
             per["worst_area_mae_rise"] = float(max(r["area_mae"] - base["area_mae"] for r in rot))
