@@ -350,35 +350,44 @@ def group_frontiers(mask):  # pragma: no cover
     out_r = np.empty(n, np.int64)
     out_c = np.empty(n, np.int64)
     starts = np.empty(n + 1, np.int64)
-    seen = np.zeros((nr, nc), np.bool_)
+    seen = np.zeros((nr, nc), np.uint8)
     k = 0
     g = 0
     for r in range(nr):
         for c in range(nc):
-            if not mask[r, c] or seen[r, c]:
+            if not mask[r, c] or seen[r, c] == 1:
                 continue
             starts[g] = k
             g += 1
-            seen[r, c] = True
-            out_r[k] = r
-            out_c[k] = c
-            head = k
-            k += 1
-            while head < k:
-                cr = out_r[head]
-                cc = out_c[head]
-                head += 1
-                for dr in range(-1, 2):
-                    for dc in range(-1, 2):
-                        rr = cr + dr
-                        cc2 = cc + dc
-                        if 0 <= rr < nr and 0 <= cc2 < nc and mask[rr, cc2] and not seen[rr, cc2]:
-                            seen[rr, cc2] = True
-                            out_r[k] = rr
-                            out_c[k] = cc2
-                            k += 1
+            k = _grow_group8(mask, seen, 1, 0, nr, 0, nc, out_r, out_c, k, r, c)
     starts[g] = k
     return out_r, out_c, starts[: g + 1].copy()
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _grow_group8(mask, stamp, epoch, r0, r1, c0, c1, out_r, out_c, k, r, c):  # pragma: no cover
+    """Append to ``out_r``/``out_c`` (from index ``k``) the 8-connected group of ``mask`` cells in
+    ``[r0:r1, c0:c1]`` that contains the unvisited cell ``(r, c)``, breadth-first, marking each
+    with ``stamp = epoch``; returns the new ``k``."""
+    stamp[r, c] = epoch
+    out_r[k] = r
+    out_c[k] = c
+    head = k
+    k += 1
+    while head < k:
+        cr = out_r[head]
+        cc = out_c[head]
+        head += 1
+        for dr in range(-1, 2):
+            for dc in range(-1, 2):
+                rr = cr + dr
+                c2 = cc + dc
+                if r0 <= rr < r1 and c0 <= c2 < c1 and mask[rr, c2] and stamp[rr, c2] != epoch:
+                    stamp[rr, c2] = epoch
+                    out_r[k] = rr
+                    out_c[k] = c2
+                    k += 1
+    return k
 
 
 @numba.njit(cache=True, nogil=True)
@@ -715,25 +724,7 @@ def group_frontiers_tiled(frontier, ftile, stamp, epoch, r0, r1, c0, c1):  # pra
                         continue
                     starts[g] = k
                     g += 1
-                    stamp[r, c] = epoch
-                    out_r[k] = r
-                    out_c[k] = c
-                    head = k
-                    k += 1
-                    while head < k:
-                        cr = out_r[head]
-                        cc = out_c[head]
-                        head += 1
-                        for dr in range(-1, 2):
-                            for dc in range(-1, 2):
-                                rr = cr + dr
-                                c2 = cc + dc
-                                if (r0 <= rr < r1 and c0 <= c2 < c1 and frontier[rr, c2]
-                                        and stamp[rr, c2] != epoch):
-                                    stamp[rr, c2] = epoch
-                                    out_r[k] = rr
-                                    out_c[k] = c2
-                                    k += 1
+                    k = _grow_group8(frontier, stamp, epoch, r0, r1, c0, c1, out_r, out_c, k, r, c)
     starts[g] = k
     return out_r[:k].copy(), out_c[:k].copy(), starts[: g + 1].copy()
 
