@@ -35,6 +35,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import emit  # noqa: E402
 from mapcomplete.dataset.store import DatasetStore  # noqa: E402
+from mapcomplete.evaluation.metrics import area_errors, confusion  # noqa: E402
 from mapcomplete.grid import Cell  # noqa: E402
 from mapcomplete.grid.image import rotate_cells  # noqa: E402
 from mapcomplete.model.infer import CompletenessEstimator  # noqa: E402
@@ -42,17 +43,18 @@ from mapcomplete.model.infer import CompletenessEstimator  # noqa: E402
 
 def scores(p: np.ndarray, area: np.ndarray | None, explored: np.ndarray, truth_area: np.ndarray,
            threshold: float) -> dict[str, Any]:
-    pred = p >= threshold
-    tp = int(np.sum(pred & explored))
-    tn = int(np.sum(~pred & ~explored))
-    n_exp, n_not = int(explored.sum()), int((~explored).sum())
+    """Accuracy, false-explored rate (of all maps), balanced accuracy and area MAE, with the
+    evaluation's own confusion counts and area errors."""
+    c = confusion(explored, p, theta=threshold)
+    recall_exp = c.te / (c.te + c.fn) if c.te + c.fn else 1.0
+    recall_not = c.tn / (c.tn + c.fe) if c.tn + c.fe else 1.0
     out: dict[str, Any] = {
-        "accuracy": float(np.mean(pred == explored)),
-        "false_explored_rate": float(np.mean(pred & ~explored)),
-        "balanced_accuracy": 0.5 * ((tp / n_exp if n_exp else 1.0) + (tn / n_not if n_not else 1.0)),
+        "accuracy": c.accuracy,
+        "false_explored_rate": c.fe / c.n,
+        "balanced_accuracy": 0.5 * (recall_exp + recall_not),
     }
     if area is not None:
-        out["area_mae"] = float(np.mean(np.abs(np.clip(area, 0.0, 1.0) - truth_area)))
+        out["area_mae"] = float(np.mean(area_errors(truth_area, np.clip(area, 0.0, 1.0))))
     return out
 
 
