@@ -151,6 +151,31 @@ def test_observer_sees_every_snapshot_and_can_stop_the_run(env: Environment) -> 
     assert run.summary["T_frontiers_s"] is None
 
 
+def test_stop_at_baseline_ends_the_same_run_where_the_baseline_fires(env: Environment) -> None:
+    from mapcomplete.sim import BaselineConfig
+
+    # a loose threshold: the rule fires at its first check (t = 10 s), well before the end (~20 s)
+    cfg = config().replace(baseline=BaselineConfig(window_s=10.0, check_every_s=5.0, threshold=1e6))
+    full = run_exploration(env, cfg, seed=4, snapshot_every_s=5.0)
+    cut = run_exploration(env, cfg, seed=4, snapshot_every_s=5.0, stop_at_baseline=True)
+    assert full.summary["end_reason"] == "no_frontiers" and full.summary["T_baseline_s"] == 10.0
+    assert full.summary["sim_time_s"] > 15.0
+    assert cut.summary["end_reason"] == "baseline" and cut.summary["T_baseline_s"] == 10.0
+    assert cut.summary["T_frontiers_s"] is None
+    last = cut.snapshots[-1]
+    assert 10.0 <= last.time_s < 11.0 and last.time_s == cut.summary["sim_time_s"]
+    # the same run up to there: every snapshot, the last one included, is one of the full run's
+    by_time = {s.time_s: s for s in full.snapshots}
+    assert [s.time_s for s in cut.snapshots] == [s.time_s for s in full.snapshots[: len(cut.snapshots)]]
+    assert all(s.grid == by_time[s.time_s].grid and s.pose == by_time[s.time_s].pose for s in cut.snapshots)
+    n = len(cut.trajectory)
+    assert np.array_equal(cut.trajectory, full.trajectory[:n]) and n < len(full.trajectory)
+    # without a firing baseline the option changes nothing
+    plain = run_exploration(env, config(), seed=4, snapshot_every_s=10.0, stop_at_baseline=True)
+    ref = run_exploration(env, config(), seed=4, snapshot_every_s=10.0)
+    assert plain.summary["end_reason"] == "no_frontiers" and np.array_equal(plain.trajectory, ref.trajectory)
+
+
 def test_saliency_and_utility_strategies_explore(env: Environment) -> None:
     calls: list[float] = []
 

@@ -169,20 +169,6 @@ def _finite_or_none(v: Any) -> float | None:
     return f if math.isfinite(f) else None
 
 
-def _sim_snapshot_period(every_s: float, check_every_s: float) -> tuple[float, bool]:
-    """Snapshot period to ask the simulator for, and whether it yields the exact map at T.
-
-    ``T`` (the baseline's time) is a multiple of the baseline's check period, so the map
-    at ``T`` is a simulator snapshot when the simulator snapshots at that period (or at a
-    divisor of it). The protocol's snapshots are then a subsample (every ``every_s``).
-    """
-    for fine, coarse in ((check_every_s, every_s), (every_s, check_every_s)):
-        ratio = coarse / fine
-        if ratio >= 1.0 and abs(ratio - round(ratio)) < 1e-9:
-            return fine, True
-    return every_s, False
-
-
 def _select_snapshots(
     snaps: Sequence[Any], *, every_s: float, T_s: float, exact_at_T: bool, idle: bool = False
 ) -> list[Any]:
@@ -314,10 +300,13 @@ def build_run(task: RunTask) -> RunOutcome:
     discarded: list[dict[str, Any]] = []
     record: RunRecord | None = None
     sim_time_total = 0.0
-    fine_every_s, exact_at_T = _sim_snapshot_period(task.snapshot_every_s, config.baseline.check_every_s)
+    # The run stops where the baseline fires, so its last snapshot is the exact map at T and
+    # the simulator only has to snapshot at the protocol's period (nothing after T is kept).
+    fine_every_s, exact_at_T = float(task.snapshot_every_s), True
     for attempt in range(task.max_attempts):
         seed = run_seed(task.seed, task.env_name, task.run, attempt)
-        run = run_exploration(env, config, seed=seed, snapshot_every_s=fine_every_s, strategy=task.strategy)
+        run = run_exploration(env, config, seed=seed, snapshot_every_s=fine_every_s, strategy=task.strategy,
+                              stop_at_baseline=True)
         summary = dict(run.summary)
         if not run.snapshots:
             raise DatasetError(f"environment {task.env_name} run {task.run} (seed {seed}): no snapshot returned")
@@ -777,7 +766,10 @@ def build_dataset(
     t0 = time.perf_counter()
     done = [o for o in (_existing_outcome(t) for t in tasks) if o is not None]
     done_keys = {(o.env, o.run) for o in done}
-    todo = [t for t in tasks if (t.env_name, t.run) not in done_keys]
+    # largest buildings first (their runs take longest): the last runs to finish are then short
+    # ones and no worker idles for long at the end; the results do not depend on the order
+    area = {e.name: e.free_area_m2 for e in envs}
+    todo = sorted((t for t in tasks if (t.env_name, t.run) not in done_keys), key=lambda t: -area[t.env_name])
     n_snapshots = sum(o.n_snapshots for o in done)
     n_built = 0
     from tqdm import tqdm

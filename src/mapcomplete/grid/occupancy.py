@@ -26,6 +26,7 @@ from mapcomplete.grid.cells import CELL_DTYPE, MODEL_VALUE, Cell
 __all__ = ["Pose2D", "OccupancyGrid", "as_cells"]
 
 _VALID = np.array([int(c) for c in Cell], dtype=np.int64)
+_MAX_VALID = int(_VALID.max())
 
 
 @dataclass(frozen=True)
@@ -53,7 +54,9 @@ def as_cells(cells: Any, *, name: str = "cells") -> NDArray[np.uint8]:
     """Check that ``cells`` is a 2-D array of :class:`Cell` values and return it as ``uint8``."""
     arr = check_2d(name, cells)
     if arr.dtype == CELL_DTYPE:
-        bad = arr > max(_VALID)
+        if int(arr.max()) <= _MAX_VALID:  # one reduction: the common, valid case stays cheap
+            return np.ascontiguousarray(arr)
+        bad = arr > _MAX_VALID
     elif np.issubdtype(arr.dtype, np.integer) or arr.dtype == np.bool_:
         bad = ~np.isin(arr, _VALID)
     else:
@@ -87,6 +90,18 @@ class OccupancyGrid:
             except TypeError:
                 raise GridError(f"origin: expected Pose2D or (x, y, yaw), got {self.origin!r}") from None
             object.__setattr__(self, "origin", origin)
+
+    @classmethod
+    def _trusted(cls, cells: NDArray[np.uint8], resolution_m: float, origin: Pose2D) -> OccupancyGrid:
+        """A grid holding a read-only copy of ``cells`` without checking it (internal: for
+        producers such as the simulator whose cells are valid by construction)."""
+        obj = object.__new__(cls)
+        copy = np.array(cells, dtype=CELL_DTYPE, order="C", copy=True)
+        copy.setflags(write=False)
+        object.__setattr__(obj, "cells", copy)
+        object.__setattr__(obj, "resolution_m", float(resolution_m))
+        object.__setattr__(obj, "origin", origin)
+        return obj
 
     # ------------------------------------------------------------------ basics
     @classmethod

@@ -291,7 +291,8 @@ class ExplorationSim:
 
     def grid(self) -> OccupancyGrid:
         """A snapshot of the partial map as an :class:`OccupancyGrid` (a copy)."""
-        return OccupancyGrid(self._cells, self._res, self.env.grid.origin)
+        # the simulator's cells are valid Cell values by construction: copy without re-checking
+        return OccupancyGrid._trusted(self._cells, self._res, self.env.grid.origin)
 
     def observation(self) -> Observation:
         return Observation(grid=self.grid(), pose=self.pose, time_s=self._time_s, distance_m=self._distance_m,

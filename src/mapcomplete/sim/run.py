@@ -181,8 +181,14 @@ def run_exploration(
     strategy_kwargs: dict[str, Any] | None = None,
     observer: Callable[[Snapshot], bool | None] | None = None,
     progress: Callable[[float], None] | None = None,
+    stop_at_baseline: bool = False,
 ) -> ExplorationRun:
     """Explore ``env`` until no reachable frontier is left, the budget is spent, or ``observer`` says stop.
+
+    With ``stop_at_baseline`` the run also ends at the step where the baseline rule fires
+    (``end_reason`` ``"baseline"``; the last snapshot is the map the rule fired on): what a
+    data set build needs, since nothing after ``T_baseline_s`` is kept. The run up to there
+    is the same as without it; ``T_frontiers_s`` is then None unless exploration ended first.
 
     Snapshots are taken at the first step at or after t = 0, ``snapshot_every_s``,
     2 ``snapshot_every_s``, ... and at the final state. ``progress(time_s)`` is called
@@ -225,6 +231,8 @@ def run_exploration(
         track()
         if progress is not None:
             progress(sim.time_s)
+        if stop_at_baseline and baseline.fired_s is not None:
+            break
         truncated = sim.time_s >= cfg.max_time_s and not sim.terminated
         if sim.time_s >= next_snap and not (sim.terminated or truncated):
             while next_snap <= sim.time_s:
@@ -243,7 +251,9 @@ def run_exploration(
     else:
         t_baseline = baseline.fired_s
     wall = time.perf_counter() - wall0
-    end_reason = "no_frontiers" if sim.terminated else "time_budget" if truncated else "observer"
+    at_baseline = stop_at_baseline and baseline.fired_s is not None and not sim.terminated and not stopped_by_observer
+    end_reason = ("no_frontiers" if sim.terminated else "baseline" if at_baseline
+                  else "time_budget" if truncated else "observer")
     summary: dict[str, Any] = {
         "format_version": RUN_FORMAT_VERSION,
         "mapcomplete_version": __version__,
