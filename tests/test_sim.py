@@ -332,6 +332,24 @@ def test_baseline_fires_a_window_after_the_map_stops_changing() -> None:
     assert tr.fired_s == 120.0
 
 
+def test_baseline_skips_comparisons_the_newly_known_cells_decide() -> None:
+    cfg = BaselineConfig(window_s=30.0, check_every_s=30.0, norm="l1", threshold=1.0)
+    m0 = np.zeros((2, 4), np.uint8)
+    m1 = m0.copy()
+    m1[:, :2] = F  # 4 newly known cells: L1 >= 0.5 * 4 = 2 >= 1, cannot fire
+    m2 = m1.copy()
+    m2[0, 0] = O  # one free cell turned occupied: L1 = 1 (full difference), 0 newly known
+    m3 = m2.copy()  # unchanged: fires
+    plain = BaselineTracker(cfg, resolution_m=1.0)
+    fast = BaselineTracker(cfg, resolution_m=1.0)
+    for i, m in enumerate([m0, m1, m2, m3]):
+        n_known = int((m != U).sum())
+        assert plain.record(30.0 * i, m) == fast.record(30.0 * i, m, n_known=n_known)
+    assert plain.fired_s == fast.fired_s == 90.0
+    assert [v for _, v in plain.norms] == [2.0, 1.0, 0.0]
+    assert fast.skipped_checks == 1 and [v for _, v in fast.norms] == [1.0, 0.0]
+
+
 def test_motion_config_checks() -> None:
     with pytest.raises(ConfigError, match="robot_radius_m"):
         MotionConfig(robot_radius_m=0.0)
@@ -354,7 +372,7 @@ def test_incremental_book_keeping_matches_a_recomputation() -> None:
     env = Environment(name="two", grid=OccupancyGrid(cells, 0.05), start=Pose2D(0.5, 0.5, 0.0))
     sim = ExplorationSim(env, SimConfig(lidar=LidarConfig(n_beams=90, max_range_m=2.0)))
     sim.reset(seed=0)
-    for _ in range(40):
+    for _ in range(12):  # part way: frontiers are left
         sim.advance()
     m = sim.cells
     assert np.array_equal(sim._front, frontier_mask(m))

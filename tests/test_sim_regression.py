@@ -71,9 +71,13 @@ CASES: dict[str, dict[str, Any]] = {
                              "config": {"max_time_s": 600.0}},
     "demo_budget_s8": {"env": ("builtin", "demo"), "seed": 8, "snapshot_every_s": 60.0,
                        "config": {"max_time_s": 400.0, "baseline": {"threshold": 3.0}}},
-    # the idealised explorer (simulator version 1: stops when no frontier is reachable)
+    # the idealised explorer (stops when no frontier is reachable)
     "demo_idealised_s0": {"env": ("builtin", "demo"), "seed": 0, "snapshot_every_s": 600.0,
                           "config": {"frontiers": {"attempt_unreachable": False}}},
+    # version 2's scan schedule (every 0.25 m and every second of standing) and still recoveries
+    "office_medium_v2_schedule_s0": {"env": ("office_medium", 1), "seed": 0, "snapshot_every_s": 600.0,
+                                     "config": {"motion": {"scan_every_m": 0.25, "scan_when_still": True,
+                                                           "recovery_turn": False}}},
 }
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -297,7 +298,84 @@ def test_unreachable_frontiers_are_tried_then_blacklisted() -> None:
     # the same exploration up to the idealised end, then n attempts of recovery_s each
     assert real.summary["T_frontiers_s"] == pytest.approx(ideal.summary["T_frontiers_s"] + n * rec, abs=1e-6)
     assert real.summary["final_area_fraction"] == pytest.approx(ideal.summary["final_area_fraction"], abs=1e-3)
-    assert real.summary["simulator_version"] == "2"
+    assert real.summary["simulator_version"] == "3"
+
+
+def _scan_log(env: Environment, cfg: SimConfig, seed: int, steps: int) -> list[tuple[bool, bool, bool]]:
+    """Per step: (did the robot move or turn, was it paused, was a scan taken)."""
+    sim = ExplorationSim(env, cfg)
+    sim.reset(seed=seed)
+    out = []
+    for _ in range(steps):
+        pose, paused, scans = sim.pose, sim._pause_s > 0.0, sim.counters["scans"]
+        sim.advance()
+        out.append((sim.pose != pose, paused, sim.counters["scans"] > scans))
+        if sim.terminated:
+            break
+    return out
+
+
+def test_scans_follow_gmapping_updates_none_while_standing_still(env: Environment) -> None:
+    from mapcomplete.sim import MotionConfig
+
+    log = _scan_log(env, config(), seed=5, steps=300)
+    assert any(paused and not moved for moved, paused, _ in log)  # planning pauses happen
+    assert all(scanned == moved for moved, _, scanned in log)
+    # scan_when_still (GMapping's temporalUpdate > 0): every step scans, standing or not
+    still = config().replace(motion=MotionConfig(scan_when_still=True))
+    log = _scan_log(env, still, seed=5, steps=300)
+    assert all(scanned for _, _, scanned in log) and any(not moved for moved, _, _ in log)
+
+
+def test_recovery_turns_in_place_once_and_scans_while_turning() -> None:
+    from mapcomplete.envs import builtin_environment
+    from mapcomplete.sim import MotionConfig
+
+    env = builtin_environment("demo")
+    base = SimConfig()
+    sim = ExplorationSim(env, base)
+    sim.reset(seed=0)
+    while sim.counters["blacklisted"] == 0 and not sim.terminated:
+        sim.advance()
+    assert sim.counters["blacklisted"] == 1 and sim._pause_s == pytest.approx(base.motion.recovery_s)
+    x, y, yaw0 = sim.pose.as_tuple()
+    turned, scans, t0 = 0.0, sim.counters["scans"], sim.time_s
+    while sim._pause_s > 0.0:
+        yaw = sim.pose.yaw
+        sim.advance()
+        turned += abs(math.remainder(sim.pose.yaw - yaw, 2 * math.pi))
+        assert (sim.pose.x, sim.pose.y) == (x, y)
+    assert turned == pytest.approx(2 * math.pi)  # one whole turn in place
+    n_turn = math.ceil(2 * math.pi / base.motion.scan_every_rad - 1e-9)
+    assert sim.counters["scans"] - scans == n_turn
+    assert sim.time_s - t0 == pytest.approx(base.motion.recovery_s, abs=1.0)
+    # without the turn the robot just stands (and, like GMapping, takes no scan)
+    flat = SimConfig(motion=MotionConfig(recovery_turn=False))
+    sim = ExplorationSim(env, flat)
+    sim.reset(seed=0)
+    while sim.counters["blacklisted"] == 0 and not sim.terminated:
+        sim.advance()
+    scans, pose = sim.counters["scans"], sim.pose
+    while sim._pause_s > 0.0:
+        sim.advance()
+    assert sim.counters["scans"] == scans and sim.pose == pose
+
+
+def test_newly_known_cells_are_exactly_the_half_level_differences(env: Environment) -> None:
+    """What lets the baseline skip comparisons: known cells never turn unknown again."""
+    from mapcomplete.sim._kernels import image_difference_counts
+
+    sim = ExplorationSim(env, config())
+    sim.reset(seed=2)
+    maps = [(sim.cells.copy(), sim.n_known)]
+    for _ in range(120):
+        sim.advance()
+        maps.append((sim.cells.copy(), sim.n_known))
+    for i in range(0, len(maps), 7):
+        for j in range(i, len(maps), 11):
+            (a, ka), (b, kb) = maps[i], maps[j]
+            n_half, _ = image_difference_counts(a, b)
+            assert n_half == kb - ka and kb == int((b != int(Cell.UNKNOWN)).sum())
 
 
 def test_attempt_unreachable_must_be_a_bool() -> None:
@@ -306,3 +384,6 @@ def test_attempt_unreachable_must_be_a_bool() -> None:
 
     with pytest.raises(ConfigError, match="attempt_unreachable"):
         SimConfig.from_dict({"frontiers": {"attempt_unreachable": "yes"}})
+    for name in ("scan_when_still", "recovery_turn"):
+        with pytest.raises(ConfigError, match=f"MotionConfig.{name}"):
+            SimConfig.from_dict({"motion": {name: 1}})

@@ -33,8 +33,11 @@ T = TypeVar("T")
 
 #: version of the simulator's results: bumped whenever the same seed and config give other runs
 #: (data sets record it; a build refuses to resume with another one). 2: unreachable frontiers
-#: are tried explore_lite's way (``FrontierConfig.attempt_unreachable``).
-SIM_VERSION = "2"
+#: are tried explore_lite's way (``FrontierConfig.attempt_unreachable``). 3: scans are integrated
+#: the way GMapping does by default, every 0.5 m or 0.5 rad of motion and never while the robot
+#: stands still (``MotionConfig.scan_every_m``, ``scan_when_still``); version 2 scanned every
+#: 0.25 m and every second of standing still.
+SIM_VERSION = "3"
 
 
 def _check_range(owner: str, name: str, value: Any, lo: float, hi: float, *,
@@ -154,14 +157,24 @@ class MotionConfig:
     goal_tolerance_m: float = 0.3
     #: time lost when a goal is blacklisted (progress timeout + recovery behaviour), seconds
     recovery_s: float = 20.0
+    #: the recovery starts with one turn in place (move_base's rotate recovery; with the
+    #: default rates 6.3 s of the 20), scanning every ``scan_every_rad``
+    recovery_turn: bool = True
     #: blacklisted goals exclude frontiers with a cell within this distance, metres
     blacklist_radius_m: float = 0.5
-    #: a scan is taken after the robot has moved this far, metres...
-    scan_every_m: float = 0.25
-    #: ...or turned this much, radians...
+    #: a scan is integrated into the map after the robot has moved this far, metres
+    #: (GMapping's ``linearUpdate``: 0.5 m in the TurtleBot navigation set-up, 1.0 m GMapping's
+    #: own default)...
+    scan_every_m: float = 0.5
+    #: ...or turned this much, radians (GMapping's ``angularUpdate``)...
     scan_every_rad: float = 0.5
-    #: ...or this much time has passed, seconds
+    #: ...and the simulation advances in steps of at most this much time while the robot stands
+    #: still (planning pauses, recoveries, waiting), seconds
     scan_period_s: float = 1.0
+    #: also integrate a scan at every such step of a robot standing still (GMapping's
+    #: ``temporalUpdate`` > 0); False, GMapping's default (``temporalUpdate = -1``): a robot
+    #: that does not move adds nothing to the map
+    scan_when_still: bool = False
     #: spacing of the waypoints the robot drives through along a path, metres
     waypoint_spacing_m: float = 0.25
 
@@ -185,6 +198,9 @@ class MotionConfig:
             _check_range(o, name, getattr(self, name), lo, hi, lo_open=True)
         for name in ("plan_pause_s", "slowdown_distance_m", "recovery_s", "blacklist_radius_m"):
             _check_range(o, name, getattr(self, name), 0.0, 1e6)
+        for name in ("scan_when_still", "recovery_turn"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"MotionConfig.{name}: expected true or false, got {getattr(self, name)!r}")
 
 
 @dataclass(frozen=True)

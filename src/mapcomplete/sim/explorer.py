@@ -280,6 +280,11 @@ class ExplorationSim:
         """Numbers of scans, goal selections, blacklisted goals and collisions so far."""
         return dict(self._counters)
 
+    @property
+    def n_known(self) -> int:
+        """Number of known (FREE or OCCUPIED) cells of the partial map; it never decreases."""
+        return int(self._stats[K.ST_KNOWN])
+
     def known_box(self) -> tuple[int, int, int, int] | None:
         """(row0, row1, col0, col1), half-open: the bounding box of the known cells (every cell
         outside it is UNKNOWN), or None before any cell is known."""
@@ -352,10 +357,13 @@ class ExplorationSim:
         self._goal_rc: tuple[int, int] | None = None
         self._goal_reached = False
         self._pause_s = 0.0
+        self._recovery_turn_rad = 0.0
         self._since_replan_s = 0.0
         self._blacklist: list[tuple[int, int]] = []
         self._bl_mask: NDArray[np.bool_] = np.zeros(shape, np.bool_)
         self._fset = _NO_FRONTIERS
+        self._escaping = False
+        self._escape_from = (self._x, self._y)
         self._terminated = False
         self._counters = {"scans": 0, "goal_selections": 0, "new_goals": 0, "blacklisted": 0, "collisions": 0,
                           "recoveries": 0, "unreachable_attempts": 0}
@@ -394,7 +402,14 @@ class ExplorationSim:
             return
         dt = 0.0
         if self._pause_s > 0.0:
-            dt = min(self._pause_s, mot.scan_period_s)
+            if self._recovery_turn_rad > 0.0:
+                turn = min(self._recovery_turn_rad, mot.scan_every_rad)
+                self._recovery_turn_rad -= turn
+                self._yaw = _wrap(self._yaw + turn)
+                self._speed = 0.0
+                dt = min(self._pause_s, turn / mot.turn_rate_rad_s)
+            else:
+                dt = min(self._pause_s, mot.scan_period_s)
             self._pause_s -= dt
             self._time_budget["paused_s"] += dt
         elif self._wp < self._n_wp:
@@ -405,9 +420,13 @@ class ExplorationSim:
             self._time_budget["waiting_s"] += dt
         self._time_s += dt
         self._since_replan_s += dt
-        self._scan()
+        if mot.scan_when_still or (self._x, self._y, self._yaw) != self._scan_pose:
+            self._scan()
         due = self._goal_rc is None or self._goal_reached or self._since_replan_s >= mot.replan_period_s
-        if due and self._pause_s <= 0.0:
+        # after a recovery the robot first leaves along its escape path: planning again from the
+        # same stuck pose (with the same map) would only start the same recovery again
+        escaping = self._escaping and self._wp < self._n_wp and (self._x, self._y) == self._escape_from
+        if due and self._pause_s <= 0.0 and not escaping:
             self._replan()
 
     def _drive(self) -> float:
@@ -546,6 +565,7 @@ class ExplorationSim:
             mp.logodds_occupied, mp.logodds_min, mp.logodds_max, mp.occupied_threshold,
         )
         self._counters["scans"] += 1
+        self._scan_pose = (self._x, self._y, self._yaw)
         self._timing["scan_s"] += time.perf_counter() - t0
 
     # ---------------------------------------------------------------- planning
@@ -562,8 +582,16 @@ class ExplorationSim:
             self._bl_mask[disc[inside, 0], disc[inside, 1]] = True
         self._goal_rc = None
         self._set_waypoints(np.zeros((0, 2)))
-        self._pause_s += self.config.motion.recovery_s
+        self._start_recovery()
 
+    def _start_recovery(self) -> None:
+        """move_base's recovery behaviours: ``recovery_s`` of standing, the first part of it
+        spent turning in place once around (its rotate recovery, at ``turn_rate_rad_s``), so
+        a scan is taken every ``scan_every_rad`` of the turn."""
+        mot = self.config.motion
+        self._pause_s += mot.recovery_s
+        if mot.recovery_turn:
+            self._recovery_turn_rad = 2.0 * math.pi
     def _replan(self) -> None:
         """Find frontiers, plan to all of them from the robot, let the strategy choose, set the path.
 
@@ -582,6 +610,7 @@ class ExplorationSim:
         k = self._k
         self._counters["goal_selections"] += 1
         self._since_replan_s = 0.0
+        self._escaping = False
         # a goal reached while its frontier is still there cannot be observed: blacklist it
         if self._goal_reached and self._goal_rc is not None and self._front[self._goal_rc]:
             self._blacklist_goal()
@@ -626,7 +655,9 @@ class ExplorationSim:
                     self._finish()
                 return
             self._counters["recoveries"] += 1
-            self._pause_s += mot.recovery_s
+            self._start_recovery()
+            self._escaping = True
+            self._escape_from = (self._x, self._y)
         cand = [fset.get(int(i)) for i in reachable]
         obs = Observation(grid=self.grid, pose=self.pose, time_s=self._time_s, distance_m=self._distance_m,
                           frontiers=fset.all, n_frontiers=len(fset), area_fraction=self.area_fraction)
@@ -684,3 +715,4 @@ class ExplorationSim:
         self._set_waypoints(np.zeros((0, 2)))
         self._speed = 0.0
         self._pause_s = 0.0
+        self._recovery_turn_rad = 0.0

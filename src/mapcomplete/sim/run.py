@@ -126,17 +126,26 @@ class BaselineTracker:
         self.config = config
         self.resolution_m = resolution_m
         self._lag = int(round(config.window_s / config.check_every_s))
-        # (box, cells inside the box): cells outside the box are UNKNOWN
-        self._history: deque[tuple[Box, NDArray[np.uint8]]] = deque(maxlen=self._lag + 1)
+        # (box, cells inside the box, known cells or None): cells outside the box are UNKNOWN
+        self._history: deque[tuple[Box, NDArray[np.uint8], int | None]] = deque(maxlen=self._lag + 1)
         self.next_check_s = 0.0
         self.fired_s: float | None = None
+        #: (check time, norm) of every comparison made
         self.norms: list[tuple[float, float]] = []
+        #: comparisons skipped because the newly known cells alone kept the norm above the threshold
+        self.skipped_checks = 0
 
-    def record(self, t_s: float, cells: NDArray[np.uint8], *, known_box: Box | None = None) -> bool:
+    def record(self, t_s: float, cells: NDArray[np.uint8], *, known_box: Box | None = None,
+               n_known: int | None = None) -> bool:
         """Record the map at check time ``t_s``; returns True when the baseline fires now.
 
         ``known_box`` (row0, row1, col0, col1), if given, promises that every cell outside
         it is UNKNOWN: only the box is stored and compared (the same result, less work).
+        ``n_known``, if given, is the number of known cells of ``cells``. A known cell never
+        becomes unknown again (the simulator's maps), so the cells that differ by half a grey
+        level between two maps are exactly the newly known ones: when their number alone puts
+        the norm at or above the threshold the rule cannot fire, and the cell-by-cell
+        comparison is skipped (the same decisions, less work).
         """
         rows, cols = cells.shape
         box = (0, rows, 0, cols) if known_box is None else tuple(int(v) for v in known_box)
@@ -144,12 +153,18 @@ class BaselineTracker:
             raise SimulationError(f"known_box: expected (row0, row1, col0, col1) inside {cells.shape}, "
                                   f"got {known_box!r}")
         r0, r1, c0, c1 = box
-        self._history.append(((r0, r1, c0, c1), cells[r0:r1, c0:c1].copy()))
+        known = None if n_known is None else int(n_known)
+        self._history.append(((r0, r1, c0, c1), cells[r0:r1, c0:c1].copy(), known))
         self.next_check_s = t_s + self.config.check_every_s
         if len(self._history) <= self._lag or self.fired_s is not None:
             return False
-        (ra, _, ca, _), a = self._history[-1]
-        (rb, _, cb, _), b = self._history[0]
+        (ra, _, ca, _), a, known_a = self._history[-1]
+        (rb, _, cb, _), b, known_b = self._history[0]
+        if known_a is not None and known_b is not None:
+            lower = _norm_from_counts(known_a - known_b, 0, resolution_m=self.resolution_m, norm=self.config.norm)
+            if lower >= self.config.threshold:
+                self.skipped_checks += 1
+                return False
         n_half, n_full = boxed_difference_counts(a, ra, ca, b, rb, cb)
         value = _norm_from_counts(int(n_half), int(n_full), resolution_m=self.resolution_m, norm=self.config.norm)
         self.norms.append((t_s, value))
@@ -220,7 +235,7 @@ def run_exploration(
         x, y = sim._world_xy()  # the x, y of sim.pose
         traj.append((x, y, sim.time_s))
         while sim.time_s >= baseline.next_check_s and not sim.terminated:
-            baseline.record(baseline.next_check_s, sim.cells, known_box=sim.known_box())
+            baseline.record(baseline.next_check_s, sim.cells, known_box=sim.known_box(), n_known=sim.n_known)
 
     track()
     stopped_by_observer = take()
