@@ -61,15 +61,20 @@ def main() -> None:
         else:
             envs_dir = Path(tmp) / "envs"
             source = make_envs(envs_dir, count=args.envs, size=args.size, seed=args.seed)
+        outcomes: list = []
         t0 = time.perf_counter()
         report = build_dataset(envs_dir, Path(tmp) / "data", runs_per_env=args.runs_per_env,
                                protocol=args.protocol, workers=args.workers, seed=args.seed, progress=False,
-                               idle_snapshots=args.idle_snapshots)
+                               idle_snapshots=args.idle_snapshots, on_run_done=outcomes.append)
         wall = time.perf_counter() - t0
+        sizes_of = _size_classes(envs_dir)
         rows = read_manifest(Path(tmp) / "data")
         sizes = [f.stat().st_size for f in (Path(tmp) / "data" / "runs").rglob("*.npz")]
     snaps_per_s = report.n_snapshots / wall
     runs = {(r.env, r.run): r.T_s for r in rows}
+    per_class = _per_class(outcomes, sizes_of)
+    cpu_total = sum(o.cpu_time_s for o in outcomes)
+    efficiency = cpu_total / (wall * report.workers) if wall > 0 else None
     emit(
         "dataset",
         {
@@ -90,8 +95,65 @@ def main() -> None:
             "mean_run_file_kib": float(np.mean(sizes) / 1024) if sizes else None,
             "projected_20000_batch_maps_h": 20000 / snaps_per_s / 3600 if snaps_per_s > 0 else None,
             "target_h": 1.0,
+            # CPU seconds per kept map by building size class (replacement attempts included),
+            # and the projection for other mixes of buildings at the measured parallel efficiency
+            "worker_cpu_s": cpu_total,
+            "parallel_efficiency": efficiency,
+            "per_size_class": per_class,
+            "projected_20000_maps_h_by_mix": {
+                name: _project(per_class, mix, workers=report.workers, efficiency=efficiency)
+                for name, mix in _mixes(per_class).items()
+            },
         },
     )
+
+
+def _size_classes(envs_dir: Path) -> dict[str, str]:
+    """Environment name -> size class, from the generator's metadata (``NAME.json``)."""
+    import json
+
+    out = {}
+    for f in sorted(envs_dir.glob("*.json")):
+        try:
+            meta = json.loads(f.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            continue
+        out[str(meta.get("name", f.stem))] = str(meta.get("size", "unknown"))
+    return out
+
+
+def _per_class(outcomes: list, sizes_of: dict[str, str]) -> dict[str, dict[str, float]]:
+    per: dict[str, dict[str, float]] = {}
+    for o in outcomes:
+        c = per.setdefault(sizes_of.get(o.env, "unknown"), {"runs": 0, "maps": 0, "cpu_s": 0.0})
+        c["runs"] += 1
+        c["maps"] += o.n_snapshots
+        c["cpu_s"] += o.cpu_time_s
+    for c in per.values():
+        c["maps_per_run"] = c["maps"] / c["runs"] if c["runs"] else 0.0
+        c["cpu_s_per_map"] = c["cpu_s"] / c["maps"] if c["maps"] else None
+    return per
+
+
+def _mixes(per_class: dict[str, dict[str, float]]) -> dict[str, dict[str, float]]:
+    from mapcomplete.envs.families import MIXED_SIZE_WEIGHTS
+
+    measured = {k: v["runs"] for k, v in per_class.items()}
+    mixes = {"measured": measured}
+    if set(MIXED_SIZE_WEIGHTS) <= set(per_class):
+        mixes["generator_default_mixed"] = dict(MIXED_SIZE_WEIGHTS)
+    return mixes
+
+
+def _project(per_class: dict[str, dict[str, float]], mix: dict[str, float], *, workers: int,
+             efficiency: float | None) -> float | None:
+    """Hours for 20,000 maps when buildings are drawn with weights ``mix`` (per building)."""
+    total = sum(mix.values())
+    if not total or not efficiency:
+        return None
+    maps = sum(w / total * per_class[k]["maps_per_run"] for k, w in mix.items())
+    cpu = sum(w / total * per_class[k]["cpu_s"] / per_class[k]["runs"] for k, w in mix.items())
+    return 20000 * cpu / maps / (workers * efficiency) / 3600 if maps else None
 
 
 if __name__ == "__main__":

@@ -251,6 +251,9 @@ class RunOutcome:
     rejected: bool
     skipped: bool  # the run file existed already
     sim_time_s: float = 0.0
+    #: CPU seconds the worker spent on the run, replacement attempts included (0 when skipped;
+    #: for throughput figures, never written to the data set)
+    cpu_time_s: float = 0.0
 
 
 @functools.lru_cache(maxsize=4)
@@ -286,6 +289,7 @@ def build_run(task: RunTask) -> RunOutcome:
     done = _existing_outcome(task)
     if done is not None:
         return done
+    cpu0 = time.process_time()
     from mapcomplete.sim import SimConfig, run_exploration
 
     env = _load_env(task.env_path)
@@ -389,6 +393,7 @@ def build_run(task: RunTask) -> RunOutcome:
         rejected=bool(record.extra["rejected"]),
         skipped=False,
         sim_time_s=sim_time_total,
+        cpu_time_s=time.process_time() - cpu0,
     )
 
 
