@@ -4,8 +4,8 @@
 #   WORK=work/ship bash scripts/build_default_model.sh
 #
 # Every step is deterministic (seeds below) and resumable: rerun the script after an
-# interruption and finished steps are skipped or resumed. About 1 h on 2 CPU cores
-# (data set ~45 min, training ~11 min, evaluation data ~4 min).
+# interruption and finished steps are skipped or resumed. About 35 min on 2 CPU cores
+# (data set ~10 min, training ~11 min, evaluation data ~3 min).
 set -euo pipefail
 WORK=${WORK:-work/ship}
 SEED=${SEED:-2026}
@@ -29,12 +29,12 @@ if [ ! -f "$WORK/envs/.done" ]; then
 fi
 
 # 2. Training data: 4 nearest-frontier runs per building, a snapshot every 120 s (denser than the
-#    batch protocol's 600 s, so a 2-core machine gets enough maps near the explored boundary).
-#    Built with the idealised explorer (configs/sim-idealised.yaml: simulator version 1's runs,
-#    bit for bit), which is what the shipped model was trained on; it differs from version 2
-#    only after exploration, where version 2 tries the unreachable frontiers.
+#    batch protocol's 600 s, so a 2-core machine gets enough maps near the explored boundary),
+#    default simulator (version 3). The shipped model was trained on simulator version 1's runs
+#    (the idealised explorer): this script at commit f3996b2, which passes
+#    --sim-config configs/sim-idealised.yaml, rebuilds those bit for bit.
 mapcomplete dataset build --envs "$WORK/envs" --runs-per-env 4 --snapshot-every 120 --workers 2 \
-  --sim-config configs/sim-idealised.yaml --seed "$SEED" --out "$WORK/data-train"
+  --seed "$SEED" --out "$WORK/data-train"
 
 # 3. Train and export.
 if [ ! -f "$WORK/model/model.pt" ]; then
@@ -45,7 +45,7 @@ mapcomplete export "$WORK/model" --out "$WORK/model/model.onnx"
 
 # 4. Evaluation data on the test-split buildings of the training data set (run seeds depend
 #    only on the seed, the building and the run index), 10 runs each, batch (600 s) and online
-#    (30 s) protocols, with the default simulator (version 2: unreachable frontiers are tried
+#    (30 s) protocols, with the default simulator (version 3: unreachable frontiers are tried
 #    explore_lite's way, so explore_lite's own stop comes as late as on a robot).
 python - "$WORK" <<'PY'
 import csv, shutil, sys
