@@ -375,7 +375,8 @@ class ExplorationSim:
 
     # -------------------------------------------------------------------- step
     def step(self) -> tuple[Observation, bool, bool, dict[str, Any]]:
-        """Advance one motion chunk and scan; returns ``(observation, terminated, truncated, info)``."""
+        """Advance one motion chunk and scan (when the robot moved or turned, or with
+        ``scan_when_still``); returns ``(observation, terminated, truncated, info)``."""
         self.advance()
         obs = self.observation()
         truncated = (not self._terminated) and self._time_s >= self.config.max_time_s
@@ -592,6 +593,7 @@ class ExplorationSim:
         self._pause_s += mot.recovery_s
         if mot.recovery_turn:
             self._recovery_turn_rad = 2.0 * math.pi
+
     def _replan(self) -> None:
         """Find frontiers, plan to all of them from the robot, let the strategy choose, set the path.
 
