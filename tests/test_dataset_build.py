@@ -318,3 +318,48 @@ def test_idle_snapshots_fill_the_wait_between_the_end_of_exploration_and_T(
             np.testing.assert_array_equal(ri.cells[i], ri.cells[-1])
         assert np.all(np.diff(ri.times_s) > 0)
     assert n_idle_runs >= 1
+
+
+def test_runs_of_the_largest_buildings_are_built_first(envs_dir: Path, tmp_path: Path, reference: Path) -> None:
+    from mapcomplete.envs import load_environment
+
+    area = {p.stem: load_environment(p).free_area_m2 for p in sorted(envs_dir.glob("*.yaml"))}
+    assert len(set(area.values())) == 3  # three different sizes
+    done: list[Any] = []
+    _build(envs_dir, tmp_path / "d", on_run_done=done.append)
+    order = [o.env for o in done]
+    assert order == sorted(order, key=lambda e: -area[e]) and len(order) == 3 * RUNS
+    assert all(o.cpu_time_s > 0 and not o.skipped for o in done)
+    _same_run_files(reference, tmp_path / "d")  # the order changes nothing
+    again: list[Any] = []
+    _build(envs_dir, tmp_path / "d", on_run_done=again.append)
+    assert again == []  # everything was there: nothing to hand out
+
+
+def test_stored_runs_equal_the_full_runs_cut_at_T(reference: Path, envs_dir: Path, tmp_path: Path) -> None:
+    """Runs are simulated only up to where the baseline fires; the kept maps are those of the
+    whole run (snapshots at the baseline's check period) cut at T."""
+    from mapcomplete.dataset.build import _select_snapshots
+    from mapcomplete.sim import run_exploration
+
+    # the reference build, and one whose baseline fires at its first check, long before the end
+    early_cfg = {**SIM_CONFIG, "baseline": {**SIM_CONFIG["baseline"], "window_s": 10.0, "threshold": 1e12}}
+    _build(envs_dir, tmp_path / "early", sim_config=early_cfg, runs_per_env=1, max_attempts=1)
+    cut = 0
+    for data, sim_cfg, runs in ((reference, SIM_CONFIG, RUNS), (tmp_path / "early", early_cfg, 1)):
+        cfg = SimConfig.from_dict({**sim_cfg, "max_time_s": MAX_TIME_S})
+        store = DatasetStore(data)
+        for env_name in ("env_a", "env_b", "env_c"):
+            env = load_environment(envs_dir / f"{env_name}.yaml")
+            r0, r1, c0, c1 = env.grid.known_bbox()  # type: ignore[misc]
+            for k in range(runs):
+                rec = store.run(f"runs/{env_name}/run_{k:03d}.npz")
+                full = run_exploration(env, cfg, seed=rec.seed, snapshot_every_s=cfg.baseline.check_every_s)
+                s = full.summary
+                T = s["T_baseline_s"] if s["T_baseline_s"] is not None else s["sim_time_s"]
+                cut += int(T < s["sim_time_s"])
+                assert rec.T_s == T
+                kept = _select_snapshots(full.snapshots, every_s=EVERY_S, T_s=T, exact_at_T=True)
+                assert rec.times_s.tolist() == [x.time_s for x in kept]
+                assert np.array_equal(rec.cells, np.stack([x.grid.cells[r0:r1, c0:c1] for x in kept]))
+    assert cut >= 3  # the early build's runs were cut at T
