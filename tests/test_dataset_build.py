@@ -359,7 +359,7 @@ def test_stored_runs_equal_the_full_runs_cut_at_T(reference: Path, envs_dir: Pat
                 T = s["T_baseline_s"] if s["T_baseline_s"] is not None else s["sim_time_s"]
                 cut += int(T < s["sim_time_s"])
                 assert rec.T_s == T
-                kept = _select_snapshots(full.snapshots, every_s=EVERY_S, T_s=T, exact_at_T=True)
+                kept = _select_snapshots(full.snapshots, every_s=EVERY_S, T_s=T)
                 assert rec.times_s.tolist() == [x.time_s for x in kept]
                 assert np.array_equal(rec.cells, np.stack([x.grid.cells[r0:r1, c0:c1] for x in kept]))
     assert cut >= 3  # the early build's runs were cut at T

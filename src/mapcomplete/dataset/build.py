@@ -170,15 +170,15 @@ def _finite_or_none(v: Any) -> float | None:
 
 
 def _select_snapshots(
-    snaps: Sequence[Any], *, every_s: float, T_s: float, exact_at_T: bool, idle: bool = False
+    snaps: Sequence[Any], *, every_s: float, T_s: float, idle: bool = False
 ) -> list[Any]:
     """The protocol's snapshots up to ``T_s``, then the map at ``T_s`` (its time set to ``T_s``).
 
     The protocol's snapshot ``m`` is the first simulator snapshot at or after ``m * every_s``
     (what the simulator gives with ``snapshot_every_s=every_s``). The map at ``T`` is the
     first snapshot at or after ``T`` (the step at which the baseline recorded the map it
-    fired on) or, when exploration ended before ``T``, the final map (it no longer changes).
-    Without an exact snapshot at ``T`` the last snapshot before ``T`` stands in.
+    fired on: a run stopped at the baseline ends there) or, when exploration ended before
+    ``T``, the final map (it no longer changes).
 
     With ``idle``, when exploration ended before ``T`` the protocol's snapshots of the idle
     period are kept too: copies of the final map at every ``m * every_s`` up to ``T`` (the maps a
@@ -196,10 +196,8 @@ def _select_snapshots(
             next_m = int(math.floor(s.time_s / every_s + 1e-9)) + 1
     if T_s >= snaps[-1].time_s - _TIME_TOL_S:
         at_T = len(snaps) - 1
-    elif exact_at_T:
-        at_T = next(i for i, s in enumerate(snaps) if s.time_s >= T_s - _TIME_TOL_S)
     else:
-        at_T = max([i for i, s in enumerate(snaps) if s.time_s <= T_s + _TIME_TOL_S], default=0)
+        at_T = next(i for i, s in enumerate(snaps) if s.time_s >= T_s - _TIME_TOL_S)
     out = [snaps[i] for i in kept if i != at_T]
     if idle and at_T == len(snaps) - 1:
         final = snaps[-1]
@@ -210,10 +208,7 @@ def _select_snapshots(
             if m * every_s > final.time_s + _TIME_TOL_S:
                 out.append(dataclasses.replace(final, time_s=float(m * every_s)))
             m += 1
-    last = snaps[at_T]
-    if exact_at_T or at_T == len(snaps) - 1:
-        last = dataclasses.replace(last, time_s=float(T_s))
-    out.append(last)
+    out.append(dataclasses.replace(snaps[at_T], time_s=float(T_s)))
     return out
 
 
@@ -306,10 +301,10 @@ def build_run(task: RunTask) -> RunOutcome:
     sim_time_total = 0.0
     # The run stops where the baseline fires, so its last snapshot is the exact map at T and
     # the simulator only has to snapshot at the protocol's period (nothing after T is kept).
-    fine_every_s, exact_at_T = float(task.snapshot_every_s), True
+    every_s = float(task.snapshot_every_s)
     for attempt in range(task.max_attempts):
         seed = run_seed(task.seed, task.env_name, task.run, attempt)
-        run = run_exploration(env, config, seed=seed, snapshot_every_s=fine_every_s, strategy=task.strategy,
+        run = run_exploration(env, config, seed=seed, snapshot_every_s=every_s, strategy=task.strategy,
                               stop_at_baseline=True)
         summary = dict(run.summary)
         if not run.snapshots:
@@ -319,8 +314,7 @@ def build_run(task: RunTask) -> RunOutcome:
         t_baseline = _finite_or_none(summary.get("T_baseline_s"))
         fired = t_baseline is not None
         T_s = t_baseline if fired else sim_time_s
-        snaps = _select_snapshots(run.snapshots, every_s=task.snapshot_every_s, T_s=T_s, exact_at_T=exact_at_T,
-                                  idle=task.idle_snapshots)
+        snaps = _select_snapshots(run.snapshots, every_s=every_s, T_s=T_s, idle=task.idle_snapshots)
         cells = np.empty((len(snaps), r1 - r0, c1 - c0), np.uint8)
         a_t = np.empty(len(snaps), np.float64)
         cluster = np.empty(len(snaps), np.float64)
@@ -343,8 +337,8 @@ def build_run(task: RunTask) -> RunOutcome:
             "attempt": attempt,
             "baseline_fired": fired,
             "A_T": a_T,
-            "A_T_exact": exact_at_T,
-            "sim_snapshot_every_s": fine_every_s,
+            "A_T_exact": True,  # kept in the run file's format; always exact since the runs stop at T
+            "sim_snapshot_every_s": every_s,
             "crop": [r0, r1, c0, c1],
             "protocol_snapshot_every_s": task.snapshot_every_s,
             "summary": _clean_summary(summary),

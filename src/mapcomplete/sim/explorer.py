@@ -362,8 +362,8 @@ class ExplorationSim:
         self._blacklist: list[tuple[int, int]] = []
         self._bl_mask: NDArray[np.bool_] = np.zeros(shape, np.bool_)
         self._fset = _NO_FRONTIERS
-        self._escaping = False
-        self._escape_from = (self._x, self._y)
+        # where the last recovery started while its escape path is not yet planned over (else None)
+        self._escape_from: tuple[float, float] | None = None
         self._terminated = False
         self._counters = {"scans": 0, "goal_selections": 0, "new_goals": 0, "blacklisted": 0, "collisions": 0,
                           "recoveries": 0, "unreachable_attempts": 0}
@@ -426,7 +426,7 @@ class ExplorationSim:
         due = self._goal_rc is None or self._goal_reached or self._since_replan_s >= mot.replan_period_s
         # after a recovery the robot first leaves along its escape path: planning again from the
         # same stuck pose (with the same map) would only start the same recovery again
-        escaping = self._escaping and self._wp < self._n_wp and (self._x, self._y) == self._escape_from
+        escaping = self._wp < self._n_wp and (self._x, self._y) == self._escape_from
         if due and self._pause_s <= 0.0 and not escaping:
             self._replan()
 
@@ -612,7 +612,7 @@ class ExplorationSim:
         k = self._k
         self._counters["goal_selections"] += 1
         self._since_replan_s = 0.0
-        self._escaping = False
+        self._escape_from = None
         # a goal reached while its frontier is still there cannot be observed: blacklist it
         if self._goal_reached and self._goal_rc is not None and self._front[self._goal_rc]:
             self._blacklist_goal()
@@ -658,7 +658,6 @@ class ExplorationSim:
                 return
             self._counters["recoveries"] += 1
             self._start_recovery()
-            self._escaping = True
             self._escape_from = (self._x, self._y)
         cand = [fset.get(int(i)) for i in reachable]
         obs = Observation(grid=self.grid, pose=self.pose, time_s=self._time_s, distance_m=self._distance_m,
