@@ -223,7 +223,9 @@ def test_baseline_known_box_gives_the_same_norms() -> None:
         full.record(30.0 * i, m)
         boxed.record(30.0 * i, m, known_box=box)
     # t=60: m2 vs m0, three cells unknown -> known; t=90: m3 vs m1, one free -> occupied, one new
-    assert full.norms == pytest.approx([(60.0, 0.5 * (0.25 * 3) ** 0.5), (90.0, 0.5 * (0.25 + 1.0) ** 0.5)])
+    # flat lists: pytest >= 8.4 refuses nested structures in approx()
+    assert [t for t, _ in full.norms] == [60.0, 90.0]
+    assert [n for _, n in full.norms] == pytest.approx([0.5 * (0.25 * 3) ** 0.5, 0.5 * (0.25 + 1.0) ** 0.5])
     assert boxed.norms == full.norms
     with pytest.raises(SimulationError, match="known_box"):
         boxed.record(120.0, m3, known_box=(0, 5, 0, 6))
