@@ -74,8 +74,8 @@ def main(root: Path) -> None:
              "building": b, "split": assign[b]} for s, rel, b in maps]
     out = Path(__file__).resolve().parents[1] / "configs" / "realmaps-split.yaml"
     header = ("# Real-building split (by building, never by map): written by "
-              "scripts/make_realmaps_split.py, seed %d.\n# Paths are relative to the realmaps "
-              "folder (../shared/realmaps from the project root).\n" % SEED)
+              f"scripts/make_realmaps_split.py, seed {SEED}.\n# Paths are relative to the realmaps "
+              "folder (../shared/realmaps from the project root).\n")
     counts = {s: sum(r["split"] == s for r in rows) for s in SPLITS}
     body = yaml.safe_dump({"seed": SEED, "counts": counts, "maps": rows}, sort_keys=False)
     out.write_text(header + body, encoding="utf-8")

@@ -36,8 +36,16 @@ def register(sub: Any) -> None:
     i = envs.add_parser("import", help="import floor-plan images or ROS maps as environments",
                         description="Turn floor plans into environments: the ground truth is the free space "
                                     "reachable from the start by a disc robot.")
-    i.add_argument("plans", nargs="+", metavar="PLAN", help="ROS map YAML or image file")
-    i.add_argument("--resolution", type=float, default=None, metavar="M", help="metres per pixel (images)")
+    i.add_argument("plans", nargs="*", metavar="PLAN", help="ROS map YAML, XML vector plan or image file")
+    i.add_argument("--resolution", type=float, default=None, metavar="M",
+                   help="metres per pixel (images; required), cell size of XML plans (default 0.05)")
+    i.add_argument("--realmaps", default=None, metavar="DIR",
+                   help="import the maps of one split of the real-building split file from this folder "
+                        "(e.g. ../shared/realmaps); needs --split")
+    i.add_argument("--split", choices=("train", "val", "test"), default=None,
+                   help="which split of the real-building split file to import (with --realmaps)")
+    i.add_argument("--split-file", default=None, metavar="YAML",
+                   help="real-building split file (default configs/realmaps-split.yaml)")
     i.add_argument("--threshold", type=float, default=None, metavar="T",
                    help="images: darkness in [0,1] above which a pixel is a wall (default 0.5)")
     i.add_argument("--start", type=float, nargs=2, default=None, metavar=("X", "Y"),
@@ -85,12 +93,24 @@ def run_generate(args: argparse.Namespace) -> int:
 def run_import(args: argparse.Namespace) -> int:
     from mapcomplete.envs import save_environment
     from mapcomplete.envs.floorplan import import_floor_plan
+    from mapcomplete.envs.realmaps import select_real_maps
 
+    if (args.realmaps is None) != (args.split is None):
+        raise ConfigError("--realmaps and --split go together")
+    plans: list[tuple[str, dict[str, str] | None]] = [(p, None) for p in args.plans]
+    if args.realmaps is not None:
+        for m in select_real_maps(args.realmaps, args.split, split_file=args.split_file):
+            plans.append((str(m.path(args.realmaps)), {"map": m.map, "source": m.source,
+                                                       "building": m.building, "split": m.split}))
+    if not plans:
+        raise ConfigError("give PLAN files, or --realmaps DIR --split NAME")
     reports = []
-    for plan in args.plans:
+    for plan, real in plans:
         env, rep = import_floor_plan(plan, resolution_m=args.resolution, threshold=args.threshold,
                                      start=tuple(args.start) if args.start else None,
                                      robot_radius_m=args.robot_radius)
+        if real is not None:
+            env.metadata["real_map"] = real
         path = save_environment(env, args.out)
         reports.append({**rep.as_dict(), "yaml": str(path)})
     if args.json:

@@ -1,4 +1,4 @@
-"""Import a real floor plan (an image or a ROS map) as an :class:`Environment`.
+"""Import a real floor plan (an image, a ROS map or an XML vector plan) as an :class:`Environment`.
 
 The ground truth is the free space a disc robot of radius ``robot_radius_m``
 reaches from the start pose (given, or chosen automatically at the point of
@@ -19,13 +19,18 @@ from scipy import ndimage as ndi
 
 from mapcomplete.envs.environment import Environment
 from mapcomplete.envs.reachability import disc_erode, radius_cells, reachable_free_space
+from mapcomplete.envs.xmlplan import XML_SUFFIXES, load_xml_plan
 from mapcomplete.errors import FloorPlanError, GridError, MapCompleteError
 from mapcomplete.grid import CELL_DTYPE, Cell, OccupancyGrid, Pose2D
 from mapcomplete.mapio import IMAGE_SUFFIXES, YAML_SUFFIXES, load_image_map, load_ros_map
 
 __all__ = ["ImportReport", "import_floor_plan", "IMPORTER_VERSION"]
 
-IMPORTER_VERSION = "1"
+IMPORTER_VERSION = "2"
+"""2: XML vector plans (rooms kept in the metadata); ROS maps and images import as in 1."""
+
+#: cell size of an XML plan imported without ``resolution_m``, m
+DEFAULT_XML_RESOLUTION_M = 0.05
 
 
 @dataclass(frozen=True)
@@ -51,10 +56,23 @@ class ImportReport:
         return d
 
 
-def _load(path: Path, resolution_m: float | None, threshold: float | None) -> OccupancyGrid:
+def _load(path: Path, resolution_m: float | None, threshold: float | None
+          ) -> tuple[OccupancyGrid, dict[str, Any]]:
+    """The plan as a grid, plus what the format adds to the metadata (rooms of a vector plan)."""
     if not path.exists():
         raise FloorPlanError(f"{path}: floor plan not found")
     suffix = path.suffix.lower()
+    if suffix in XML_SUFFIXES:
+        plan = load_xml_plan(path, resolution_m=DEFAULT_XML_RESOLUTION_M if resolution_m is None
+                             else resolution_m)
+        return plan.grid, {"format": "xml-plan", "rooms": [r.as_dict() for r in plan.rooms],
+                           "n_rooms": len(plan.rooms), "skipped_spaces": plan.skipped_spaces,
+                           "door_width_m": plan.door_width_m, "plan_metres_per_px": plan.metres_per_px}
+    return _load_raster(path, suffix, resolution_m, threshold), {}
+
+
+def _load_raster(path: Path, suffix: str, resolution_m: float | None, threshold: float | None
+                 ) -> OccupancyGrid:
     try:
         if suffix in YAML_SUFFIXES:
             grid = load_ros_map(path)
@@ -76,8 +94,8 @@ def _load(path: Path, resolution_m: float | None, threshold: float | None) -> Oc
             raise
         raise FloorPlanError(f"cannot read floor plan: {exc}") from None
     raise FloorPlanError(
-        f"{path}: unsupported floor plan type {suffix or '(none)'!r}; expected a ROS map YAML or an image "
-        f"({', '.join(IMAGE_SUFFIXES)})"
+        f"{path}: unsupported floor plan type {suffix or '(none)'!r}; expected a ROS map YAML, an XML "
+        f"vector plan or an image ({', '.join(IMAGE_SUFFIXES)})"
     )
 
 
@@ -92,10 +110,12 @@ def import_floor_plan(
 ) -> tuple[Environment, ImportReport]:
     """Turn a floor plan into an environment; see the module docstring.
 
-    ``path`` is a ROS map YAML (its resolution and thresholds apply) or an image
-    (``resolution_m`` required; ``threshold`` is the darkness in [0, 1] above which
-    a pixel is a wall, default 0.5). ``start`` is ``(x, y[, yaw])`` in metres in the
-    map frame (the image's bottom-left corner is the origin for images).
+    ``path`` is a ROS map YAML (its resolution and thresholds apply), an XML vector plan
+    (:mod:`mapcomplete.envs.xmlplan`; rasterised at ``resolution_m``, default 0.05 m; its rooms'
+    polygons go into ``metadata["rooms"]``) or an image (``resolution_m`` required;
+    ``threshold`` is the darkness in [0, 1] above which a pixel is a wall, default 0.5).
+    ``start`` is ``(x, y[, yaw])`` in metres in the map frame (the image's bottom-left
+    corner is the origin for images).
 
     Raises :class:`FloorPlanError` naming the file when the plan has no free
     space, when the start is not free or too close to a wall, or when the free
@@ -114,7 +134,7 @@ def import_floor_plan(
         isinstance(robot_radius_m, (int, float)) and math.isfinite(robot_radius_m) and robot_radius_m > 0
     ):
         raise FloorPlanError(f"{p}: robot radius must be a finite number > 0 m, got {robot_radius_m!r}")
-    grid = _load(p, resolution_m, threshold)
+    grid, format_meta = _load(p, resolution_m, threshold)
     res = grid.resolution_m
     free = grid.mask(Cell.FREE)
     if not free.any():
@@ -196,6 +216,8 @@ def import_floor_plan(
         "unreachable_pockets": report.unreachable_pockets,
         "unreachable_area_m2": report.unreachable_area_m2,
         "parameters": {"threshold": threshold, "start_chosen": chosen},
+        "format": "ros-map" if p.suffix.lower() in YAML_SUFFIXES else "image",
     }
+    meta.update(format_meta)
     env = Environment(name=name or p.stem, grid=out_grid, start=pose, metadata=meta)
     return env, report
