@@ -54,6 +54,17 @@ def register(sub: Any) -> None:
     b.add_argument("--json", action="store_true", help="print the build report as one JSON object")
     b.set_defaults(func=run_build)
 
+    m = dsub.add_parser("merge", help="merge data sets into one (environments renamed TAG.ENV)",
+                        description="Merge data sets built by 'dataset build' (e.g. generated and real "
+                                    "buildings, several robot set-ups) into one training set. Each keeps "
+                                    "its own split; run files are hard-linked.")
+    m.add_argument("sources", nargs="+", metavar="DATA", help="data set directories")
+    m.add_argument("--out", required=True, metavar="DATA", help="merged data set directory (new)")
+    m.add_argument("--tags", nargs="+", default=None, metavar="TAG",
+                   help="one name per source, prefixed to its environments (default: the folder names)")
+    m.add_argument("--json", action="store_true", help="print the merged metadata's counts as JSON")
+    m.set_defaults(func=run_merge)
+
     i = dsub.add_parser("info", help="print a data set's card (counts, A_t histogram, runs per environment)",
                         description="Print counts per class and split, the A_t histogram, runs per "
                                     "environment and discarded runs of a data set.")
@@ -124,6 +135,18 @@ def run_build(args: argparse.Namespace) -> int:
     print(f"  discarded runs {report.n_discarded} (rejected {report.n_rejected}); "
           f"{report.wall_time_s:.1f} s, {report.runs_per_s:.2f} runs/s on {report.workers} worker(s) "
           f"[{report.executor}]")
+    return 0
+
+
+def run_merge(args: argparse.Namespace) -> int:
+    from mapcomplete.dataset.merge import merge_datasets
+
+    meta = merge_datasets(args.sources, args.out, tags=args.tags)
+    summary = {"out": args.out, "n_maps": meta["n_maps"], "sources": [m["tag"] for m in meta["sources"]]}
+    if args.json:
+        print_json(summary)
+    elif not args.quiet:
+        print(f"{args.out}: {meta['n_maps']} maps from {', '.join(summary['sources'])}")
     return 0
 
 
