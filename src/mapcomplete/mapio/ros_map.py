@@ -23,6 +23,8 @@ from __future__ import annotations
 import io
 import math
 import os
+import re
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -34,6 +36,7 @@ from PIL import Image, UnidentifiedImageError
 from mapcomplete._io import atomic_write_bytes, atomic_write_text
 from mapcomplete.errors import GridError, MapFileError
 from mapcomplete.grid import CELL_DTYPE, Cell, OccupancyGrid, Pose2D
+from mapcomplete.mapio._limits import MAX_CELLS, MAX_NAME_CHARS, MAX_YAML_BYTES, short_repr
 
 __all__ = [
     "MODES",
@@ -50,16 +53,31 @@ SAVER_OCCUPIED = 0
 SAVER_UNKNOWN = 205
 DEFAULT_OCCUPIED_THRESH = 0.65
 DEFAULT_FREE_THRESH = 0.196
-_MAX_PIXELS = 400_000_000  # refuse absurd images instead of running out of memory
+# A number as ROS reads one (yaml-cpp ``as<double>``): PyYAML's YAML 1.1 rules read ``5e-2``
+# or ``1e+3`` (no dot) as strings, so such strings are numbers too.
+_NUMBER_TEXT = re.compile(r"[-+]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][-+]?[0-9]+)?")
 
 
 def read_image_pixels(path: Path) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
-    """Grey values [0, 255] (top row first) and alpha [0, 255] (or ``None``) of an image file."""
+    """Grey values [0, 255] (top row first) and alpha [0, 255] (or ``None``) of an image file.
+
+    The size in the image's header is checked against :data:`MAX_CELLS` before any
+    pixel is decoded (``Image.open`` reads only the header); Pillow's own
+    decompression-bomb check (an error above twice ``Image.MAX_IMAGE_PIXELS``)
+    becomes a :class:`MapFileError` and its warning is not shown.
+    """
     try:
-        with Image.open(path) as img:
+        with warnings.catch_warnings():
+            # our own limit below applies; Pillow's warning would precede the error: line
+            warnings.simplefilter("ignore", Image.DecompressionBombWarning)
+            img_cm = Image.open(path)
+        with img_cm as img:
+            if img.width * img.height > MAX_CELLS:
+                raise MapFileError(
+                    f"{path}: image of {img.width}x{img.height} pixels is too large "
+                    f"(the limit is {MAX_CELLS} pixels)"
+                )
             img.load()
-            if img.width * img.height > _MAX_PIXELS:
-                raise MapFileError(f"{path}: image of {img.width}x{img.height} pixels is too large")
             mode = img.mode
             if mode in ("I;16", "I;16B", "I;16L", "I"):
                 arr = np.asarray(img, dtype=np.float64)
@@ -81,6 +99,8 @@ def read_image_pixels(path: Path) -> tuple[NDArray[np.float64], NDArray[np.float
         raise
     except FileNotFoundError:
         raise MapFileError(f"{path}: file not found") from None
+    except Image.DecompressionBombError as exc:
+        raise MapFileError(f"{path}: image is too large: {exc}") from None
     except (UnidentifiedImageError, OSError, ValueError, SyntaxError) as exc:
         raise MapFileError(f"{path}: cannot read image: {exc}") from None
     grey = colour.mean(axis=-1)
@@ -100,7 +120,7 @@ def cells_from_pixels(
 ) -> NDArray[np.uint8]:
     """Cell states (top row first, as in the image) of grey pixel values by map_server's rules."""
     if mode not in MODES:
-        raise GridError(f"mode: expected one of {', '.join(MODES)}, got {mode!r}")
+        raise GridError(f"mode: expected one of {', '.join(MODES)}, got {short_repr(mode)}")
     if not (0.0 <= free_thresh <= occupied_thresh <= 1.0):
         raise GridError(
             f"thresholds: need 0 <= free_thresh <= occupied_thresh <= 1, got {free_thresh}, {occupied_thresh}"
@@ -122,20 +142,60 @@ def cells_from_pixels(
     return out
 
 
+class _NoAliasLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that refuses aliases (``*name``).
+
+    An alias repeats a node without copying it, so a few hundred bytes of nested
+    aliases ("billion laughs") stand for a value whose text is gigabytes long;
+    map_server files never use them.
+    """
+
+    def compose_node(self, parent: yaml.Node | None, index: Any) -> yaml.Node | None:
+        if self.check_event(yaml.AliasEvent):
+            event = self.peek_event()  # type: ignore[no-untyped-call]
+            raise yaml.composer.ComposerError(
+                None, None, "YAML aliases (*name) are not allowed in a map file", event.start_mark
+            )
+        return super().compose_node(parent, index)
+
+
 def _load_yaml(path: Path) -> dict[str, Any]:
     try:
-        text = path.read_text(encoding="utf-8")
+        with path.open("rb") as fh:
+            raw = fh.read(MAX_YAML_BYTES + 1)
     except FileNotFoundError:
         raise MapFileError(f"{path}: file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
+    except OSError as exc:
+        raise MapFileError(f"{path}: cannot read YAML: {exc}") from None
+    if len(raw) > MAX_YAML_BYTES:
+        raise MapFileError(f"{path}: YAML file is too large for a map file (over {MAX_YAML_BYTES} bytes)")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
         raise MapFileError(f"{path}: cannot read YAML: {exc}") from None
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=_NoAliasLoader)  # a SafeLoader subclass
     except yaml.YAMLError as exc:
         raise MapFileError(f"{path}: invalid YAML: {exc}") from None
+    except (ValueError, RecursionError) as exc:  # e.g. an integer of more than 4300 digits
+        raise MapFileError(f"{path}: invalid YAML: {str(exc)[:200]}") from None
     if not isinstance(data, dict):
         raise MapFileError(f"{path}: expected a YAML mapping, got {type(data).__name__}")
     return data
+
+
+def _as_number(value: Any) -> float | None:
+    """``value`` as a float if it is a number or a string that spells one (``5e-2``), else ``None``."""
+    if isinstance(value, bool):
+        return None
+    if isinstance(value, (int, float)):
+        try:
+            return float(value)
+        except OverflowError:  # an int beyond the float range
+            return math.inf
+    if isinstance(value, str) and len(value) <= 100 and _NUMBER_TEXT.fullmatch(value.strip()):
+        return float(value.strip())
+    return None
 
 
 def _number(path: Path, data: dict[str, Any], key: str, default: float | None = None) -> float:
@@ -144,11 +204,12 @@ def _number(path: Path, data: dict[str, Any], key: str, default: float | None = 
             raise MapFileError(f"{path}: missing required key {key!r}")
         return default
     value = data[key]
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise MapFileError(f"{path}: key {key!r} must be a number, got {value!r}")
-    if not math.isfinite(float(value)):
-        raise MapFileError(f"{path}: key {key!r} must be finite, got {value!r}")
-    return float(value)
+    number = _as_number(value)
+    if number is None:
+        raise MapFileError(f"{path}: key {key!r} must be a number, got {short_repr(value)}")
+    if not math.isfinite(number):
+        raise MapFileError(f"{path}: key {key!r} must be finite, got {short_repr(value)}")
+    return number
 
 
 def load_ros_map(yaml_path: str | os.PathLike[str]) -> OccupancyGrid:
@@ -159,25 +220,28 @@ def load_ros_map(yaml_path: str | os.PathLike[str]) -> OccupancyGrid:
     if image is None:
         raise MapFileError(f"{path}: missing required key 'image'")
     if not isinstance(image, str) or not image.strip():
-        raise MapFileError(f"{path}: key 'image' must be a file name, got {image!r}")
+        raise MapFileError(f"{path}: key 'image' must be a file name, got {short_repr(image)}")
+    if len(image) > MAX_NAME_CHARS:
+        raise MapFileError(
+            f"{path}: key 'image' is too long for a file name ({len(image)} characters): {short_repr(image)}"
+        )
     resolution = _number(path, data, "resolution")
     if resolution <= 0:
         raise MapFileError(f"{path}: key 'resolution' must be > 0, got {resolution!r}")
-    origin = data.get("origin")
-    if origin is None:
+    origin_raw = data.get("origin")
+    if origin_raw is None:
         raise MapFileError(f"{path}: missing required key 'origin'")
+    origin = [_as_number(v) for v in origin_raw] if isinstance(origin_raw, (list, tuple)) else []
     if (
-        not isinstance(origin, (list, tuple))
-        or len(origin) not in (2, 3)
-        or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in origin)
-        or not all(math.isfinite(float(v)) for v in origin)
+        len(origin) not in (2, 3)
+        or any(v is None or not math.isfinite(v) for v in origin)
     ):
-        raise MapFileError(f"{path}: key 'origin' must be [x, y, yaw] numbers, got {origin!r}")
+        raise MapFileError(f"{path}: key 'origin' must be [x, y, yaw] numbers, got {short_repr(origin_raw)}")
     negate_raw = data.get("negate", 0)
     if isinstance(negate_raw, bool) or negate_raw in (0, 1):
         negate = bool(negate_raw)
     else:
-        raise MapFileError(f"{path}: key 'negate' must be 0 or 1, got {negate_raw!r}")
+        raise MapFileError(f"{path}: key 'negate' must be 0 or 1, got {short_repr(negate_raw)}")
     occ = _number(path, data, "occupied_thresh", DEFAULT_OCCUPIED_THRESH)
     free = _number(path, data, "free_thresh", DEFAULT_FREE_THRESH)
     if not (0.0 <= free <= occ <= 1.0):
@@ -186,15 +250,15 @@ def load_ros_map(yaml_path: str | os.PathLike[str]) -> OccupancyGrid:
         )
     mode = data.get("mode", "trinary")
     if not isinstance(mode, str) or mode.lower() not in MODES:
-        raise MapFileError(f"{path}: unknown mode {mode!r}; expected one of {', '.join(MODES)}")
+        raise MapFileError(f"{path}: unknown mode {short_repr(mode)}; expected one of {', '.join(MODES)}")
     image_path = Path(image) if Path(image).is_absolute() else path.parent / image
     try:
         grey, alpha = read_image_pixels(image_path)
     except MapFileError as exc:
-        raise MapFileError(f"{path}: image {image!r}: {exc}") from None
+        raise MapFileError(f"{path}: image {short_repr(image)}: {exc}") from None
     cells = cells_from_pixels(grey, alpha, mode=mode.lower(), negate=negate, occupied_thresh=occ, free_thresh=free)
-    pose = Pose2D(float(origin[0]), float(origin[1]), float(origin[2]) if len(origin) == 3 else 0.0)
-    return OccupancyGrid(np.flipud(cells), resolution, pose)
+    x, y, *rest = (float(v) for v in origin if v is not None)
+    return OccupancyGrid(np.flipud(cells), resolution, Pose2D(x, y, rest[0] if rest else 0.0))
 
 
 def _pgm_bytes(grid: OccupancyGrid) -> bytes:
@@ -220,7 +284,7 @@ def save_ros_map(
         raise MapFileError(f"{path}: a ROS map file name must end in .yaml")
     fmt = image_format.lower()
     if fmt not in ("pgm", "png"):
-        raise MapFileError(f"{path}: image_format must be 'pgm' or 'png', got {image_format!r}")
+        raise MapFileError(f"{path}: image_format must be 'pgm' or 'png', got {short_repr(image_format)}")
     image_path = path.with_suffix("." + fmt)
     if fmt == "pgm":
         payload = _pgm_bytes(grid)
@@ -264,11 +328,11 @@ def load_image_map(
     if isinstance(resolution_m, bool) or not isinstance(resolution_m, (int, float)) or not (
         math.isfinite(float(resolution_m)) and float(resolution_m) > 0
     ):
-        raise MapFileError(f"{path}: resolution must be a finite number > 0, got {resolution_m!r}")
+        raise MapFileError(f"{path}: resolution must be a finite number > 0, got {short_repr(resolution_m)}")
     grey, alpha = read_image_pixels(path)
     if threshold is not None:
         if not (0.0 <= float(threshold) <= 1.0):
-            raise MapFileError(f"{path}: threshold must lie in [0, 1], got {threshold!r}")
+            raise MapFileError(f"{path}: threshold must lie in [0, 1], got {short_repr(threshold)}")
         p = grey / 255.0 if negate else (255.0 - grey) / 255.0
         cells = np.where(p > float(threshold), int(Cell.OCCUPIED), int(Cell.FREE)).astype(CELL_DTYPE)
         if alpha is not None:
