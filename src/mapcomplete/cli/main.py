@@ -14,9 +14,11 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import os
 import pkgutil
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Iterable, Sequence
+from typing import Any, TextIO, cast
 
 from mapcomplete._version import __version__
 from mapcomplete.errors import MapCompleteError
@@ -34,6 +36,75 @@ class _Parser(argparse.ArgumentParser):
         self.print_usage(sys.stderr)
         sys.stderr.write(f"error: {message}\n")
         raise SystemExit(EXIT_USAGE)
+
+
+class _StdoutError(MapCompleteError):
+    """Standard output cannot be written (a full disk, a device error)."""
+
+
+def _point_at_devnull(stream: TextIO) -> None:
+    """Send what is still buffered for ``stream`` to os.devnull: the interpreter flushes it at exit,
+    and a second failure there would print 'Exception ignored ...' (Python's docs, "Note on SIGPIPE")."""
+    try:
+        fd = stream.fileno()
+    except (OSError, ValueError, AttributeError):  # io.UnsupportedOperation: not a real file
+        return
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, fd)
+    finally:
+        os.close(devnull)
+
+
+class _GuardedStdout:
+    """``sys.stdout`` while a command runs, so that a failed write says it was standard output.
+
+    A closed pipe (the reader, ``head`` say, has all it wants) stays a BrokenPipeError, a
+    quiet end; any other OSError (ENOSPC: ``> /dev/full``, EIO) becomes one ``error:`` line.
+    """
+
+    def __init__(self, stream: TextIO) -> None:
+        self.stream = stream
+
+    def _failed(self, exc: OSError) -> BaseException:
+        _point_at_devnull(self.stream)
+        if isinstance(exc, BrokenPipeError):
+            return exc
+        return _StdoutError(f"cannot write to standard output: {exc.strerror or exc}")
+
+    def write(self, text: str) -> int:
+        try:
+            return self.stream.write(text)
+        except OSError as exc:
+            raise self._failed(exc) from None
+
+    def writelines(self, lines: Iterable[str]) -> None:
+        for line in lines:
+            self.write(line)
+
+    def flush(self) -> None:
+        try:
+            self.stream.flush()
+        except OSError as exc:
+            raise self._failed(exc) from None
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.stream, name)
+
+
+def _run(func: Callable[[argparse.Namespace], Any], args: argparse.Namespace) -> int:
+    """``func(args)`` with standard output guarded, and flushed before the exit code counts."""
+    original = sys.stdout
+    guarded = _GuardedStdout(original)
+    stand_in = cast(TextIO, guarded)
+    sys.stdout = stand_in
+    try:
+        code = int(func(args) or 0)
+        guarded.flush()
+        return code
+    finally:
+        if sys.stdout is stand_in:
+            sys.stdout = original
 
 
 def _command_modules() -> list[object]:
@@ -73,7 +144,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help(sys.stderr)
         return EXIT_USAGE
     try:
-        return int(args.func(args) or 0)
+        return _run(args.func, args)
     except MapCompleteError as exc:
         # one line, whatever the underlying library put in the message
         sys.stderr.write("error: " + " ".join(str(exc).split()) + "\n")
