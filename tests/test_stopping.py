@@ -367,3 +367,26 @@ def test_conservative_area_rule_needs_the_area_estimate() -> None:
     assert first_stop(create_criterion("cnn-conservative", k=2), inputs) == 1
     with pytest.raises(EvaluationError, match="area estimate"):
         first_stop(create_criterion("cnn-conservative", area_threshold=0.9), inputs)
+
+
+def test_model_criteria_never_stop_on_a_map_the_model_cannot_judge() -> None:
+    g = grid_with_known(50)
+
+    def obs(t: float, p: float, judgeable: bool = True) -> CriterionInput:
+        return CriterionInput(time_s=t, grid=g, p_explored=p, area_estimate=1.0, judgeable=judgeable)
+
+    assert CriterionInput(time_s=0.0, grid=g).judgeable is True
+    assert first_stop(create_criterion("cnn"), [obs(0, 1.0, False), obs(1, 1.0, False), obs(2, 0.9)]) == 2
+    # A map that cannot be judged breaks a streak of explored maps.
+    cons = create_criterion("cnn-conservative", k=2)
+    assert first_stop(cons, [obs(0, 0.9), obs(1, 0.9, False), obs(2, 0.9), obs(3, 0.9)]) == 3
+    held = create_criterion("cnn-conservative", hold_s=1.5)
+    assert first_stop(held, [obs(0, 0.9), obs(1, 0.9, False), obs(2, 0.9), obs(3, 0.9), obs(4, 0.9)]) == 4
+    either = create_criterion("cnn-conservative", area_threshold=0.5, combine="or")
+    assert first_stop(either, [obs(0, 0.0, False), obs(1, 0.0)]) == 1
+    # A stop already made stays made; criteria that do not use the model judge the map themselves.
+    cnn = create_criterion("cnn")
+    assert cnn.observe(obs(0, 0.9)) and cnn.observe(obs(1, 0.9, False))
+    assert first_stop(create_criterion("time-budget", budget_s=1.0), [obs(0, 1.0, False), obs(1, 1.0, False)]) == 1
+    with pytest.raises(EvaluationError, match="judgeable"):
+        CriterionInput(time_s=0.0, grid=g, judgeable=1)  # type: ignore[arg-type]

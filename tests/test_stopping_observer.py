@@ -86,3 +86,15 @@ def test_model_criterion_asks_the_predictor(env: Environment) -> None:
     assert obs.decisions[-1].stop == (obs.decisions[-1].p_explored == 1.0)
     with pytest.raises(EvaluationError, match="needs a predictor"):
         CriterionObserver(create_criterion("cnn"))
+
+
+def test_single_predictor_gives_a_map_the_model_cannot_judge_as_not_explored() -> None:
+    from types import SimpleNamespace
+
+    class Unsure:
+        def predict(self, grid: OccupancyGrid):  # type: ignore[no-untyped-def]
+            return SimpleNamespace(p_explored=1.0, area_fraction=0.9, judgeable=False)
+
+    grid = OccupancyGrid(np.ones((2, 2), np.uint8), 0.05)
+    assert estimator_single_predictor(Unsure())(grid) == (0.0, 0.0)
+    assert estimator_single_predictor(_FakeEstimator())(grid) == (1.0, 1.0)

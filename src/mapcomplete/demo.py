@@ -121,7 +121,8 @@ def run_demo(
         grids.append(snap.grid)
         if not stop_index and not crit.stopped:
             obs = CriterionInput(time_s=snap.time_s, grid=snap.grid, n_frontiers=snap.n_frontiers,
-                                 p_explored=pred.p_explored, area_estimate=pred.area_fraction)
+                                 p_explored=pred.p_explored, area_estimate=pred.area_fraction,
+                                 judgeable=pred.judgeable)
             if crit.observe(obs):
                 stop_index.append(len(times) - 1)
 

@@ -8,15 +8,31 @@ Backends: ``"onnx"`` (onnxruntime on the CPU, the fast path), ``"torch"`` (PyTor
 ``model.pt``), ``"auto"`` (ONNX when a ``model.onnx`` is there, else PyTorch). The estimator is
 thread-safe: the onnxruntime session serves concurrent calls, the PyTorch path runs under a
 lock. ``latency_ms`` covers preprocessing and the network.
+
+A map whose known area (free + occupied) is below ``min_known_m2`` (default
+:data:`DEFAULT_MIN_KNOWN_M2` = 5 m²) is too small to judge: the model would see one scan's
+worth of cells blown up to the whole image, and a 1 × 1 free map comes out "explored" with
+p = 1.0. Its prediction is flagged ``judgeable=False`` and ``explored=False`` (the network
+still runs; ``p_explored`` and ``area_fraction`` are its raw answers, not to be acted on), so
+no stopping criterion stops on it.
+When a ``calibration.json`` lies beside the model (``mapcomplete calibrate``,
+:mod:`mapcomplete.model.calibration`), :meth:`CompletenessEstimator.load` reads it and every
+prediction also carries ``p_calibrated`` (the calibrated probability of *explored*;
+``p_explored`` and ``explored`` stay the network's own, so θ keeps its meaning) and, with an
+area head, how much is left: ``estimated_total_free_m2`` = known free area / Â,
+``remaining_free_m2`` and its interval from the validation error of Â
+(:mod:`mapcomplete.model.remaining`). Without a calibration file ``p_calibrated`` is ``None``
+and the remaining area has no interval.
 """
 
 from __future__ import annotations
 
+import math
 import os
 import threading
 import time
 from collections.abc import Iterable, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -26,13 +42,28 @@ from numpy.typing import NDArray
 from mapcomplete._validation import check_fraction, check_int_at_least
 from mapcomplete.errors import GridError, ModelError
 from mapcomplete.grid import Cell, OccupancyGrid, as_cells
-from mapcomplete.grid.image import map_to_model_image
+from mapcomplete.grid.image import RESIZE_RULES, map_to_model_image
+from mapcomplete.model.calibration import Calibration, calibration_path_for, load_calibration
+from mapcomplete.model.remaining import estimate_remaining, known_free_m2
 
-__all__ = ["DEFAULT_MODEL_DIR", "BACKENDS", "Prediction", "CompletenessEstimator", "default_model_dir"]
+__all__ = [
+    "DEFAULT_MODEL_DIR",
+    "DEFAULT_MIN_KNOWN_M2",
+    "BACKENDS",
+    "Prediction",
+    "CompletenessEstimator",
+    "default_model_dir",
+]
 
 #: Where the trained default model is shipped inside the package.
 DEFAULT_MODEL_DIR = Path(__file__).resolve().parent.parent / "data" / "model"
 BACKENDS = ("auto", "onnx", "torch")
+#: Smallest known area (free + occupied, m²) of a map the model is asked to judge. Below a
+#: robot's first scan: one 360° scan of a short-range lidar (3.5 m, TurtleBot3's LDS) in a
+#: 0.8 m corridor already sees ~5.6 m², and the simulator's first scans in small generated
+#: buildings see 14-34 m² (so no training or evaluation map is below it); 5 m² is a room of
+#: 2.2 m x 2.2 m. A SLAM map smaller than that is a start-up map, not one to stop on.
+DEFAULT_MIN_KNOWN_M2 = 5.0
 
 _HOW_TO_TRAIN = (
     "build a data set and train one: 'mapcomplete train --config configs/default.yaml --data DATA "
@@ -50,9 +81,18 @@ def default_model_dir() -> Path:
 class Prediction:
     """The estimate for one map.
 
-    ``p_explored``: probability of the explored class; ``explored``: ``p_explored >= threshold``;
-    ``area_fraction``: estimated explored-area fraction A_t in [0, 1] (``None`` when the model has
-    no regressor); ``latency_ms``: preprocessing + network time for this map.
+    ``p_explored``: probability of the explored class; ``explored``: ``judgeable and
+    p_explored >= threshold``; ``area_fraction``: estimated explored-area fraction A_t in [0, 1]
+    (``None`` when the model has no regressor); ``latency_ms``: preprocessing + network time for
+    this map. ``known_m2``: the map's free + occupied area (m²; ``None`` for a bare cell array,
+    which has no cell size); ``judgeable``: ``known_m2 >= min_known_m2`` (``True`` when
+    ``known_m2`` is ``None``) -- when ``False`` the map is too small for the model to judge and
+    ``explored`` is ``False`` whatever ``p_explored`` says.
+    ``p_calibrated``: ``p_explored`` through the model's calibration (``None`` without a
+    ``calibration.json``); ``known_free_m2``: the map's free area (m²); ``estimated_total_free_m2``
+    (known free / Â), ``remaining_free_m2`` and its interval ``remaining_free_m2_low`` /
+    ``remaining_free_m2_high`` (from the calibration's Â error quantiles; ``None`` when unknown or
+    unbounded) -- see :mod:`mapcomplete.model.remaining`.
     """
 
     p_explored: float
@@ -60,6 +100,15 @@ class Prediction:
     area_fraction: float | None
     threshold: float
     latency_ms: float
+    p_calibrated: float | None = None
+    known_free_m2: float | None = None
+    estimated_total_free_m2: float | None = None
+    remaining_free_m2: float | None = None
+    remaining_free_m2_low: float | None = None
+    remaining_free_m2_high: float | None = None
+    judgeable: bool = True
+    known_m2: float | None = None
+    min_known_m2: float = DEFAULT_MIN_KNOWN_M2
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -81,6 +130,36 @@ def _check_grid(grid: Any, index: int | None = None) -> OccupancyGrid | NDArray[
     return out
 
 
+def _known_m2(grid: OccupancyGrid | NDArray[np.uint8]) -> float | None:
+    """Free + occupied area of ``grid`` in m² (``None`` for a bare cell array: no cell size)."""
+    if not isinstance(grid, OccupancyGrid):
+        return None
+    return float(np.count_nonzero(grid.known_mask)) * grid.cell_area_m2
+
+
+def _check_min_known_m2(value: Any) -> float:
+    if isinstance(value, bool):
+        raise ModelError(f"min_known_m2: expected an area >= 0 m², got {value!r}")
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ModelError(f"min_known_m2: expected an area >= 0 m², got {value!r}") from None
+    if not math.isfinite(v) or v < 0.0:
+        raise ModelError(f"min_known_m2: expected a finite area >= 0 m², got {value!r}")
+    return v
+
+
+def _find_calibration(root: Path, calibration: Any) -> Calibration | None:
+    """The calibration to use: ``True`` the ``calibration.json`` beside the model if there is one,
+    ``False``/``None`` none, else the path of one (which must exist)."""
+    if calibration is None or calibration is False:
+        return None
+    if calibration is True:
+        path = calibration_path_for(root)
+        return load_calibration(path) if path.is_file() else None
+    return load_calibration(Path(calibration))
+
+
 class CompletenessEstimator:
     """A loaded completeness model; create it with :meth:`load`."""
 
@@ -95,9 +174,12 @@ class CompletenessEstimator:
         checkpoint_path: Path | None,
         num_threads: int,
         has_area: bool,
+        min_known_m2: float = DEFAULT_MIN_KNOWN_M2,
     ) -> None:
         self.backend = backend
+        self.min_known_m2 = min_known_m2
         self.image_size = image_size
+        self.resize = "obstacle"  # set from the model file when it is opened
         self.threshold = threshold
         self.source = source
         self.onnx_path = onnx_path
@@ -108,6 +190,7 @@ class CompletenessEstimator:
         self._session: Any = None
         self._module: Any = None
         self._networks: Any = None
+        self.calibration: Calibration | None = None
 
     # ------------------------------------------------------------------ loading
     @classmethod
@@ -119,6 +202,8 @@ class CompletenessEstimator:
         threshold: float = 0.5,
         num_threads: int = 1,
         warmup: bool = True,
+        calibration: bool | str | os.PathLike[str] = True,
+        min_known_m2: float = DEFAULT_MIN_KNOWN_M2,
     ) -> CompletenessEstimator:
         """Load a model file (``.onnx`` / ``.pt``) or directory; ``None``: the shipped default model.
 
@@ -126,11 +211,17 @@ class CompletenessEstimator:
         conservative). ``num_threads``: CPU threads of the network (for the PyTorch backend this
         sets ``torch.set_num_threads``, which is process-wide). ``warmup``: run one prediction on a
         tiny map at load time so the first real map does not pay for JIT compilation (~0.5 s).
+        ``min_known_m2``: smallest known area (m², >= 0) of a map the model judges; smaller maps
+        are predicted ``judgeable=False``, ``explored=False`` (module docstring; 0 judges every map).
+        ``calibration``: ``True`` (default) reads the ``calibration.json`` beside the model when
+        there is one, ``False`` ignores it, a path names another; a corrupt file is a ModelError
+        naming it.
         """
         if backend not in BACKENDS:
             raise ModelError(f"backend: expected one of {', '.join(BACKENDS)}, got {backend!r}")
         thr = check_fraction("threshold", threshold, exc=ModelError)
         threads = check_int_at_least("num_threads", num_threads, 1, exc=ModelError)
+        min_known = _check_min_known_m2(min_known_m2)
         if path is None:
             root = DEFAULT_MODEL_DIR
             if not (root / "model.onnx").is_file() and not (root / "model.pt").is_file():
@@ -148,7 +239,7 @@ class CompletenessEstimator:
         if backend == "torch" and ckpt is None:
             raise ModelError(f"{root}: no PyTorch checkpoint (model.pt) for the torch backend; {_HOW_TO_TRAIN}")
         est = cls(backend=backend, image_size=0, threshold=thr, source=root, onnx_path=onnx_path,
-                  checkpoint_path=ckpt, num_threads=threads, has_area=False)
+                  checkpoint_path=ckpt, num_threads=threads, has_area=False, min_known_m2=min_known)
         if backend == "onnx":
             est._open_onnx()
         else:
@@ -156,6 +247,7 @@ class CompletenessEstimator:
 
             torch.set_num_threads(threads)
             est._open_torch()
+        est.calibration = _find_calibration(root, calibration)
         if warmup:
             est._warm_up()
         return est
@@ -206,6 +298,9 @@ class CompletenessEstimator:
             raise ModelError(f"{self.onnx_path}: not a mapcomplete ONNX model (export it with 'mapcomplete export')")
         self._session = sess
         self.image_size = int(meta["image_size"])
+        self.resize = meta.get("resize", "obstacle")  # exports before the resize rule: the plain rule
+        if self.resize not in RESIZE_RULES:
+            raise ModelError(f"{self.onnx_path}: unknown resize rule {self.resize[:40]!r} in the metadata")
         outputs = [o.name for o in sess.get_outputs()]
         self.has_area = "area_fraction" in outputs
         self._outputs = outputs
@@ -220,6 +315,7 @@ class CompletenessEstimator:
         self._networks = nets
         self._module = ExportModule(nets.classifier, nets.regressor).eval()  # type: ignore[arg-type]
         self.image_size = nets.image_size
+        self.resize = nets.resize
         self.has_area = nets.regressor is not None
 
     # --------------------------------------------------------------- properties
@@ -241,14 +337,15 @@ class CompletenessEstimator:
         return str(self.onnx_path if self.backend == "onnx" else self.checkpoint_path)
 
     def describe(self) -> dict[str, Any]:
-        return {"backend": self.backend, "model": self.model_name, "image_size": self.image_size,
-                "threshold": self.threshold, "has_area": self.has_area, "num_threads": self.num_threads}
+        return {"backend": self.backend, "model": self.model_name, "image_size": self.image_size, "resize": self.resize,
+                "threshold": self.threshold, "has_area": self.has_area, "num_threads": self.num_threads,
+                "min_known_m2": self.min_known_m2}
 
     # -------------------------------------------------------------- prediction
     def preprocess(self, grid: OccupancyGrid | NDArray[np.uint8]) -> NDArray[np.float32]:
         """The model image ``[S, S]`` of ``grid`` (the same preprocessing as training)."""
         g = _check_grid(grid)
-        image, _ = map_to_model_image(g, size=self.image_size)
+        image, _ = map_to_model_image(g, size=self.image_size, resize=self.resize)
         return image
 
     def run_images(self, images: NDArray[np.float32]) -> tuple[NDArray[np.float32], NDArray[np.float32] | None]:
@@ -269,10 +366,26 @@ class CompletenessEstimator:
         a = res[1].numpy().astype(np.float32) if self.has_area else None
         return p, a
 
-    def _prediction(self, p: float, a: float | None, latency_ms: float) -> Prediction:
+    def _prediction(self, p: float, a: float | None, latency_ms: float, known_m2: float | None) -> Prediction:
         area = None if a is None else float(min(1.0, max(0.0, a)))
-        return Prediction(p_explored=float(p), explored=bool(p >= self.threshold), area_fraction=area,
-                          threshold=self.threshold, latency_ms=latency_ms)
+        judgeable = known_m2 is None or known_m2 >= self.min_known_m2
+        return Prediction(p_explored=float(p), explored=bool(judgeable and p >= self.threshold),
+                          area_fraction=area, threshold=self.threshold, latency_ms=latency_ms,
+                          judgeable=bool(judgeable), known_m2=known_m2, min_known_m2=self.min_known_m2)
+
+    def _finish(self, grid: OccupancyGrid | NDArray[np.uint8], pred: Prediction) -> Prediction:
+        """Add the calibrated p and how much is left (module docstring) to ``pred``."""
+        cal = self.calibration
+        p_cal = None if cal is None else cal.apply_one(pred.p_explored)
+        if not isinstance(grid, OccupancyGrid):
+            return replace(pred, p_calibrated=p_cal)
+        free = known_free_m2(grid)
+        rem = estimate_remaining(free, pred.area_fraction if getattr(pred, "judgeable", True) else None,
+                                 None if cal is None else cal.area_error)
+        return replace(pred, p_calibrated=p_cal, known_free_m2=free,
+                       estimated_total_free_m2=rem.estimated_total_free_m2,
+                       remaining_free_m2=rem.remaining_free_m2, remaining_free_m2_low=rem.remaining_free_m2_low,
+                       remaining_free_m2_high=rem.remaining_free_m2_high)
 
     def predict(self, grid: OccupancyGrid | NDArray[np.uint8]) -> Prediction:
         """The estimate for one partial map. Raises :class:`ModelError` when no cell is known."""
@@ -280,7 +393,8 @@ class CompletenessEstimator:
         image = self.preprocess(grid)
         p, a = self.run_images(image[None, None])
         ms = (time.perf_counter() - t0) * 1e3
-        return self._prediction(float(p[0]), None if a is None else float(a[0]), ms)
+        pred = self._prediction(float(p[0]), None if a is None else float(a[0]), ms, _known_m2(grid))
+        return self._finish(grid, pred)
 
     def predict_many(
         self, grids: Iterable[OccupancyGrid | NDArray[np.uint8]], *, batch_size: int = 16
@@ -293,9 +407,10 @@ class CompletenessEstimator:
         for start in range(0, len(checked), bs):
             t0 = time.perf_counter()
             chunk = checked[start : start + bs]
-            images = np.stack([map_to_model_image(g, size=self.image_size)[0] for g in chunk])[:, None]
+            images = np.stack([map_to_model_image(g, size=self.image_size, resize=self.resize)[0]
+                               for g in chunk])[:, None]
             p, a = self.run_images(images)
             ms = (time.perf_counter() - t0) * 1e3 / len(chunk)
-            out.extend(self._prediction(float(p[i]), None if a is None else float(a[i]), ms)
-                       for i in range(len(chunk)))
-        return out
+            out.extend(self._prediction(float(p[i]), None if a is None else float(a[i]), ms, _known_m2(g))
+                       for i, g in enumerate(chunk))
+        return [self._finish(g, pr) for g, pr in zip(checked, out)]

@@ -93,7 +93,9 @@ class CompletenessSample:
     ``area_fraction`` the estimate Â of the explored-area fraction (``None`` when the
     model has no area head), ``known_m2``
     the map's free + occupied area (m²), ``latency_ms`` the wall time of the
-    evaluation (ms), ``source`` where the map came from.
+    evaluation (ms), ``source`` where the map came from, ``judgeable`` whether the map is
+    large enough for the model to judge (``Prediction.judgeable``; when ``False``,
+    ``explored`` is ``False`` and no criterion that uses the model stops on it).
     """
 
     stamp_s: float
@@ -104,6 +106,7 @@ class CompletenessSample:
     known_m2: float
     latency_ms: float
     source: str = ""
+    judgeable: bool = True
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -131,6 +134,7 @@ def evaluate_grid(
         known_m2=float(np.count_nonzero(grid.known_mask)) * grid.cell_area_m2,
         latency_ms=float(getattr(pred, "latency_ms", latency_ms) or latency_ms),
         source=source,
+        judgeable=bool(getattr(pred, "judgeable", True)),
     )
 
 
@@ -215,7 +219,7 @@ class StopMonitor:
             )
         area = None if sample.area_fraction is None else max(sample.area_fraction, 0.0)
         obs = CriterionInput(time_s=t_rel, grid=grid, p_explored=min(max(sample.p_explored, 0.0), 1.0),
-                             area_estimate=area)
+                             area_estimate=area, judgeable=sample.judgeable)
         stop = self.criterion.observe(obs)
         if stop and self.stop_sample is None:
             self.stop_sample = sample

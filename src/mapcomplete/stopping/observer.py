@@ -32,7 +32,9 @@ class Decision:
 def estimator_single_predictor(estimator: Any) -> Predictor:
     """Adapt an object with ``predict(grid)`` (``CompletenessEstimator``) to a :data:`Predictor`.
 
-    A map with no known cell is ``(0.0, 0.0)`` without calling the model.
+    A map with no known cell is ``(0.0, 0.0)`` without calling the model, and so is a map the
+    model cannot judge (its prediction has ``judgeable=False``: below ``min_known_m2``), so
+    that no criterion stops on it.
     """
     if not callable(getattr(estimator, "predict", None)):
         raise EvaluationError(f"estimator: expected an object with predict(), got {type(estimator).__name__}")
@@ -41,6 +43,8 @@ def estimator_single_predictor(estimator: Any) -> Predictor:
         if not grid.known_mask.any():
             return 0.0, 0.0
         pr = estimator.predict(grid)
+        if not getattr(pr, "judgeable", True):
+            return 0.0, 0.0
         a = pr.area_fraction
         return float(pr.p_explored), (0.0 if a is None else float(a))
 
