@@ -15,6 +15,7 @@ from mapcomplete.errors import BagError, GridError
 from mapcomplete.grid import Cell, OccupancyGrid, Pose2D
 from mapcomplete.mapio.rosbag import (
     OCCUPANCY_GRID_TYPE,
+    SkippedMap,
     TimedMap,
     bag_topics,
     grid_from_msg,
@@ -235,3 +236,26 @@ def test_rclpy_and_rospy_style_data_fields() -> None:
     np.testing.assert_array_equal(grid_from_msg(msg)[0].cells, [[O, U, F]])
     msg.data = np.array([255, 0, 100], np.uint8)  # a byte buffer: 255 is -1 as int8
     np.testing.assert_array_equal(grid_from_msg(msg)[0].cells, [[U, F, O]])
+
+
+def test_bad_messages_are_skipped_and_reported_when_asked(tmp_path: Path) -> None:
+    path = tmp_path / "bad"
+    maps = _maps()
+    undecodable = b"\x00\x01\x00\x00 not a message"
+    out_of_range = ROS2.serialize_cdr(_msg(ROS2, data=[0, 101], width=2, height=1, sec=3), OCCUPANCY_GRID_TYPE)
+    with Writer2(path, version=8, storage_plugin=StoragePlugin.SQLITE3) as w:
+        conn = w.add_connection("/map", OCCUPANCY_GRID_TYPE, typestore=ROS2)
+        raws = [ROS2.serialize_cdr(msg_from_grid(maps[0].grid, stamp_s=1.0, typestore=ROS2), OCCUPANCY_GRID_TYPE),
+                undecodable, out_of_range,
+                ROS2.serialize_cdr(msg_from_grid(maps[1].grid, stamp_s=4.0, typestore=ROS2), OCCUPANCY_GRID_TYPE)]
+        for i, raw in enumerate(raws):
+            w.write(conn, (1 + i) * 10**9, raw)
+    skipped: list[SkippedMap] = []
+    got = list(read_occupancy_grids(path, on_bad=skipped.append))
+    assert [(m.source, m.stamp_s) for m in got] == [("/map#0", 1.0), ("/map#3", 4.0)]
+    np.testing.assert_array_equal(got[1].grid.cells, maps[1].grid.cells)
+    assert [s.source for s in skipped] == ["/map#1", "/map#2"]
+    assert skipped[0].reason.startswith(f"{path}: /map message 1 (bag time 2.000 s): cannot decode")
+    assert skipped[1].reason.endswith("data: occupancy values must lie in -1..100")
+    with pytest.raises(BagError, match="message 1"):  # without on_bad: the first bad message is an error
+        list(read_occupancy_grids(path))

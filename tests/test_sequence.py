@@ -11,6 +11,7 @@ import pytest
 from mapcomplete.errors import BagError, MapFileError
 from mapcomplete.grid import Cell, OccupancyGrid, Pose2D
 from mapcomplete.mapio import save_npz, save_ros_map
+from mapcomplete.mapio.rosbag import SkippedMap
 from mapcomplete.mapio.sequence import natural_key, read_map_sequence, unix_time_from_name
 
 U, F, O = int(Cell.UNKNOWN), int(Cell.FREE), int(Cell.OCCUPIED)
@@ -99,3 +100,18 @@ def test_name_rules() -> None:
     assert unix_time_from_name("map_1718000000500000000.npz") == pytest.approx(1718000000.5)
     assert unix_time_from_name("map_0042.yaml") is None
     assert unix_time_from_name("map.yaml") is None
+
+
+def test_broken_map_files_are_skipped_and_reported_when_asked(tmp_path: Path) -> None:
+    save_npz(_grid(1), tmp_path / "m1.npz")
+    (tmp_path / "m2.yaml").write_text("just: a mapping\n")
+    (tmp_path / "m3.npz").write_bytes(b"not a zip file")
+    save_ros_map(_grid(3), tmp_path / "m4.yaml")
+    skipped: list[SkippedMap] = []
+    maps = read_map_sequence(tmp_path, period_s=10.0, on_bad=skipped.append)
+    assert [(m.source, m.stamp_s) for m in maps] == [("m1.npz", 0.0), ("m4.yaml", 30.0)]
+    assert [s.source for s in skipped] == ["m2.yaml", "m3.npz"]
+    assert "m2.yaml: missing required key 'image'" in skipped[0].reason
+    assert "m3.npz" in skipped[1].reason
+    with pytest.raises(MapFileError, match="m2.yaml"):
+        read_map_sequence(tmp_path, period_s=10.0)

@@ -27,7 +27,7 @@ import math
 import os
 import shutil
 import tempfile
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
@@ -45,6 +45,8 @@ __all__ = [
     "OCCUPANCY_GRID_TYPE",
     "ROS2_STORAGES",
     "TimedMap",
+    "SkippedMap",
+    "OnBad",
     "grid_from_msg",
     "msg_from_grid",
     "stamp_from_msg",
@@ -85,6 +87,22 @@ class TimedMap:
         object.__setattr__(self, "stamp_s", float(self.stamp_s))
         if not isinstance(self.grid, OccupancyGrid):
             raise GridError(f"TimedMap.grid: expected an OccupancyGrid, got {type(self.grid).__name__}")
+
+
+@dataclass(frozen=True)
+class SkippedMap:
+    """A map of a recording that could not be read: ``source`` as in :attr:`TimedMap.source`
+    (``topic#index`` or a file name), ``reason`` the full error message (naming the file)."""
+
+    source: str
+    reason: str
+
+    def to_dict(self) -> dict[str, str]:
+        return {"source": self.source, "reason": self.reason}
+
+
+#: ``on_bad(skipped)``: told of each map a reader skips instead of raising.
+OnBad = Callable[[SkippedMap], None]
 
 
 # --------------------------------------------------------------------------- conversion
@@ -296,6 +314,7 @@ def read_occupancy_grids(
     clock: Literal["header", "bag"] = "header",
     occupied_pct: int = DEFAULT_OCCUPIED_PCT,
     free_pct: int = DEFAULT_FREE_PCT,
+    on_bad: OnBad | None = None,
 ) -> Iterator[TimedMap]:
     """Every ``nav_msgs/OccupancyGrid`` on ``topic`` of a bag, in recording order.
 
@@ -304,7 +323,10 @@ def read_occupancy_grids(
     time. Raises :class:`BagError` naming the file when it is missing or not a
     bag, when ``topic`` is absent (the message lists the topics there) or
     carries another message type (at the call), or when a message cannot be
-    decoded (while iterating).
+    decoded or is not a valid map (while iterating). With ``on_bad``, such a
+    message is skipped instead and ``on_bad`` is called with a :class:`SkippedMap`
+    (the same message as the error); a bag whose remaining messages cannot be read
+    at all (a damaged chunk) ends there, reported the same way.
     """
     path = Path(bag_path)
     if clock not in ("header", "bag"):
@@ -315,26 +337,51 @@ def read_occupancy_grids(
         raise BagError(f"{path}: no topic {topic!r}; topics in the bag: {_topic_list(topics)}")
     if topics[topic] != OCCUPANCY_GRID_TYPE:
         raise BagError(f"{path}: topic {topic!r} carries {topics[topic]}, not {OCCUPANCY_GRID_TYPE}")
-    return _iter_grids(path, topic=topic, clock=clock, occupied_pct=occupied_pct, free_pct=free_pct)
+    return _iter_grids(path, topic=topic, clock=clock, occupied_pct=occupied_pct, free_pct=free_pct,
+                       on_bad=on_bad)
 
 
-def _iter_grids(path: Path, *, topic: str, clock: str, occupied_pct: int, free_pct: int) -> Iterator[TimedMap]:
+def _iter_grids(
+    path: Path, *, topic: str, clock: str, occupied_pct: int, free_pct: int, on_bad: OnBad | None
+) -> Iterator[TimedMap]:
     bag = _OpenBag(path)
     try:
         reader = bag.reader
         conns = [c for c in reader.connections if c.topic == topic]
-        for index, (conn, bag_time_ns, raw) in enumerate(reader.messages(connections=conns)):
+        messages = iter(reader.messages(connections=conns))
+        index = 0
+        while True:
+            try:
+                item = next(messages, None)
+            except Exception as exc:  # noqa: BLE001 - a damaged chunk or index: the rest is unreadable
+                problem = f"{path}: {topic} messages from {index} on: cannot read the bag: {exc}"
+                if on_bad is None:
+                    raise BagError(problem) from None
+                on_bad(SkippedMap(f"{topic}#{index}", problem))
+                return
+            if item is None:
+                return
+            conn, bag_time_ns, raw = item
+            source = f"{topic}#{index}"
             where = f"{path}: {topic} message {index} (bag time {bag_time_ns * 1e-9:.3f} s)"
+            index += 1
             try:
-                msg = reader.deserialize(raw, conn.msgtype)
-            except Exception as exc:  # noqa: BLE001 - rosbags' decoding errors vary by format
-                raise BagError(f"{where}: cannot decode: {exc}") from None
-            try:
-                grid, header_s = grid_from_msg(msg, occupied_pct=occupied_pct, free_pct=free_pct)
-            except GridError as exc:
-                raise BagError(f"{where}: {exc}") from None
-            stamp_s = header_s if clock == "header" and header_s > 0.0 else bag_time_ns * 1e-9
-            yield TimedMap(stamp_s, grid, f"{topic}#{index}")
+                try:
+                    msg = reader.deserialize(raw, conn.msgtype)
+                except Exception as exc:  # noqa: BLE001 - rosbags' decoding errors vary by format
+                    raise BagError(f"{where}: cannot decode: {exc}") from None
+                try:
+                    grid, header_s = grid_from_msg(msg, occupied_pct=occupied_pct, free_pct=free_pct)
+                    stamp_s = header_s if clock == "header" and header_s > 0.0 else bag_time_ns * 1e-9
+                    timed = TimedMap(stamp_s, grid, source)
+                except GridError as exc:
+                    raise BagError(f"{where}: {exc}") from None
+            except BagError as exc:
+                if on_bad is None:
+                    raise
+                on_bad(SkippedMap(source, str(exc)))
+                continue
+            yield timed
     finally:
         bag.close()
 

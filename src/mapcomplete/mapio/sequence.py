@@ -31,11 +31,11 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from mapcomplete._validation import check_positive_finite
-from mapcomplete.errors import BagError, GridError
+from mapcomplete.errors import BagError, GridError, MapCompleteError
 from mapcomplete.mapio.load import YAML_SUFFIXES
 from mapcomplete.mapio.npz import load_npz
 from mapcomplete.mapio.ros_map import load_ros_map
-from mapcomplete.mapio.rosbag import TimedMap
+from mapcomplete.mapio.rosbag import OnBad, SkippedMap, TimedMap
 
 __all__ = ["MAP_SUFFIXES", "list_map_files", "natural_key", "read_map_sequence", "unix_time_from_name"]
 
@@ -106,12 +106,16 @@ def _ordered(files: Sequence[Path]) -> tuple[list[Path], list[float]]:
     return ordered, [mtimes[p] for p in ordered]
 
 
-def read_map_sequence(directory: str | os.PathLike[str], *, period_s: float | None = None) -> list[TimedMap]:
+def read_map_sequence(
+    directory: str | os.PathLike[str], *, period_s: float | None = None, on_bad: OnBad | None = None
+) -> list[TimedMap]:
     """The maps saved in ``directory`` as :class:`TimedMap` items, in time order (module rule).
 
     Raises :class:`BagError` for a missing or empty directory, a map saved twice
     under one name, or stamps that decrease in name order; a map file that
-    cannot be read raises :class:`mapcomplete.errors.MapFileError` naming it.
+    cannot be read raises :class:`mapcomplete.errors.MapFileError` naming it, or,
+    with ``on_bad``, is left out and reported to ``on_bad`` as a
+    :class:`~mapcomplete.mapio.rosbag.SkippedMap` (the other maps keep their stamps).
     """
     d = Path(directory)
     files = list_map_files(d)
@@ -130,9 +134,14 @@ def read_map_sequence(directory: str | os.PathLike[str], *, period_s: float | No
             )
     out: list[TimedMap] = []
     for p, stamp in zip(ordered, stamps):
-        grid = load_npz(p) if p.suffix.lower() == ".npz" else load_ros_map(p)
         try:
-            out.append(TimedMap(stamp, grid, p.name))
-        except GridError as exc:
-            raise BagError(f"{p}: {exc}") from None
+            grid = load_npz(p) if p.suffix.lower() == ".npz" else load_ros_map(p)
+            try:
+                out.append(TimedMap(stamp, grid, p.name))
+            except GridError as exc:
+                raise BagError(f"{p}: {exc}") from None
+        except MapCompleteError as exc:
+            if on_bad is None:
+                raise
+            on_bad(SkippedMap(p.name, str(exc)))
     return out

@@ -23,6 +23,7 @@ from mapcomplete.ros2.core import (
 from mapcomplete.ros2.node import DEFAULT_PARAMETERS, CompletenessNode, NodeSettings
 from mapcomplete.ros2.replay import (
     CSV_COLUMNS,
+    MapStream,
     ReplayResult,
     open_source,
     replay,
@@ -33,6 +34,7 @@ __all__ = [
     "CompletenessNode",
     "CompletenessSample",
     "DEFAULT_PARAMETERS",
+    "MapStream",
     "NodeSettings",
     "RateGate",
     "ReplayResult",

@@ -2,7 +2,8 @@
 
 :func:`open_source` reads a bag (ROS 1 ``.bag``, ROS 2 bag directory,
 ``.db3``/``.mcap`` file) or a directory of saved maps as :class:`TimedMap`
-items; :func:`replay` evaluates them (all, or one every ``every_s`` seconds of
+items (a :class:`MapStream`: messages or files that cannot be read are skipped
+and listed in its ``skipped``); :func:`replay` evaluates them (all, or one every ``every_s`` seconds of
 recorded time) with the same code as the node and runs a stopping criterion
 over the results; :func:`write_timeseries_csv` writes the table.
 """
@@ -12,14 +13,14 @@ from __future__ import annotations
 import csv
 import io
 import os
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
 from mapcomplete._io import atomic_write_text
 from mapcomplete.errors import BagError, ConfigError
-from mapcomplete.mapio.rosbag import TimedMap, is_bag_path, read_occupancy_grids
+from mapcomplete.mapio.rosbag import SkippedMap, TimedMap, is_bag_path, read_occupancy_grids
 from mapcomplete.mapio.sequence import read_map_sequence
 from mapcomplete.ros2.core import (
     CompletenessSample,
@@ -31,10 +32,29 @@ from mapcomplete.ros2.core import (
 )
 from mapcomplete.stopping import Criterion
 
-__all__ = ["CSV_COLUMNS", "ReplayResult", "open_source", "replay", "write_timeseries_csv"]
+__all__ = ["CSV_COLUMNS", "MAX_BAD_LISTED", "MapStream", "ReplayResult", "open_source", "replay",
+           "write_timeseries_csv"]
 
 #: Columns of ``timeseries.csv``.
-CSV_COLUMNS = ("stamp_s", "t_rel_s", "p_explored", "area_fraction", "explored", "known_m2", "latency_ms", "source")
+CSV_COLUMNS = ("stamp_s", "t_rel_s", "p_explored", "area_fraction", "explored", "known_m2", "latency_ms", "source",
+               "judgeable")
+#: How many skipped maps :meth:`ReplayResult.summary` lists with their reasons (all are counted).
+MAX_BAD_LISTED = 5
+
+
+class MapStream(Iterator[TimedMap]):
+    """The maps of a source, in order; the ones that could not be read are left out and
+    collected in :attr:`skipped` (complete once the stream is exhausted)."""
+
+    def __init__(self, maps: Iterable[TimedMap], skipped: list[SkippedMap]) -> None:
+        self._it = iter(maps)
+        self.skipped = skipped
+
+    def __iter__(self) -> MapStream:
+        return self
+
+    def __next__(self) -> TimedMap:
+        return next(self._it)
 
 
 def open_source(
@@ -43,23 +63,29 @@ def open_source(
     topic: str = "/map",
     period_s: float | None = None,
     clock: Literal["header", "bag"] = "header",
-) -> tuple[str, Iterator[TimedMap]]:
+    skip_bad: bool = True,
+) -> tuple[str, MapStream]:
     """``(kind, maps)`` of a bag or a directory of saved maps; ``kind`` is ``"bag"`` or ``"directory"``.
 
     A directory with ``metadata.yaml`` is a ROS 2 bag, any other directory a map
     sequence (:func:`mapcomplete.mapio.sequence.read_map_sequence`, ``period_s``
     applies); a file must be a ``.bag``, ``.db3`` or ``.mcap``. ``topic`` and
     ``clock`` apply to bags (:func:`mapcomplete.mapio.rosbag.read_occupancy_grids`).
+    ``skip_bad`` (default): a message or map file that cannot be read is left out
+    and listed in ``maps.skipped`` (one corrupt message does not lose the
+    recording); ``False``: it raises.
     """
     path = Path(source)
+    skipped: list[SkippedMap] = []
+    on_bad = skipped.append if skip_bad else None
     if not path.exists():
         raise BagError(f"{path}: file not found")
     if is_bag_path(path):
         if period_s is not None:
             raise ConfigError(f"{path}: period_s (--period-s) applies to directories of saved maps, not to bags")
-        return "bag", read_occupancy_grids(path, topic=topic, clock=clock)
+        return "bag", MapStream(read_occupancy_grids(path, topic=topic, clock=clock, on_bad=on_bad), skipped)
     if path.is_dir():
-        return "directory", iter(read_map_sequence(path, period_s=period_s))
+        return "directory", MapStream(read_map_sequence(path, period_s=period_s, on_bad=on_bad), skipped)
     raise BagError(
         f"{path}: not a bag or a directory of maps; expected a ROS 1 .bag, a ROS 2 bag directory, "
         "a .db3/.mcap file or a directory of map_saver .yaml / .npz maps"
@@ -71,17 +97,23 @@ class ReplayResult:
     """The evaluated maps in time order and when the criterion stopped.
 
     ``stop_index`` indexes ``samples`` (``None``: the criterion never stopped);
-    ``n_maps`` counts every map read, ``samples`` only the evaluated ones;
-    ``n_empty`` the maps skipped because no cell was known yet.
+    ``n_maps`` counts every map of the source (the unreadable ones included),
+    ``samples`` only the evaluated ones; ``n_empty`` the maps skipped because no
+    cell was known yet; ``bad`` the maps skipped because they could not be read.
     """
 
     samples: list[CompletenessSample]
     criterion: str
     n_maps: int
     n_empty: int = 0
+    bad: list[SkippedMap] = field(default_factory=list)
     stop_index: int | None = None
     every_s: float | None = None
     settings: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def n_bad(self) -> int:
+        return len(self.bad)
 
     @property
     def start_s(self) -> float:
@@ -108,6 +140,9 @@ class ReplayResult:
             "n_maps": self.n_maps,
             "n_evaluated": len(self.samples),
             "n_empty": self.n_empty,
+            "n_bad": self.n_bad,
+            "bad": [b.to_dict() for b in self.bad[:MAX_BAD_LISTED]],
+            "n_unjudgeable": sum(1 for s in self.samples if not s.judgeable),
             "every_s": self.every_s,
             "start_stamp_s": self.start_s,
             "end_t_rel_s": self.end_t_rel_s,
@@ -132,6 +167,7 @@ def replay(
     threshold: float | None = None,
     every_s: float | None = None,
     on_sample: Callable[[CompletenessSample], None] | None = None,
+    skipped: Sequence[SkippedMap] | None = None,
 ) -> ReplayResult:
     """Evaluate ``maps`` in order with ``estimator`` and run ``criterion`` over the results.
 
@@ -139,8 +175,10 @@ def replay(
     first map always); ``criterion`` is a name/spec for
     :func:`mapcomplete.ros2.core.make_criterion` (a bare ``cnn`` takes
     ``theta = threshold``) or a criterion. Maps with no known cell (a SLAM map
-    just started) are skipped. Stamps must not decrease. Raises
-    :class:`BagError` when no map can be evaluated.
+    just started) are skipped. Maps the reader could not read are counted and
+    listed in the result: ``skipped``, or by default ``maps.skipped`` of a
+    :class:`MapStream` (:func:`open_source`). Stamps must not decrease. Raises
+    :class:`BagError` when no map can be evaluated (every map empty or unreadable).
     """
     crit = make_criterion(criterion, threshold=threshold)
     monitor = StopMonitor(crit)
@@ -167,10 +205,20 @@ def replay(
         samples.append(sample)
         if on_sample is not None:
             on_sample(sample)
+    bad = list(skipped if skipped is not None else getattr(maps, "skipped", None) or [])
+    n_maps += len(bad)
     if not samples:
-        what = f"all {n_maps} maps are empty (no known cell)" if n_maps else "the topic or directory holds no map"
+        if bad and not n_empty:
+            what = f"all {n_maps} maps cannot be read (first: {bad[0].reason})"
+        elif bad:
+            what = (f"{n_empty} of {n_maps} maps are empty (no known cell) and {len(bad)} cannot be read "
+                    f"(first: {bad[0].reason})")
+        elif n_maps:
+            what = f"all {n_maps} maps are empty (no known cell)"
+        else:
+            what = "the topic or directory holds no map"
         raise BagError(f"no maps to replay: {what}")
-    return ReplayResult(samples=samples, criterion=crit.label, n_maps=n_maps, n_empty=n_empty,
+    return ReplayResult(samples=samples, criterion=crit.label, n_maps=n_maps, n_empty=n_empty, bad=bad,
                         stop_index=monitor.stop_index, every_s=gate.every_s)
 
 
@@ -184,7 +232,7 @@ def write_timeseries_csv(result: ReplayResult, path: str | os.PathLike[str]) -> 
         w.writerow([
             f"{s.stamp_s:.9f}", f"{s.stamp_s - t0:.9f}", f"{s.p_explored:.6f}",
             "" if s.area_fraction is None else f"{s.area_fraction:.6f}",
-            int(s.explored), f"{s.known_m2:.6f}", f"{s.latency_ms:.3f}", s.source,
+            int(s.explored), f"{s.known_m2:.6f}", f"{s.latency_ms:.3f}", s.source, int(s.judgeable),
         ])
     target = Path(path)
     atomic_write_text(target, buf.getvalue())
