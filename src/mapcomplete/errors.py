@@ -21,6 +21,7 @@ __all__ = [
     "ConfigError",
     "RegistryError",
     "EvaluationError",
+    "OutputError",
 ]
 
 
@@ -77,3 +78,7 @@ class RegistryError(MapCompleteError, KeyError):
 
 class EvaluationError(MapCompleteError):
     """An evaluation was asked for on data that cannot support it."""
+
+
+class OutputError(MapCompleteError):
+    """An output file or folder cannot be written (a file in the way, no permission, ...)."""

@@ -1,15 +1,26 @@
-"""Helpers shared by the CLI commands: map arguments, JSON output, progress bars."""
+"""Helpers shared by the CLI commands: map arguments, JSON output, progress bars, output checks."""
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
+import tempfile
+from pathlib import Path
 from typing import Any
 
+from mapcomplete.errors import OutputError
 from mapcomplete.grid import OccupancyGrid
 
-__all__ = ["add_map_options", "load_map_arg", "print_json", "progress_enabled"]
+__all__ = [
+    "add_map_options",
+    "load_map_arg",
+    "print_json",
+    "progress_enabled",
+    "ensure_output_dir",
+    "ensure_output_file",
+]
 
 
 def add_map_options(parser: argparse.ArgumentParser) -> None:
@@ -35,3 +46,60 @@ def print_json(obj: Any) -> None:
 def progress_enabled(args: argparse.Namespace) -> bool:
     """Progress bars go to stderr unless --quiet or stderr is not a terminal."""
     return not getattr(args, "quiet", False) and sys.stderr.isatty()
+
+
+def _folder_problem(out: Path, *, create: bool) -> str | None:
+    """Why no file can be written in the folder ``out`` (``None``: it can)."""
+    existing = out
+    while not existing.exists() and existing.parent != existing:
+        existing = existing.parent
+    if not existing.is_dir():
+        return f"cannot create the folder: {existing} is a file, not a folder"
+    if create:
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            return f"cannot create the folder: {exc.strerror or exc}"
+        existing = out
+    try:
+        with tempfile.NamedTemporaryFile(prefix=".mapcomplete-probe-", dir=existing):
+            pass
+    except OSError as exc:
+        where = "" if existing == out else f" (in {existing})"
+        return f"cannot write here{where}: {exc.strerror or exc}"
+    return None
+
+
+def ensure_output_dir(path: str | os.PathLike[str], *, create: bool = False) -> Path:
+    """Check, before any long work, that the folder ``path`` can take the command's output files.
+
+    Refuses (:class:`OutputError`, naming ``path``) an existing non-folder, a path below a
+    regular file, and a folder where no file can be created: a real probe file is made (and
+    removed at once) with :mod:`tempfile` in ``path``, or, while ``path`` does not exist yet, in
+    its nearest existing parent (the folder is then made by the command's first write, so a
+    command that fails on a bad input leaves nothing behind). ``create=True`` makes the folder now.
+    """
+    out = Path(path)
+    if out.exists() and not out.is_dir():
+        raise OutputError(f"{out}: exists and is not a folder; give a folder for the output files")
+    problem = _folder_problem(out, create=create)
+    if problem is not None:
+        raise OutputError(f"{out}: {problem}")
+    return out
+
+
+def ensure_output_file(path: str | os.PathLike[str], *, suffix: str | None = None) -> Path:
+    """Check, before any long work, that the file ``path`` can be written (see :func:`ensure_output_dir`).
+
+    Refuses an existing folder at ``path``, a name not ending in ``suffix`` (e.g. ``".png"``, when
+    given) and a folder that cannot take it. An existing file is fine: it is replaced atomically.
+    """
+    out = Path(path)
+    if out.is_dir():
+        raise OutputError(f"{out}: is a folder, not a file; give a file name")
+    if suffix is not None and out.suffix.lower() != suffix.lower():
+        raise OutputError(f"{out}: expected a {suffix} file")
+    problem = _folder_problem(out.parent, create=False)
+    if problem is not None:
+        raise OutputError(f"{out}: {problem}")
+    return out

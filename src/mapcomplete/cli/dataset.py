@@ -6,7 +6,7 @@ import argparse
 import sys
 from typing import Any
 
-from mapcomplete.cli.common import print_json
+from mapcomplete.cli.common import ensure_output_dir, ensure_output_file, print_json
 
 ORDER = 40
 
@@ -108,6 +108,7 @@ def run_build(args: argparse.Namespace) -> int:
     from mapcomplete.dataset.build import build_dataset
     from mapcomplete.dataset.labels import LabelRule
 
+    ensure_output_dir(args.out)  # before hours of simulation, not after them
     rule_kw = {k: v for k, v in (("alpha", args.alpha), ("beta_m2", args.beta), ("eps_m", args.eps),
                                  ("min_samples", args.min_samples)) if v is not None}
     report = build_dataset(
@@ -141,6 +142,7 @@ def run_build(args: argparse.Namespace) -> int:
 def run_merge(args: argparse.Namespace) -> int:
     from mapcomplete.dataset.merge import merge_datasets
 
+    ensure_output_dir(args.out)
     meta = merge_datasets(args.sources, args.out, tags=args.tags)
     summary = {"out": args.out, "n_maps": meta["n_maps"], "sources": [m["tag"] for m in meta["sources"]]}
     if args.json:
@@ -154,6 +156,8 @@ def run_info(args: argparse.Namespace) -> int:
     from mapcomplete.dataset.info import dataset_info, format_info
     from mapcomplete.dataset.store import DatasetStore
 
+    if args.samples:
+        ensure_output_file(args.samples)
     store = DatasetStore(args.data)
     info = dataset_info(store)
     if args.samples:

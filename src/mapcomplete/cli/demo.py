@@ -6,7 +6,7 @@ import argparse
 import sys
 from typing import Any
 
-from mapcomplete.cli.common import print_json, progress_enabled
+from mapcomplete.cli.common import ensure_output_dir, print_json, progress_enabled
 
 ORDER = 1
 
@@ -40,6 +40,7 @@ def _fmt_min(t: float | None) -> str:
 def run(args: argparse.Namespace) -> int:
     from mapcomplete.demo import run_demo
 
+    ensure_output_dir(args.out)  # before the exploration, not after it
     bar: Any = None
     progress = None
     if progress_enabled(args):

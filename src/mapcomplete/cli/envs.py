@@ -6,7 +6,7 @@ import argparse
 import sys
 from typing import Any
 
-from mapcomplete.cli.common import print_json
+from mapcomplete.cli.common import ensure_output_dir, ensure_output_file, print_json
 from mapcomplete.errors import ConfigError
 
 ORDER = 20
@@ -71,6 +71,7 @@ def run_generate(args: argparse.Namespace) -> int:
 
     if args.count < 1:
         raise ConfigError(f"--count: expected an integer >= 1, got {args.count}")
+    ensure_output_dir(args.out)
     written = []
     gen = generate_environments(args.count, seed=args.seed, family=args.family, size=args.size,
                                 resolution_m=args.resolution, clutter=not args.no_clutter,
@@ -97,6 +98,7 @@ def run_import(args: argparse.Namespace) -> int:
 
     if (args.realmaps is None) != (args.split is None):
         raise ConfigError("--realmaps and --split go together")
+    ensure_output_dir(args.out)
     plans: list[tuple[str, dict[str, str] | None]] = [(p, None) for p in args.plans]
     if args.realmaps is not None:
         for m in select_real_maps(args.realmaps, args.split, split_file=args.split_file):
@@ -129,6 +131,7 @@ def run_show(args: argparse.Namespace) -> int:
 
     if args.max < 1:
         raise ConfigError(f"--max: expected an integer >= 1, got {args.max}")
+    ensure_output_file(args.out)
     paths = list_environments(args.dir)[: args.max]
     envs = [load_environment(p) for p in paths]
     out = save_montage(envs, args.out, tile_px=args.tile)

@@ -11,7 +11,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from mapcomplete.cli.common import print_json, progress_enabled
+from mapcomplete.cli.common import ensure_output_dir, print_json, progress_enabled
 from mapcomplete.errors import ConfigError
 
 ORDER = 60
@@ -76,6 +76,7 @@ def run(args: argparse.Namespace) -> int:
 
     if args.data is None and args.envs is None:
         raise ConfigError("evaluate: give --data DATA and/or --envs DIR")
+    ensure_output_dir(args.out)
     specs = DEFAULT_CRITERIA if args.criteria is None else [s for s in args.criteria.split(",") if s.strip()]
     make_criteria(specs)  # fail on a bad criterion before loading anything heavy
     if args.batch_size < 1:

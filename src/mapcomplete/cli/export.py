@@ -23,10 +23,12 @@ def register(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from mapcomplete.cli.common import ensure_output_file
     from mapcomplete.model.export import export_onnx
 
     src = Path(args.model)
     out = Path(args.out) if args.out else (src / "model.onnx" if src.is_dir() else src.with_suffix(".onnx"))
+    ensure_output_file(out)
     path = export_onnx(src, out, opset=args.opset)
     print(path)
     return 0

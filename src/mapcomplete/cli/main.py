@@ -120,26 +120,62 @@ def _command_modules() -> list[object]:
     return sorted(mods, key=lambda m: (getattr(m, "ORDER", 100), m.__name__))
 
 
+def _add_global_options(parser: argparse.ArgumentParser, *, default: object) -> None:
+    verbosity = parser.add_mutually_exclusive_group()
+    verbosity.add_argument("-q", "--quiet", action="store_true", default=default,
+                           help="print only results and errors")
+    verbosity.add_argument("-v", "--verbose", action="store_true", default=default,
+                           help="print debugging information")
+
+
+def _subparsers(parser: argparse.ArgumentParser) -> list[argparse.ArgumentParser]:
+    """Every sub-command parser below ``parser``, nested ones (``envs generate``) included."""
+    out: list[argparse.ArgumentParser] = []
+    for action in parser._actions:  # noqa: SLF001 - argparse keeps sub-parsers only here
+        if isinstance(action, argparse._SubParsersAction):  # noqa: SLF001
+            for child in dict.fromkeys(action.choices.values()):
+                out.append(child)
+                out.extend(_subparsers(child))
+    return out
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="mapcomplete",
         description="Estimate how complete a robot's occupancy-grid map is, and when exploration can stop.",
     )
     parser.add_argument("--version", action="version", version=f"mapcomplete {__version__}")
-    verbosity = parser.add_mutually_exclusive_group()
-    verbosity.add_argument("-q", "--quiet", action="store_true", help="print only results and errors")
-    verbosity.add_argument("-v", "--verbose", action="store_true", help="print debugging information")
+    _add_global_options(parser, default=False)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for mod in _command_modules():
         mod.register(sub)  # type: ignore[attr-defined]
+    # The global options also work after the sub-command ('mapcomplete envs import ... -q'). A
+    # sub-parser's defaults would overwrite a value given before the sub-command, hence SUPPRESS.
+    for child in _subparsers(parser):
+        _add_global_options(child, default=argparse.SUPPRESS)
     return parser
+
+
+def _configure_logging(args: argparse.Namespace) -> None:
+    """Our own loggers (``mapcomplete.*``) at the level of -q/-v, every other library at WARNING.
+
+    Only WARNING and above of other libraries reach stderr: torch, for one, logs its
+    'FakeTensor cache stats' at INFO from an atexit hook, which a Ctrl-C during ``import torch``
+    (before torch has set up its own loggers) would otherwise print after 'error: interrupted'.
+    """
+    level = logging.WARNING if args.quiet else logging.DEBUG if args.verbose else logging.INFO
+    logging.basicConfig(level=logging.WARNING, format="%(message)s", stream=sys.stderr)
+    logging.getLogger("mapcomplete").setLevel(level)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    level = logging.WARNING if args.quiet else logging.DEBUG if args.verbose else logging.INFO
-    logging.basicConfig(level=level, format="%(message)s", stream=sys.stderr)
+    if args.quiet and args.verbose:  # one before the sub-command, one after it
+        parser.print_usage(sys.stderr)
+        sys.stderr.write("error: argument -v/--verbose: not allowed with argument -q/--quiet\n")
+        return EXIT_USAGE
+    _configure_logging(args)
     if not getattr(args, "func", None):
         parser.print_help(sys.stderr)
         return EXIT_USAGE
@@ -154,3 +190,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_INTERRUPTED
     except BrokenPipeError:
         return EXIT_OK
+    except OSError as exc:
+        # A write that failed although the output was checked first (disk full, the folder
+        # removed meanwhile, ...): still one line naming the file, not a traceback.
+        where = f"{exc.filename}: " if exc.filename else ""
+        sys.stderr.write(f"error: {where}{exc.strerror or exc}\n")
+        return EXIT_USAGE

@@ -15,7 +15,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from mapcomplete.cli.common import print_json, progress_enabled
+from mapcomplete.cli.common import ensure_output_dir, print_json, progress_enabled
 
 ORDER = 30
 
@@ -77,6 +77,7 @@ def run(args: argparse.Namespace) -> int:
     from mapcomplete.envs import load_environment
     from mapcomplete.sim import STRATEGIES, run_exploration, save_run
 
+    ensure_output_dir(args.out)  # before the run, not after it
     env = load_environment(args.env)
     cfg = _load_config(args.config, args.max_time)
     STRATEGIES.get(args.strategy)

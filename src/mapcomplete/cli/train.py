@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from mapcomplete.cli.common import print_json, progress_enabled
+from mapcomplete.cli.common import ensure_output_dir, print_json, progress_enabled
 
 ORDER = 50
 
@@ -34,6 +34,7 @@ def register(sub: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     from mapcomplete.model.train import load_config, train
 
+    ensure_output_dir(args.out)
     config = load_config(args.config)
     changes: dict[str, Any] = {}
     if args.epochs is not None:
