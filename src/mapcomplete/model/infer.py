@@ -15,14 +15,6 @@ worth of cells blown up to the whole image, and a 1 × 1 free map comes out "exp
 p = 1.0. Its prediction is flagged ``judgeable=False`` and ``explored=False`` (the network
 still runs; ``p_explored`` and ``area_fraction`` are its raw answers, not to be acted on), so
 no stopping criterion stops on it.
-When a ``calibration.json`` lies beside the model (``mapcomplete calibrate``,
-:mod:`mapcomplete.model.calibration`), :meth:`CompletenessEstimator.load` reads it and every
-prediction also carries ``p_calibrated`` (the calibrated probability of *explored*;
-``p_explored`` and ``explored`` stay the network's own, so θ keeps its meaning) and, with an
-area head, how much is left: ``estimated_total_free_m2`` = known free area / Â,
-``remaining_free_m2`` and its interval from the validation error of Â
-(:mod:`mapcomplete.model.remaining`). Without a calibration file ``p_calibrated`` is ``None``
-and the remaining area has no interval.
 """
 
 from __future__ import annotations
@@ -32,7 +24,7 @@ import os
 import threading
 import time
 from collections.abc import Iterable, Sequence
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -42,9 +34,7 @@ from numpy.typing import NDArray
 from mapcomplete._validation import check_fraction, check_int_at_least
 from mapcomplete.errors import GridError, ModelError
 from mapcomplete.grid import Cell, OccupancyGrid, as_cells
-from mapcomplete.grid.image import RESIZE_RULES, map_to_model_image
-from mapcomplete.model.calibration import Calibration, calibration_path_for, load_calibration
-from mapcomplete.model.remaining import estimate_remaining, known_free_m2
+from mapcomplete.grid.image import map_to_model_image
 
 __all__ = [
     "DEFAULT_MODEL_DIR",
@@ -88,11 +78,6 @@ class Prediction:
     which has no cell size); ``judgeable``: ``known_m2 >= min_known_m2`` (``True`` when
     ``known_m2`` is ``None``) -- when ``False`` the map is too small for the model to judge and
     ``explored`` is ``False`` whatever ``p_explored`` says.
-    ``p_calibrated``: ``p_explored`` through the model's calibration (``None`` without a
-    ``calibration.json``); ``known_free_m2``: the map's free area (m²); ``estimated_total_free_m2``
-    (known free / Â), ``remaining_free_m2`` and its interval ``remaining_free_m2_low`` /
-    ``remaining_free_m2_high`` (from the calibration's Â error quantiles; ``None`` when unknown or
-    unbounded) -- see :mod:`mapcomplete.model.remaining`.
     """
 
     p_explored: float
@@ -100,12 +85,6 @@ class Prediction:
     area_fraction: float | None
     threshold: float
     latency_ms: float
-    p_calibrated: float | None = None
-    known_free_m2: float | None = None
-    estimated_total_free_m2: float | None = None
-    remaining_free_m2: float | None = None
-    remaining_free_m2_low: float | None = None
-    remaining_free_m2_high: float | None = None
     judgeable: bool = True
     known_m2: float | None = None
     min_known_m2: float = DEFAULT_MIN_KNOWN_M2
@@ -149,17 +128,6 @@ def _check_min_known_m2(value: Any) -> float:
     return v
 
 
-def _find_calibration(root: Path, calibration: Any) -> Calibration | None:
-    """The calibration to use: ``True`` the ``calibration.json`` beside the model if there is one,
-    ``False``/``None`` none, else the path of one (which must exist)."""
-    if calibration is None or calibration is False:
-        return None
-    if calibration is True:
-        path = calibration_path_for(root)
-        return load_calibration(path) if path.is_file() else None
-    return load_calibration(Path(calibration))
-
-
 class CompletenessEstimator:
     """A loaded completeness model; create it with :meth:`load`."""
 
@@ -179,7 +147,6 @@ class CompletenessEstimator:
         self.backend = backend
         self.min_known_m2 = min_known_m2
         self.image_size = image_size
-        self.resize = "obstacle"  # set from the model file when it is opened
         self.threshold = threshold
         self.source = source
         self.onnx_path = onnx_path
@@ -190,7 +157,6 @@ class CompletenessEstimator:
         self._session: Any = None
         self._module: Any = None
         self._networks: Any = None
-        self.calibration: Calibration | None = None
 
     # ------------------------------------------------------------------ loading
     @classmethod
@@ -202,7 +168,6 @@ class CompletenessEstimator:
         threshold: float = 0.5,
         num_threads: int = 1,
         warmup: bool = True,
-        calibration: bool | str | os.PathLike[str] = True,
         min_known_m2: float = DEFAULT_MIN_KNOWN_M2,
     ) -> CompletenessEstimator:
         """Load a model file (``.onnx`` / ``.pt``) or directory; ``None``: the shipped default model.
@@ -213,9 +178,6 @@ class CompletenessEstimator:
         tiny map at load time so the first real map does not pay for JIT compilation (~0.5 s).
         ``min_known_m2``: smallest known area (m², >= 0) of a map the model judges; smaller maps
         are predicted ``judgeable=False``, ``explored=False`` (module docstring; 0 judges every map).
-        ``calibration``: ``True`` (default) reads the ``calibration.json`` beside the model when
-        there is one, ``False`` ignores it, a path names another; a corrupt file is a ModelError
-        naming it.
         """
         if backend not in BACKENDS:
             raise ModelError(f"backend: expected one of {', '.join(BACKENDS)}, got {backend!r}")
@@ -247,7 +209,6 @@ class CompletenessEstimator:
 
             torch.set_num_threads(threads)
             est._open_torch()
-        est.calibration = _find_calibration(root, calibration)
         if warmup:
             est._warm_up()
         return est
@@ -298,9 +259,6 @@ class CompletenessEstimator:
             raise ModelError(f"{self.onnx_path}: not a mapcomplete ONNX model (export it with 'mapcomplete export')")
         self._session = sess
         self.image_size = int(meta["image_size"])
-        self.resize = meta.get("resize", "obstacle")  # exports before the resize rule: the plain rule
-        if self.resize not in RESIZE_RULES:
-            raise ModelError(f"{self.onnx_path}: unknown resize rule {self.resize[:40]!r} in the metadata")
         outputs = [o.name for o in sess.get_outputs()]
         self.has_area = "area_fraction" in outputs
         self._outputs = outputs
@@ -315,7 +273,6 @@ class CompletenessEstimator:
         self._networks = nets
         self._module = ExportModule(nets.classifier, nets.regressor).eval()  # type: ignore[arg-type]
         self.image_size = nets.image_size
-        self.resize = nets.resize
         self.has_area = nets.regressor is not None
 
     # --------------------------------------------------------------- properties
@@ -337,7 +294,7 @@ class CompletenessEstimator:
         return str(self.onnx_path if self.backend == "onnx" else self.checkpoint_path)
 
     def describe(self) -> dict[str, Any]:
-        return {"backend": self.backend, "model": self.model_name, "image_size": self.image_size, "resize": self.resize,
+        return {"backend": self.backend, "model": self.model_name, "image_size": self.image_size,
                 "threshold": self.threshold, "has_area": self.has_area, "num_threads": self.num_threads,
                 "min_known_m2": self.min_known_m2}
 
@@ -345,7 +302,7 @@ class CompletenessEstimator:
     def preprocess(self, grid: OccupancyGrid | NDArray[np.uint8]) -> NDArray[np.float32]:
         """The model image ``[S, S]`` of ``grid`` (the same preprocessing as training)."""
         g = _check_grid(grid)
-        image, _ = map_to_model_image(g, size=self.image_size, resize=self.resize)
+        image, _ = map_to_model_image(g, size=self.image_size)
         return image
 
     def run_images(self, images: NDArray[np.float32]) -> tuple[NDArray[np.float32], NDArray[np.float32] | None]:
@@ -373,28 +330,13 @@ class CompletenessEstimator:
                           area_fraction=area, threshold=self.threshold, latency_ms=latency_ms,
                           judgeable=bool(judgeable), known_m2=known_m2, min_known_m2=self.min_known_m2)
 
-    def _finish(self, grid: OccupancyGrid | NDArray[np.uint8], pred: Prediction) -> Prediction:
-        """Add the calibrated p and how much is left (module docstring) to ``pred``."""
-        cal = self.calibration
-        p_cal = None if cal is None else cal.apply_one(pred.p_explored)
-        if not isinstance(grid, OccupancyGrid):
-            return replace(pred, p_calibrated=p_cal)
-        free = known_free_m2(grid)
-        rem = estimate_remaining(free, pred.area_fraction if getattr(pred, "judgeable", True) else None,
-                                 None if cal is None else cal.area_error)
-        return replace(pred, p_calibrated=p_cal, known_free_m2=free,
-                       estimated_total_free_m2=rem.estimated_total_free_m2,
-                       remaining_free_m2=rem.remaining_free_m2, remaining_free_m2_low=rem.remaining_free_m2_low,
-                       remaining_free_m2_high=rem.remaining_free_m2_high)
-
     def predict(self, grid: OccupancyGrid | NDArray[np.uint8]) -> Prediction:
         """The estimate for one partial map. Raises :class:`ModelError` when no cell is known."""
         t0 = time.perf_counter()
         image = self.preprocess(grid)
         p, a = self.run_images(image[None, None])
         ms = (time.perf_counter() - t0) * 1e3
-        pred = self._prediction(float(p[0]), None if a is None else float(a[0]), ms, _known_m2(grid))
-        return self._finish(grid, pred)
+        return self._prediction(float(p[0]), None if a is None else float(a[0]), ms, _known_m2(grid))
 
     def predict_many(
         self, grids: Iterable[OccupancyGrid | NDArray[np.uint8]], *, batch_size: int = 16
@@ -407,10 +349,9 @@ class CompletenessEstimator:
         for start in range(0, len(checked), bs):
             t0 = time.perf_counter()
             chunk = checked[start : start + bs]
-            images = np.stack([map_to_model_image(g, size=self.image_size, resize=self.resize)[0]
-                               for g in chunk])[:, None]
+            images = np.stack([map_to_model_image(g, size=self.image_size)[0] for g in chunk])[:, None]
             p, a = self.run_images(images)
             ms = (time.perf_counter() - t0) * 1e3 / len(chunk)
             out.extend(self._prediction(float(p[i]), None if a is None else float(a[i]), ms, _known_m2(g))
                        for i, g in enumerate(chunk))
-        return [self._finish(g, pr) for g, pr in zip(checked, out)]
+        return out
