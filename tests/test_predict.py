@@ -34,8 +34,9 @@ def model_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def _grids() -> list[OccupancyGrid]:
+    """Four maps of a 6 m x 6 m four-room flat, 1 to 4 rooms known (10 to 36 m2: judgeable)."""
     full = four_rooms(30)
-    return [OccupancyGrid(reveal(full, k), 0.1) for k in (1, 2, 3, 4)]
+    return [OccupancyGrid(reveal(full, k), 0.2) for k in (1, 2, 3, 4)]
 
 
 def test_onnx_and_torch_backends_agree(model_dir: Path) -> None:
@@ -132,14 +133,16 @@ def _map_files(tmp_path: Path) -> dict[str, Path]:
 
 def test_cli_predict_json_lines(model_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     files = _map_files(tmp_path)
-    rc = main(["predict", str(files["npz"]), str(files["yaml"]), str(files["png"]), "--resolution", "0.1",
+    rc = main(["predict", str(files["npz"]), str(files["yaml"]), str(files["png"]), "--resolution", "0.2",
                "--model", str(model_dir), "--threshold", "0.8", "--json"])
     assert rc == 0
     lines = capsys.readouterr().out.strip().splitlines()
     objs = [json.loads(line) for line in lines]
     assert [o["file"] for o in objs] == [str(files["npz"]), str(files["yaml"]), str(files["png"])]
     for o in objs:
-        assert set(o) == {"file", "p_explored", "explored", "area_fraction", "threshold", "model", "latency_ms"}
+        assert set(o) >= {"file", "p_explored", "explored", "area_fraction", "threshold", "model", "latency_ms",
+                          "judgeable", "known_m2", "min_known_m2"}
+        assert o["judgeable"] is True and o["known_m2"] == pytest.approx(480 * 0.04)  # two rooms known
         assert o["threshold"] == 0.8 and o["explored"] == (o["p_explored"] >= 0.8)
         assert o["model"].endswith("model.onnx")
     assert objs[0]["p_explored"] == pytest.approx(objs[1]["p_explored"], abs=1e-6)  # same map, two formats
@@ -174,3 +177,95 @@ def test_cli_predict_saliency_png(model_dir: Path, tmp_path: Path, capsys: pytes
     assert main(["predict", str(npz), "--model", str(model_dir), "--saliency", str(out)]) == 0
     assert out.is_file() and out.stat().st_size > 1000
     assert "saliency" in capsys.readouterr().out
+
+
+# ------------------------------------------------------------------ issue 17
+def test_cli_predict_saliency_checks_the_output_before_predicting(
+    model_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    npz = _map_files(tmp_path)["npz"]
+    blocker = tmp_path / "file.txt"
+    blocker.write_text("x")
+    for out, message in ((blocker / "sub" / "s.png", "cannot create the folder"),
+                         (tmp_path, "is a folder, not a file"),
+                         (tmp_path / "s.jpg", "expected a .png file")):
+        assert main(["predict", str(npz), "--model", str(model_dir), "--saliency", str(out)]) == 2
+        captured = capsys.readouterr()
+        lines = captured.err.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith(f"error: {out}: {message}"), captured.err
+        assert captured.out == ""  # no prediction printed, then lost
+
+
+def test_cli_predict_saliency_names_never_collide(model_dir: Path, tmp_path: Path,
+                                                  capsys: pytest.CaptureFixture[str]) -> None:
+    g = _grids()[1]
+    a = save_npz(g, tmp_path / "A" / "map.npz")
+    b = save_npz(_grids()[2], tmp_path / "B" / "map.npz")
+    c = save_npz(g, tmp_path / "other.npz")
+    out = tmp_path / "sal" / "s.png"
+    assert main(["predict", str(a), str(b), str(c), str(a), "--model", str(model_dir),
+                 "--saliency", str(out), "--json"]) == 0
+    recs = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
+    paths = [Path(r["saliency"]) for r in recs]
+    assert len(set(paths)) == 4, paths
+    assert [p.name for p in paths] == ["s_A_map_1.png", "s_B_map.png", "s_other.png", "s_A_map_4.png"]
+    assert all(p.is_file() and p.parent == out.parent for p in paths)
+    assert paths[0].read_bytes() != paths[1].read_bytes()  # two maps, two images
+
+
+def test_cli_predict_saliency_json_has_regions_and_frontiers(model_dir: Path, tmp_path: Path,
+                                                            capsys: pytest.CaptureFixture[str]) -> None:
+    cells = np.zeros((30, 30), np.uint8)
+    cells[:, :15] = 1  # the left half is known free space, open to the unknown right half
+    cells[0, :15] = cells[-1, :15] = cells[:, 0] = 2
+    npz = save_npz(OccupancyGrid(cells, 0.2), tmp_path / "half.npz")
+    out = tmp_path / "s.png"
+    assert main(["predict", str(npz), "--model", str(model_dir), "--saliency", str(out), "--json"]) == 0
+    rec = json.loads(capsys.readouterr().out)
+    from mapcomplete.mapio import load_npz
+    from mapcomplete.model.saliency import compute_saliency
+
+    est = CompletenessEstimator.load(model_dir)
+    want = compute_saliency(est, load_npz(npz)).to_dict()
+    assert rec["saliency"] == str(out)
+    for key in ("regions", "frontiers"):
+        assert len(rec[key]) == len(want[key])
+        for got, exp in zip(rec[key], want[key]):
+            assert got.keys() == exp.keys()
+            for k, v in exp.items():
+                assert got[k] == (v if isinstance(v, list) else pytest.approx(v)), (key, k)
+    assert rec["frontiers"], "the half-known map has frontiers"
+    for r in rec["regions"]:
+        assert {"centroid_x_m", "centroid_y_m", "area_m2", "score"} <= set(r)
+    scores = [r["score"] for r in rec["regions"]]
+    assert scores == sorted(scores, reverse=True)
+    assert [f["score"] for f in rec["frontiers"]] == sorted((f["score"] for f in rec["frontiers"]), reverse=True)
+
+
+def test_tiny_map_is_not_judgeable(model_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    one = OccupancyGrid(np.full((1, 1), 1, np.uint8), 0.05)
+    est = CompletenessEstimator.load(model_dir, threshold=0.0)  # every judgeable map is explored
+    assert est.min_known_m2 == infer.DEFAULT_MIN_KNOWN_M2 == 5.0
+    pred = est.predict(one)
+    assert pred.judgeable is False and pred.explored is False
+    assert pred.known_m2 == pytest.approx(0.0025) and pred.min_known_m2 == 5.0
+    big = _grids()[3]
+    assert big.known_mask.sum() * big.cell_area_m2 >= 5.0
+    ok = est.predict(big)
+    assert ok.judgeable is True and ok.explored is True
+    assert [p.judgeable for p in est.predict_many([one, big])] == [False, True]
+    assert CompletenessEstimator.load(model_dir, threshold=0.0, min_known_m2=0.0).predict(one).explored is True
+    with pytest.raises(ModelError, match="min_known_m2"):
+        CompletenessEstimator.load(model_dir, min_known_m2=-1.0)
+    # The CLI shows it.
+    f = save_npz(one, tmp_path / "one.npz")
+    assert main(["predict", str(f), "--model", str(model_dir), "--threshold", "0", "--json"]) == 0
+    rec = json.loads(capsys.readouterr().out)
+    assert rec["judgeable"] is False and rec["explored"] is False and rec["min_known_m2"] == 5.0
+    assert main(["predict", str(f), "--model", str(model_dir), "--threshold", "0"]) == 0
+    text = capsys.readouterr().out
+    assert "not-judgeable" in text and "0.00 m2 known < min_known_m2 5 m2" in text
+    assert main(["predict", str(f), "--model", str(model_dir), "--threshold", "0", "--min-known-m2", "0",
+                 "--json"]) == 0
+    rec = json.loads(capsys.readouterr().out)
+    assert rec["judgeable"] is True and rec["explored"] is True

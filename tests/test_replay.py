@@ -4,20 +4,28 @@ from __future__ import annotations
 
 import csv
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
 import pytest
 from PIL import Image
+from rosbags.typesys import Stores, get_typestore
 
 from mapcomplete.cli.main import main
 from mapcomplete.errors import BagError, ConfigError
 from mapcomplete.grid import Cell, OccupancyGrid, Pose2D
 from mapcomplete.mapio import save_npz, save_ros_map
-from mapcomplete.mapio.rosbag import TimedMap, write_occupancy_grid_bag
+from mapcomplete.mapio.rosbag import (
+    OCCUPANCY_GRID_TYPE,
+    TimedMap,
+    msg_from_grid,
+    write_occupancy_grid_bag,
+)
 from mapcomplete.ros2.replay import CSV_COLUMNS, open_source, replay, write_timeseries_csv
 
 torch = pytest.importorskip("torch")
+ROS2 = get_typestore(Stores.ROS2_HUMBLE)
 
 F, O = int(Cell.FREE), int(Cell.OCCUPIED)
 T0_S = 1_000.0
@@ -56,7 +64,8 @@ def model_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def estimator(model_dir: Path):
     from mapcomplete.model.infer import CompletenessEstimator
 
-    return CompletenessEstimator.load(model_dir, threshold=0.5)
+    # The test room is 1.2 m x 1 m, below a robot's first scan: judge it anyway.
+    return CompletenessEstimator.load(model_dir, threshold=0.5, min_known_m2=0.0)
 
 
 @pytest.fixture(scope="module")
@@ -152,7 +161,7 @@ def test_csv_written(tmp_path: Path, estimator) -> None:
 def test_cli_replay_bag(tmp_path: Path, sources, model_dir: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "out"
     rc = main(["replay", str(sources["ros2_mcap"]), "--model", str(model_dir), "--threshold", "0.01",
-               "--out", str(out), "--json"])
+               "--min-known-m2", "0", "--out", str(out), "--json"])
     assert rc == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["source_kind"] == "bag" and summary["topic"] == "/map"
@@ -189,3 +198,131 @@ def test_cli_replay_errors(tmp_path: Path, sources, model_dir: Path, capsys: pyt
     assert main(["replay", str(tmp_path / "empty"), "--model", str(model_dir), "--out", out]) == 2
     assert "no saved maps here" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
+
+
+# ------------------------------------------------------------------ issue 17
+def _write_raw_bag(path: Path, raws: list[tuple[int, bytes]]) -> Path:
+    """A ROS 2 bag whose /map messages are the given serialised bytes (possibly not a message)."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    with Writer(path, version=8, storage_plugin=StoragePlugin.SQLITE3) as w:
+        conn = w.add_connection("/map", OCCUPANCY_GRID_TYPE, typestore=ROS2)
+        for ns, raw in raws:
+            w.write(conn, ns, raw)
+    return path
+
+
+def _cdr(m: TimedMap) -> bytes:
+    return ROS2.serialize_cdr(msg_from_grid(m.grid, stamp_s=m.stamp_s, typestore=ROS2), OCCUPANCY_GRID_TYPE)
+
+
+CORRUPT = b"\x00\x01\x00\x00 corrupt"
+
+
+def test_cli_replay_skips_a_corrupt_message(tmp_path: Path, model_dir: Path,
+                                             capsys: pytest.CaptureFixture[str]) -> None:
+    maps = _exploration()
+    raws = [_cdr(m) for m in maps]
+    raws[2] = CORRUPT
+    bag = _write_raw_bag(tmp_path / "bag", [(int(m.stamp_s * 1e9), r) for m, r in zip(maps, raws)])
+    out = tmp_path / "o"
+    rc = main(["replay", str(bag), "--model", str(model_dir), "--min-known-m2", "0", "--out", str(out), "--json"])
+    captured = capsys.readouterr()
+    assert rc == 0, captured.err
+    summary = json.loads(captured.out)
+    assert (summary["n_maps"], summary["n_evaluated"], summary["n_bad"]) == (6, 5, 1)
+    assert summary["bad"][0]["source"] == "/map#2"
+    assert "message 2 (bag time 1060.000 s): cannot decode" in summary["bad"][0]["reason"]
+    assert "warning: skipped 1 of 6 maps that cannot be read" in captured.err
+    assert "/map message 2" in captured.err
+    assert len((out / "timeseries.csv").read_text().splitlines()) == 1 + 5
+    assert json.loads((out / "replay.json").read_text())["n_bad"] == 1
+
+
+def test_replay_with_every_message_bad_is_an_error(tmp_path: Path, model_dir: Path,
+                                                   capsys: pytest.CaptureFixture[str]) -> None:
+    bag = _write_raw_bag(tmp_path / "bag", [(10**9, CORRUPT), (2 * 10**9, b"")])
+    rc = main(["replay", str(bag), "--model", str(model_dir), "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1
+    assert err[0].startswith("error: no maps to replay: all 2 maps cannot be read (first: ")
+    assert "message 0" in err[0]
+    assert not (tmp_path / "o").exists()
+
+
+def test_replay_skips_a_broken_map_file(tmp_path: Path, sources, estimator,
+                                        capsys: pytest.CaptureFixture[str]) -> None:
+    d = tmp_path / "maps"
+    shutil.copytree(sources["directory"], d)
+    broken = sorted(d.glob("*.npz"))[0]
+    broken.write_bytes(b"not a zip file")
+    _, maps = open_source(d)
+    result = replay(maps, estimator)
+    assert (result.n_maps, len(result.samples), result.n_bad) == (6, 5, 1)
+    assert result.bad[0].source == broken.name and broken.name in result.bad[0].reason
+    assert result.summary()["bad"] == [{"source": broken.name, "reason": result.bad[0].reason}]
+    with pytest.raises(BagError, match="all 1 maps cannot be read"):
+        replay(open_source(_only(tmp_path / "one", broken))[1], estimator)
+
+
+def _only(d: Path, broken: Path) -> Path:
+    d.mkdir()
+    shutil.copy(broken, d / broken.name)
+    return d
+
+
+def test_cli_replay_rows_on_stdout_without_out(tmp_path: Path, sources, model_dir: Path,
+                                               capsys: pytest.CaptureFixture[str],
+                                               monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    rc = main(["replay", str(sources["ros1"]), "--model", str(model_dir), "--min-known-m2", "0",
+               "--criterion", "cnn-conservative:k=3:theta=0.01", "--json"])
+    assert rc == 0
+    lines = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
+    assert [r["type"] for r in lines] == ["map"] * 6 + ["summary"]
+    assert set(lines[0]) == {"type", "index", "stamp_s", "t_rel_s", "p_explored", "area_fraction", "explored", "threshold",
+                             "judgeable", "known_m2", "latency_ms", "source", "stop"}
+    assert [r["index"] for r in lines[:6]] == list(range(6))
+    assert [r["t_rel_s"] for r in lines[:6]] == pytest.approx([0.0, 30.0, 60.0, 90.0, 120.0, 150.0])
+    assert [r["stop"] for r in lines[:6]] == [False, False, True, True, True, True]
+    summary = lines[-1]
+    assert summary["stop_index"] == 2 and summary["n_maps"] == 6 and "files" not in summary
+    assert list(tmp_path.iterdir()) == []  # no files without --out
+    rc = main(["replay", str(sources["ros1"]), "--model", str(model_dir), "--min-known-m2", "0",
+               "--criterion", "cnn-conservative:k=3:theta=0.01"])
+    text = capsys.readouterr().out.splitlines()
+    assert rc == 0
+    assert text[0].split() == ["index", "t_rel_s", "p_explored", "area_fraction", "explored", "known_m2",
+                               "latency_ms", "source"]
+    assert len(text[1:7]) == 6 and text[3].rstrip().endswith("<- stop")
+    assert text[1].split()[:2] == ["0", "0.0"] and text[1].split()[-1] == "/map#0"
+    assert any("stop at t = 60.0 s" in line for line in text[7:])
+    assert not any("wrote" in line for line in text)
+
+
+def test_cli_replay_checks_arguments_and_output_before_the_work(tmp_path: Path, sources,
+                                                                capsys: pytest.CaptureFixture[str]) -> None:
+    no_model = str(tmp_path / "no_model")
+    assert main(["replay", str(sources["ros1"]), "--criterion", "nope", "--model", no_model]) == 2
+    assert "unknown stopping criterion 'nope'" in capsys.readouterr().err
+    assert main(["replay", str(sources["ros1"]), "--every-s", "-1", "--model", no_model]) == 2
+    assert "every_s" in capsys.readouterr().err
+    existing = tmp_path / "out.txt"
+    existing.write_text("keep me")
+    assert main(["replay", str(sources["ros1"]), "--model", no_model, "--out", str(existing)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"error: {existing}: exists and is not a folder; give a folder for the output files"]
+    assert existing.read_text() == "keep me"
+
+
+def test_replay_does_not_stop_on_a_tiny_first_map(model_dir: Path) -> None:
+    from mapcomplete.model.infer import CompletenessEstimator
+
+    est = CompletenessEstimator.load(model_dir, threshold=0.01)  # default min_known_m2
+    tiny = TimedMap(0.0, OccupancyGrid(np.full((1, 1), F, np.uint8), 0.05))
+    room = TimedMap(30.0, OccupancyGrid(_exploration()[5].grid.cells, 0.25))  # 30 m2 known
+    result = replay([tiny, room], est, threshold=0.01)  # theta 0.01: the tiny map alone would stop it
+    assert [s.judgeable for s in result.samples] == [False, True]
+    assert [s.explored for s in result.samples] == [False, True]
+    assert result.stop_index == 1
+    assert result.summary()["n_unjudgeable"] == 1

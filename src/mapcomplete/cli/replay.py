@@ -4,8 +4,12 @@ SOURCE is a ROS 1 ``.bag``, a ROS 2 bag (directory, ``.db3`` or ``.mcap``) or a
 directory of saved maps (map_saver YAML + PGM, or ``.npz``). Every
 ``nav_msgs/OccupancyGrid`` on ``--topic`` (or every saved map) is evaluated,
 or one every ``--every-s`` seconds of recorded time, and the stopping
-criterion runs over the results. Writes ``OUT/timeseries.csv``,
-``OUT/timeseries.png`` and ``OUT/replay.json``.
+criterion runs over the results. A message or map file that cannot be read is
+skipped, counted and reported (stderr warnings, ``n_bad`` / ``bad`` in the
+summary); when none can be read it is an error. With ``--out`` writes
+``OUT/timeseries.csv``, ``OUT/timeseries.png`` and ``OUT/replay.json`` and
+prints the summary; without it prints one row per evaluated map and the
+summary to stdout (JSON lines with ``--json``, a table otherwise).
 
 Exit codes: 0 done (whether or not the criterion stopped: see ``stopped``), 2 user error.
 """
@@ -14,11 +18,12 @@ from __future__ import annotations
 
 import argparse
 import io
+import json
 import sys
 from pathlib import Path
 from typing import Any
 
-from mapcomplete.cli.common import print_json, progress_enabled
+from mapcomplete.cli.common import ensure_output_dir, print_json, progress_enabled
 
 ORDER = 60
 
@@ -28,7 +33,9 @@ def register(sub: Any) -> None:
         "replay", help="completeness over time of a rosbag or a directory of saved maps",
         description="Evaluate every map of a recorded run (ROS 1 .bag, ROS 2 bag directory / .db3 / .mcap, "
                     "or a directory of map_saver .yaml or .npz maps) and report when the stopping "
-                    "criterion would have stopped. Writes timeseries.csv, timeseries.png and replay.json.",
+                    "criterion would have stopped. Maps that cannot be read are skipped and reported. "
+                    "With --out writes timeseries.csv, timeseries.png and replay.json; without it prints "
+                    "one row per map (JSON lines with --json).",
     )
     p.add_argument("source", metavar="SOURCE", help="bag file or directory, or a directory of saved maps")
     p.add_argument("--topic", default="/map", help="nav_msgs/OccupancyGrid topic in the bag (default /map)")
@@ -36,6 +43,9 @@ def register(sub: Any) -> None:
     p.add_argument("--threshold", type=float, default=None, metavar="T",
                    help="theta: p_explored at or above which a map is explored (default 0.5); also the "
                         "theta of a bare --criterion cnn / cnn-conservative")
+    p.add_argument("--min-known-m2", type=float, default=None, metavar="M2",
+                   help="smallest known area (m2) of a map the model judges; no model criterion stops on a "
+                        "smaller one (default 5)")
     p.add_argument("--criterion", default="cnn", metavar="SPEC",
                    help="stopping criterion NAME[:KEY=VALUE...], e.g. cnn, cnn-conservative:k=3, "
                         "frontiers, entropy:window_s=300 (default cnn)")
@@ -46,21 +56,32 @@ def register(sub: Any) -> None:
                         "or modification times)")
     p.add_argument("--clock", choices=("header", "bag"), default="header",
                    help="bags only: time stamp of a map: its header stamp (default) or recording time")
-    p.add_argument("--out", required=True, metavar="OUT_DIR", help="folder for timeseries.csv/.png, replay.json")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--out", default=None, metavar="OUT_DIR",
+                   help="folder for timeseries.csv/.png and replay.json (default: print the rows to stdout)")
+    p.add_argument("--json", action="store_true",
+                   help="with --out: print the summary as one JSON object; without: JSON lines, one per map "
+                        "then the summary")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    from mapcomplete.ros2.core import RateGate, make_criterion
+
+    # Arguments and the output folder first: a typo must not cost a model load or a long replay.
+    make_criterion(args.criterion, threshold=args.threshold)
+    RateGate(args.every_s)
+    out = None if args.out is None else ensure_output_dir(args.out)
+
     from tqdm import tqdm
 
     from mapcomplete._io import atomic_write_json
     from mapcomplete.model.infer import CompletenessEstimator
     from mapcomplete.ros2.replay import open_source, replay, write_timeseries_csv
 
-    out = Path(args.out)
     kind, maps = open_source(args.source, topic=args.topic, period_s=args.period_s, clock=args.clock)
     load_kw: dict[str, Any] = {} if args.threshold is None else {"threshold": args.threshold}
+    if args.min_known_m2 is not None:
+        load_kw["min_known_m2"] = args.min_known_m2
     estimator = CompletenessEstimator.load(args.model, **load_kw)
     bar = tqdm(desc="replay", unit="map", file=sys.stderr, disable=not progress_enabled(args))
 
@@ -72,23 +93,82 @@ def run(args: argparse.Namespace) -> int:
                         every_s=args.every_s, on_sample=tick)
     finally:
         bar.close()
-    csv_path = write_timeseries_csv(result, out / "timeseries.csv")
-    png_path = out / "timeseries.png"
-    plot_timeseries(result, png_path, title=Path(args.source).name)
-    summary = {
+    _warn_bad(result)
+    summary: dict[str, Any] = {
         "source": str(args.source),
         "source_kind": kind,
         "topic": args.topic if kind == "bag" else None,
         "model": estimator.describe(),
         "threshold": estimator.threshold,
         **result.summary(),
-        "files": {"csv": str(csv_path), "png": str(png_path), "json": str(out / "replay.json")},
     }
+    if out is None:
+        if args.json:
+            _print_json_rows(result, summary)
+        else:
+            _print_table(result)
+            _print_summary(args.source, result)
+        return 0
+    csv_path = write_timeseries_csv(result, out / "timeseries.csv")
+    png_path = out / "timeseries.png"
+    plot_timeseries(result, png_path, title=Path(args.source).name)
+    summary["files"] = {"csv": str(csv_path), "png": str(png_path), "json": str(out / "replay.json")}
     atomic_write_json(out / "replay.json", summary)
     if args.json:
         print_json(summary)
         return 0
-    print(f"{args.source}: {result.n_maps} maps, {len(result.samples)} evaluated "
+    _print_summary(args.source, result)
+    print(f"  wrote {csv_path}, {png_path}, {out / 'replay.json'}")
+    return 0
+
+
+def _warn_bad(result: Any) -> None:
+    """The skipped maps as warnings on stderr: the count and the first reasons."""
+    from mapcomplete.ros2.replay import MAX_BAD_LISTED
+
+    if not result.bad:
+        return
+    sys.stderr.write(f"warning: skipped {result.n_bad} of {result.n_maps} maps that cannot be read\n")
+    for b in result.bad[:MAX_BAD_LISTED]:
+        sys.stderr.write(f"warning:   {' '.join(b.reason.split())}\n")
+    if result.n_bad > MAX_BAD_LISTED:
+        sys.stderr.write(f"warning:   ... and {result.n_bad - MAX_BAD_LISTED} more\n")
+
+
+def _rows(result: Any) -> list[dict[str, Any]]:
+    """One dict per evaluated map: the sample, its index, time since the first map and the (latched) stop."""
+    t0 = result.start_s
+    stop = result.stop_index
+    return [{"type": "map", "index": i, **s.to_dict(), "t_rel_s": s.stamp_s - t0,
+             "stop": stop is not None and i >= stop} for i, s in enumerate(result.samples)]
+
+
+def _print_json_rows(result: Any, summary: dict[str, Any]) -> None:
+    for row in _rows(result):
+        sys.stdout.write(json.dumps(row, sort_keys=True) + "\n")
+    sys.stdout.write(json.dumps({"type": "summary", **summary}, sort_keys=True) + "\n")
+
+
+def _print_table(result: Any) -> None:
+    print(f"{'index':>5}  {'t_rel_s':>9}  {'p_explored':>10}  {'area_fraction':>13}  {'explored':>8}  "
+          f"{'known_m2':>9}  {'latency_ms':>10}  source")
+    small = False
+    for row in _rows(result):
+        area = "n/a" if row["area_fraction"] is None else f"{row['area_fraction']:.3f}"
+        if row["judgeable"]:
+            explored = "yes" if row["explored"] else "no"
+        else:
+            explored, small = "-", True
+        mark = "  <- stop" if row["index"] == result.stop_index else ""
+        print(f"{row['index']:>5}  {row['t_rel_s']:>9.1f}  {row['p_explored']:>10.3f}  {area:>13}  {explored:>8}  "
+              f"{row['known_m2']:>9.2f}  {row['latency_ms']:>10.1f}  {row['source']}{mark}")
+    if small:
+        print("  explored '-': the map's known area is below min_known_m2; the model does not judge it")
+
+
+def _print_summary(source: str, result: Any) -> None:
+    bad = f", {result.n_bad} unreadable skipped" if result.n_bad else ""
+    print(f"{source}: {result.n_maps} maps, {len(result.samples)} evaluated{bad} "
           f"({result.end_t_rel_s:.1f} s of recording), criterion {result.criterion}")
     stop = result.stop_sample
     if stop is None:
@@ -100,8 +180,6 @@ def run(args: argparse.Namespace) -> int:
     last = result.samples[-1]
     last_area = "n/a" if last.area_fraction is None else f"{last.area_fraction:.3f}"
     print(f"  last map: p_explored {last.p_explored:.3f}, estimated area fraction {last_area}")
-    print(f"  wrote {csv_path}, {png_path}, {out / 'replay.json'}")
-    return 0
 
 
 def plot_timeseries(result: Any, path: Path, *, title: str = "") -> Path:
