@@ -623,7 +623,11 @@ def _finalize(
         "versions": versions,
         "envs_dir": envs_dir,
         "splits": splits,
-        "split_counts": dict(zip(("train", "val", "test"), split_counts(len(envs), params["split_fractions"]))),
+        "split_counts": (
+            {k: sum(1 for v in splits.values() if v == k) for k in ("train", "val", "test")}
+            if "env_splits" in params
+            else dict(zip(("train", "val", "test"), split_counts(len(envs), params["split_fractions"])))
+        ),
         "counts": {
             "environments": len(envs),
             "runs": sum(runs_per_env.values()),
@@ -667,6 +671,7 @@ def build_dataset(
     progress: bool = True,
     on_run_done: Callable[[RunOutcome], None] | None = None,
     idle_snapshots: bool = False,
+    env_splits: dict[str, str] | None = None,
 ) -> BuildReport:
     """Build (or finish building) a data set in ``out_dir`` from the environments in ``envs_dir``.
 
@@ -691,6 +696,9 @@ def build_dataset(
         idle_snapshots: also keep the protocol's snapshots between the end of exploration and
             ``T`` (copies of the final map: the robot is idle while the baseline waits), for
             evaluating criteria that fire there. Recorded in the parameters only when set.
+        env_splits: a fixed split (``"train"``, ``"val"`` or ``"test"``) for every environment,
+            by name, instead of the seeded random one (e.g. the real-building split by
+            building); ``split_fractions`` is then unused. Recorded in the parameters only when set.
     """
     envs_path = Path(envs_dir)
     out = Path(out_dir)
@@ -722,7 +730,20 @@ def build_dataset(
     names = [e.name for e in envs]
     if len(set(names)) != len(names):
         raise DatasetError(f"{envs_path}: several environments share a name: {sorted(names)}")
-    splits = split_environments(names, fractions=split_fractions, seed=int(seed))
+    if env_splits is None:
+        splits = split_environments(names, fractions=split_fractions, seed=int(seed))
+    else:
+        if not isinstance(env_splits, dict):
+            raise DatasetError(f"env_splits: expected a mapping of environment name to split, got "
+                               f"{type(env_splits).__name__}")
+        missing = sorted(set(names) - set(env_splits))
+        if missing:
+            raise DatasetError(f"env_splits: no split for environment(s) {', '.join(missing[:5])}"
+                               f"{', ...' if len(missing) > 5 else ''}")
+        bad = sorted({str(v) for v in env_splits.values() if v not in ("train", "val", "test")})
+        if bad:
+            raise DatasetError(f"env_splits: unknown split(s) {', '.join(bad)}; expected train, val or test")
+        splits = {n: str(env_splits[n]) for n in names}
     params: dict[str, Any] = {
         "protocol": protocol,
         "snapshot_every_s": every_s,
@@ -735,6 +756,7 @@ def build_dataset(
         "max_attempts": attempts,
         "min_final_area_fraction": MIN_FINAL_AREA_FRACTION,
         **({"idle_snapshots": True} if idle_snapshots else {}),
+        **({"env_splits": dict(sorted(splits.items()))} if env_splits is not None else {}),
         "environments": {
             e.name: {"file": p.name, "sha256": _file_sha256(_env_files(p))} for e, p in zip(envs, env_files)
         },
