@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ast
+import sys
 from pathlib import Path
 
 import pytest
@@ -77,3 +78,72 @@ def test_imports_point_one_way(name: str, path: Path) -> None:
             continue
         target = layer_of(imp)
         assert LAYERS[target] <= own, f"{name} (layer {own}) imports {imp} (layer {LAYERS[target]})"
+
+
+def _internal_imports(name: str, path: Path, known: set[str]) -> set[str]:
+    """The mapcomplete modules ``name`` imports anywhere in its file (also inside functions and
+    under ``TYPE_CHECKING``: a cycle there is still one design knot). ``from pkg import x``
+    counts as importing ``pkg.x`` when that is a module, else ``pkg``."""
+    pkg = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    found: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Import):
+            found.update(a.name for a in node.names if a.name in known)
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                parts = pkg.split(".")[: len(pkg.split(".")) - node.level + 1]
+                base = ".".join(parts + ([node.module] if node.module else []))
+            for a in node.names:
+                if f"{base}.{a.name}" in known:
+                    found.add(f"{base}.{a.name}")
+                elif base in known:
+                    found.add(base)
+    found.discard(name)
+    return found
+
+
+def import_cycles() -> list[list[str]]:
+    """Every cycle of the import graph of mapcomplete's modules (one per strongly connected
+    component), each as a path ``a -> b -> ... -> a``."""
+    mods = dict(modules())
+    graph = {n: sorted(_internal_imports(n, p, set(mods))) for n, p in mods.items()}
+    cycles: list[list[str]] = []
+    state: dict[str, int] = {}  # 1 on the current path, 2 done
+    stack: list[str] = []
+
+    def visit(n: str) -> None:
+        state[n] = 1
+        stack.append(n)
+        for m in graph[n]:
+            if state.get(m) == 1:
+                cycles.append([*stack[stack.index(m):], m])
+            elif m not in state:
+                visit(m)
+        stack.pop()
+        state[n] = 2
+
+    for n in sorted(graph):
+        if n not in state:
+            visit(n)
+    return cycles
+
+
+def test_no_import_cycles() -> None:
+    """No module imports, directly or through others, a module that imports it (e.g. the
+    explorer and the strategies share :mod:`mapcomplete.sim.observation` instead of importing
+    each other)."""
+    cycles = import_cycles()
+    assert not cycles, "import cycles: " + "; ".join(" -> ".join(c) for c in cycles)
+
+
+def test_the_cycle_check_sees_a_cycle(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    pkg = tmp_path / "mapcomplete" / "sim"
+    pkg.mkdir(parents=True)
+    (tmp_path / "mapcomplete" / "__init__.py").write_text("")
+    (pkg / "__init__.py").write_text("")
+    (pkg / "a.py").write_text("from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from .b import B\n")
+    (pkg / "b.py").write_text("from mapcomplete.sim import a\n")
+    (pkg / "c.py").write_text("import mapcomplete.sim.a\n")
+    monkeypatch.setattr(sys.modules[__name__], "SRC", tmp_path / "mapcomplete")
+    assert import_cycles() == [["mapcomplete.sim.a", "mapcomplete.sim.b", "mapcomplete.sim.a"]]

@@ -27,7 +27,10 @@ from mapcomplete.sim import (
     map_difference_norm,
     traversable_mask,
 )
-from mapcomplete.sim import _kernels as K
+from mapcomplete.sim.kernels import mapping as KM
+from mapcomplete.sim.kernels.common import FRONTIER_TILE
+from mapcomplete.sim.kernels.raycast import cast_beams
+from sim_reference import group_frontiers_tiled, integrate_scan
 
 U, F, O = int(Cell.UNKNOWN), int(Cell.FREE), int(Cell.OCCUPIED)
 
@@ -77,14 +80,14 @@ def test_beams_stop_at_the_first_obstacle_with_exact_ranges() -> None:
     offsets = np.array([0.0, -math.pi / 2, math.pi, math.pi / 2])
     ranges, hits = np.empty(4), np.empty(4, np.bool_)
     # robot at the centre of cell (5, 2): u = 2.5, v = 5.5 (cell units)
-    K.cast_beams(truth, 2.5, 5.5, 0.0, offsets, 100.0, np.zeros(4, np.bool_), ranges, hits)
+    cast_beams(truth, 2.5, 5.5, 0.0, offsets, 100.0, np.zeros(4, np.bool_), ranges, hits)
     assert hits.tolist() == [True, True, False, False]
     assert ranges[0] == pytest.approx(6.5)  # from u=2.5 to the face u=9
     assert ranges[1] == pytest.approx(4.5)  # from v=5.5 down to the face v=1
     assert ranges[2] == 100.0  # left edge of the grid: no return, reported at max range
     # a pass-through beam ignores the first wall and reports the next one
     truth[:, 6] = O
-    K.cast_beams(truth, 2.5, 5.5, 0.0, offsets[:1], 100.0, np.array([True]), ranges[:1], hits[:1])
+    cast_beams(truth, 2.5, 5.5, 0.0, offsets[:1], 100.0, np.array([True]), ranges[:1], hits[:1])
     assert ranges[0] == pytest.approx(6.5)
 
 
@@ -96,17 +99,17 @@ def test_one_scan_maps_a_closed_room_exactly_without_noise() -> None:
     infl = np.zeros(truth.shape, np.int32)
     infl2 = np.zeros(truth.shape, np.int32)
     front = np.zeros(truth.shape, np.bool_)
-    stats = np.zeros(K.N_STATS, np.int64)
-    stats[K.ST_R0], stats[K.ST_C0] = 12, 12
+    stats = np.zeros(KM.N_STATS, np.int64)
+    stats[KM.ST_R0], stats[KM.ST_C0] = 12, 12
     n = 720
     offsets = np.arange(n) * (2 * math.pi / n)
     ranges, hits = np.empty(n), np.empty(n, np.bool_)
-    K.cast_beams(truth, 6.5, 6.5, 0.0, offsets, 50.0, np.zeros(n, np.bool_), ranges, hits)
+    cast_beams(truth, 6.5, 6.5, 0.0, offsets, 50.0, np.zeros(n, np.bool_), ranges, hits)
     disc = np.zeros((1, 2), np.int64)
     blocks = np.zeros((3, 12, 12), np.int32)
     blocks[:2] = 1
     ftile = np.zeros((1, 1), np.int32)
-    K.integrate_scan(cells, logodds, truth, infl, infl2, front, ftile, disc, disc, stats, blocks, 1, 6.5, 6.5, 0.0,
+    integrate_scan(cells, logodds, truth, infl, infl2, front, ftile, disc, disc, stats, blocks, 1, 6.5, 6.5, 0.0,
                      offsets,
                      ranges, hits, np.ones(n, np.bool_), np.full(n, -1.0), 50.0, True, -0.4, 0.85, -2.0, 3.5,
                      0.0)
@@ -116,7 +119,7 @@ def test_one_scan_maps_a_closed_room_exactly_without_noise() -> None:
     assert np.array_equal(cells[~corners], truth[~corners])
     assert set(cells[corners].tolist()) <= {U, O}
     n_corners = int((cells[corners] == O).sum())
-    assert stats[K.ST_KNOWN_TRUTH_FREE] == 100 and stats[K.ST_KNOWN] == 140 + n_corners
+    assert stats[KM.ST_KNOWN_TRUTH_FREE] == 100 and stats[KM.ST_KNOWN] == 140 + n_corners
     assert not front.any() and ftile[0, 0] == 0  # a closed, fully seen room has no frontier
     assert int(infl.sum()) == 40 + n_corners  # radius 0: each occupied cell counts itself once
     # planner blocks of one cell: free cells are traversable (count 0), the rest block
@@ -376,7 +379,7 @@ def test_incremental_book_keeping_matches_a_recomputation() -> None:
         sim.advance()
     m = sim.cells
     assert np.array_equal(sim._front, frontier_mask(m))
-    tile = K.FRONTIER_TILE
+    tile = FRONTIER_TILE
     padded = np.zeros((sim._ftile.shape[0] * tile, sim._ftile.shape[1] * tile), np.int64)
     padded[: m.shape[0], : m.shape[1]] = sim._front
     tiles = padded.reshape(sim._ftile.shape[0], tile, sim._ftile.shape[1], tile).sum(axis=(1, 3))
@@ -395,8 +398,8 @@ def test_incremental_book_keeping_matches_a_recomputation() -> None:
     assert np.array_equal(sim._blocks[0], blocks)
     assert np.array_equal(sim._blocks[2], (m == F).reshape(20, 2, 32, 2).sum(axis=(1, 3)))
     # tiled grouping finds the same frontiers as the plain one
-    sim._epoch += 1
-    rows, cols, starts = K.group_frontiers_tiled(sim._front, sim._ftile, sim._stamp, sim._epoch, 0, 40, 0, 64)
+    stamp = np.zeros(m.shape, np.int64)
+    rows, cols, starts = group_frontiers_tiled(sim._front, sim._ftile, stamp, 1, 0, 40, 0, 64)
     tiled = sorted(sorted(zip(rows[a:b].tolist(), cols[a:b].tolist())) for a, b in zip(starts[:-1], starts[1:]))
     plain = sorted(sorted(map(tuple, f.cells.tolist())) for f in find_frontiers(m, resolution_m=0.05, min_size_m=0))
     assert tiled == plain and len(plain) > 0

@@ -363,7 +363,7 @@ def test_recovery_turns_in_place_once_and_scans_while_turning() -> None:
 
 def test_newly_known_cells_are_exactly_the_half_level_differences(env: Environment) -> None:
     """What lets the baseline skip comparisons: known cells never turn unknown again."""
-    from mapcomplete.sim._kernels import image_difference_counts
+    from mapcomplete.sim.kernels.mapdiff import image_difference_counts
 
     sim = ExplorationSim(env, config())
     sim.reset(seed=2)

@@ -20,8 +20,6 @@ from __future__ import annotations
 import math
 import time
 import weakref
-from collections.abc import Callable
-from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -30,9 +28,30 @@ from numpy.typing import NDArray
 from mapcomplete.envs import Environment
 from mapcomplete.errors import ConfigError, SimulationError
 from mapcomplete.grid import Cell, OccupancyGrid, Pose2D
-from mapcomplete.sim import _kernels as K
 from mapcomplete.sim.config import SimConfig
 from mapcomplete.sim.frontiers import Frontier
+from mapcomplete.sim.kernels.common import BF_ESCAPE, BF_FREE, FRONTIER_TILE
+from mapcomplete.sim.kernels.frontiers import group_frontiers_rows, select_groups
+from mapcomplete.sim.kernels.mapping import (
+    N_STATS,
+    ST_C0,
+    ST_C1,
+    ST_KNOWN,
+    ST_KNOWN_TRUTH_FREE,
+    ST_R0,
+    ST_R1,
+    scan_update,
+)
+from mapcomplete.sim.kernels.planning import (
+    descend,
+    frontier_distances_blocks,
+    leg_lengths,
+    nearest_occupied_cells,
+    path_waypoints,
+    plan_field,
+    shortcut_path_usable,
+)
+from mapcomplete.sim.observation import Observation
 from mapcomplete.sim.planning import disc_offsets
 from mapcomplete.sim.strategies import Strategy, make_strategy
 
@@ -62,52 +81,6 @@ def _truth_clearance_m(env: Environment) -> NDArray[np.float32]:
             cached = np.full(env.grid.shape, np.inf, np.float32)
         _TRUTH_CLEARANCE[env] = cached
     return cached
-
-
-class Observation:
-    """What the robot knows after a step.
-
-    ``grid`` is the partial map (an :class:`OccupancyGrid` with the shape and frame of
-    ``env.grid``); ``pose`` the robot's world pose; ``time_s`` simulated time;
-    ``distance_m`` distance driven; ``frontiers`` the frontiers (>= the minimum size,
-    not blacklisted) found at the latest goal selection and ``n_frontiers`` their
-    number; ``area_fraction`` the known cells inside the ground-truth free space over
-    the number of ground-truth free cells.
-    """
-
-    def __init__(self, *, grid: OccupancyGrid | Callable[[], OccupancyGrid], pose: Pose2D, time_s: float,
-                 distance_m: float, frontiers: list[Frontier] | Callable[[], list[Frontier]],
-                 area_fraction: float, n_frontiers: int | None = None) -> None:
-        if isinstance(grid, OccupancyGrid):
-            self.__dict__["grid"] = grid
-        else:
-            self._grid_factory = grid
-        self.pose = pose
-        self.time_s = float(time_s)
-        self.distance_m = float(distance_m)
-        if callable(frontiers):
-            # built on first access (``n_frontiers`` must then be given)
-            if n_frontiers is None:
-                raise SimulationError("Observation: n_frontiers is required with a frontier factory")
-            self._frontier_factory = frontiers
-            self.n_frontiers = int(n_frontiers)
-        else:
-            self.__dict__["frontiers"] = frontiers
-            self.n_frontiers = len(frontiers)
-        self.area_fraction = float(area_fraction)
-
-    @cached_property
-    def grid(self) -> OccupancyGrid:
-        return self._grid_factory()
-
-    @cached_property
-    def frontiers(self) -> list[Frontier]:
-        return self._frontier_factory()
-
-    def __repr__(self) -> str:
-        return (f"Observation(time_s={self.time_s:.1f}, pose={self.pose.as_tuple()}, "
-                f"distance_m={self.distance_m:.2f}, n_frontiers={self.n_frontiers}, "
-                f"area_fraction={self.area_fraction:.4f})")
 
 
 def _wrap(a: float) -> float:
@@ -241,7 +214,7 @@ class ExplorationSim:
 
     @property
     def area_fraction(self) -> float:
-        return float(self._stats[K.ST_KNOWN_TRUTH_FREE]) / self._n_truth_free
+        return float(self._stats[ST_KNOWN_TRUTH_FREE]) / self._n_truth_free
 
     @property
     def terminated(self) -> bool:
@@ -283,13 +256,13 @@ class ExplorationSim:
     @property
     def n_known(self) -> int:
         """Number of known (FREE or OCCUPIED) cells of the partial map; it never decreases."""
-        return int(self._stats[K.ST_KNOWN])
+        return int(self._stats[ST_KNOWN])
 
     def known_box(self) -> tuple[int, int, int, int] | None:
         """(row0, row1, col0, col1), half-open: the bounding box of the known cells (every cell
         outside it is UNKNOWN), or None before any cell is known."""
         st = self._stats
-        r0, r1, c0, c1 = int(st[K.ST_R0]), int(st[K.ST_R1]), int(st[K.ST_C0]), int(st[K.ST_C1])
+        r0, r1, c0, c1 = int(st[ST_R0]), int(st[ST_R1]), int(st[ST_C0]), int(st[ST_C1])
         if r1 <= r0 or c1 <= c0:
             return None
         return (r0, r1, c0, c1)
@@ -329,24 +302,20 @@ class ExplorationSim:
         self._blocks = np.zeros((3, nb[0], nb[1]), np.int32)
         self._blocks[:2] = k * k
         self._front = np.zeros(shape, np.bool_)
-        tile = K.FRONTIER_TILE
+        tile = FRONTIER_TILE
         self._ftile = np.zeros(((shape[0] + tile - 1) // tile, (shape[1] + tile - 1) // tile), np.int32)
         self._frow = np.zeros((shape[0], self._ftile.shape[1]), np.int32)
         # planner: flat views of the block counts, the distance field (inf where not reached by
         # the latest search) and the search's scratch arrays, all over the whole block grid
-        self._bflags = np.zeros(nb, np.uint8)  # K.BF_* bits of every block, kept with the counts
+        self._bflags = np.zeros(nb, np.uint8)  # BF_* bits of every block, kept with the counts
         self._dist = np.full(nb, np.inf)
         self._queue_dist = np.empty((2, 1 << 14))
         self._queue_idx = np.empty((2, 1 << 14), np.int64)
         self._touched = np.empty(nb[0] * nb[1], np.int64)
         self._plan_state = np.zeros(1, np.int64)
-        # visit stamps of the reference grouping kernel K.group_frontiers_tiled (not used by the
-        # explorer, which groups with K.group_frontiers_rows; kept for checks against it)
-        self._stamp = np.zeros(shape, np.int64)
-        self._epoch = 0
-        self._stats = np.zeros(K.N_STATS, np.int64)
-        self._stats[K.ST_R0] = shape[0]
-        self._stats[K.ST_C0] = shape[1]
+        self._stats = np.zeros(N_STATS, np.int64)
+        self._stats[ST_R0] = shape[0]
+        self._stats[ST_C0] = shape[1]
         s = self.env.start
         self._x, self._y, self._yaw = self._to_local(s.x, s.y, s.yaw)
         self._err = np.zeros(3)
@@ -522,7 +491,7 @@ class ExplorationSim:
         self._waypoints = waypoints
         self._wp_list: list[list[float]] = waypoints.tolist()
         self._n_wp = len(self._wp_list)
-        self._seglen = K.leg_lengths(waypoints)
+        self._seglen = leg_lengths(waypoints)
         self._wp = 0
 
     def _slowdown_factor(self) -> float:
@@ -530,7 +499,7 @@ class ExplorationSim:
         if mot.slowdown_distance_m <= 0.0:
             return 1.0
         r, c = int(self._y / self._res), int(self._x / self._res)
-        d_cells = K.nearest_occupied_cells(self._cells, r, c, self._slow_window)
+        d_cells = nearest_occupied_cells(self._cells, r, c, self._slow_window)
         edge_m = d_cells * self._res - mot.robot_radius_m
         if edge_m >= mot.slowdown_distance_m:
             return 1.0
@@ -558,7 +527,7 @@ class ExplorationSim:
         if mp.pose_noise_xy_m > 0 or mp.pose_noise_yaw_rad > 0:
             self._err = mp.pose_error_keep * self._err + rng.normal(0.0, 1.0, 3) * self._pose_sigma
         ex, ey, eyaw = self._err
-        K.scan_update(
+        scan_update(
             self._truth, self._cells, self._logodds, self._sat, self._skip_saturated, self._infl, self._infl_near,
             self._front, self._ftile, self._frow, self._disc, self._disc_near, self._stats, self._blocks, self._bflags, self._k,
             u0, v0, self._yaw, u0 + ex / self._res, v0 + ey / self._res, self._yaw + eyaw, self._offsets,
@@ -619,12 +588,12 @@ class ExplorationSim:
         self._goal_reached = False
         st = self._stats
         rows, cols = self._cells.shape
-        r0 = (max(0, int(st[K.ST_R0]) - 1) // k) * k
-        c0 = (max(0, int(st[K.ST_C0]) - 1) // k) * k
-        r1, c1 = min(rows, int(st[K.ST_R1]) + 1), min(cols, int(st[K.ST_C1]) + 1)
+        r0 = (max(0, int(st[ST_R0]) - 1) // k) * k
+        c0 = (max(0, int(st[ST_C0]) - 1) // k) * k
+        r1, c1 = min(rows, int(st[ST_R1]) + 1), min(cols, int(st[ST_C1]) + 1)
         t0 = time.perf_counter()
-        g_rows, g_cols, g_starts = K.group_frontiers_rows(self._front, self._ftile, self._frow, r0, r1, c0, c1)
-        f_rows, f_cols, f_starts, f_goals = K.select_groups(g_rows, g_cols, g_starts, self._min_cells,
+        g_rows, g_cols, g_starts = group_frontiers_rows(self._front, self._ftile, self._frow, r0, r1, c0, c1)
+        f_rows, f_cols, f_starts, f_goals = select_groups(g_rows, g_cols, g_starts, self._min_cells,
                                                             self._bl_mask)
         fset = _FrontierSet(f_rows, f_cols, f_starts, f_goals, self._res)
         self._fset = fset
@@ -641,14 +610,14 @@ class ExplorationSim:
         slack = float(getattr(self.strategy, "tie_tolerance_m", 0.0)) if nearest_only else 0.0
         step_m = self._res * k
         escape_m = mot.robot_radius_m + 2.0 * self._res * k
-        self._plan_field(K.BF_ESCAPE, sb_r, sb_c, step_m, escape_m, f_rows, f_cols, nearest_only, slack)
-        dists, arg = K.frontier_distances_blocks(self._dist, self._bflags, f_rows, f_cols, f_starts, k)
+        self._plan_field(BF_ESCAPE, sb_r, sb_c, step_m, escape_m, f_rows, f_cols, nearest_only, slack)
+        dists, arg = frontier_distances_blocks(self._dist, self._bflags, f_rows, f_cols, f_starts, k)
         reachable = np.flatnonzero(np.isfinite(dists))
         if reachable.size == 0:
             # stuck next to an obstacle (or boxed in by map noise): recovery behaviour, then leave
             # through any free block within a metre
-            self._plan_field(K.BF_FREE, sb_r, sb_c, step_m, 1.0, f_rows, f_cols, nearest_only, slack)
-            dists, arg = K.frontier_distances_blocks(self._dist, self._bflags, f_rows, f_cols, f_starts, k)
+            self._plan_field(BF_FREE, sb_r, sb_c, step_m, 1.0, f_rows, f_cols, nearest_only, slack)
+            dists, arg = frontier_distances_blocks(self._dist, self._bflags, f_rows, f_cols, f_starts, k)
             reachable = np.flatnonzero(np.isfinite(dists))
             if reachable.size == 0:
                 if self.config.frontiers.attempt_unreachable:
@@ -669,7 +638,7 @@ class ExplorationSim:
         idx = int(reachable[int(choice)])
         j = int(arg[idx])
         goal = (int(f_rows[j]), int(f_cols[j]))
-        path_b = K.descend(self._dist, goal[0] // k, goal[1] // k)
+        path_b = descend(self._dist, goal[0] // k, goal[1] // k)
         if path_b.shape[0] == 0:
             raise SimulationError("planner: no descent along a finite distance field (internal error)")
         old = self._goal_rc
@@ -679,7 +648,7 @@ class ExplorationSim:
         self._goal_rc = goal
         # straighten the grid path over blocks the robot may use (as a smoothing local planner):
         # traversable ones, and escape ones near the start
-        keep = K.shortcut_path_usable(path_b, self._bflags, self._dist, escape_m, _SHORTCUT_LOOKAHEAD)
+        keep = shortcut_path_usable(path_b, self._bflags, self._dist, escape_m, _SHORTCUT_LOOKAHEAD)
         self._set_path(path_b[keep])
 
     def _attempt_unreachable(self, fset: _FrontierSet, robot_r: int, robot_c: int) -> None:
@@ -694,8 +663,8 @@ class ExplorationSim:
 
     def _plan_field(self, escape_bit: int, start_r: int, start_c: int, step_m: float, escape_m: float,
                     f_rows: NDArray[np.int64], f_cols: NDArray[np.int64], nearest_only: bool, slack_m: float) -> None:
-        """Fill ``self._dist`` (see :func:`K.plan_field`), growing its queues when they overflow."""
-        while not K.plan_field(self._bflags, escape_bit, start_r, start_c, step_m, escape_m, f_rows, f_cols, self._k,
+        """Fill ``self._dist`` (see :func:`~mapcomplete.sim.kernels.planning.plan_field`), growing its queues when they overflow."""
+        while not plan_field(self._bflags, escape_bit, start_r, start_c, step_m, escape_m, f_rows, f_cols, self._k,
                                nearest_only, slack_m, self._dist, self._touched, self._plan_state,
                                self._queue_dist, self._queue_idx):
             cap = 2 * self._queue_dist.shape[1]
@@ -705,7 +674,7 @@ class ExplorationSim:
     def _set_path(self, path_b: NDArray[np.int64]) -> None:
         """Waypoints (local metres) at the centres of the path's corner blocks (whole block grid),
         split into legs of at most ``waypoint_spacing_m``."""
-        self._set_waypoints(K.path_waypoints(path_b, self._k, self._res, self.config.motion.waypoint_spacing_m))
+        self._set_waypoints(path_waypoints(path_b, self._k, self._res, self.config.motion.waypoint_spacing_m))
         if path_b.shape[0] <= 1:
             self._set_waypoints(np.zeros((0, 2)))
             self._goal_reached = True

@@ -11,7 +11,7 @@ from numpy.typing import NDArray
 from mapcomplete._validation import check_positive_finite
 from mapcomplete.errors import GridError
 from mapcomplete.grid import OccupancyGrid, as_cells
-from mapcomplete.sim import _kernels
+from mapcomplete.sim.kernels import frontiers as _kernels
 
 __all__ = ["Frontier", "find_frontiers", "frontier_mask", "group_frontier_mask", "frontiers_from_groups"]
 

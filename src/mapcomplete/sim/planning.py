@@ -10,7 +10,7 @@ from numpy.typing import NDArray
 from mapcomplete._validation import check_2d, check_positive_finite
 from mapcomplete.errors import NoPathError, SimulationError
 from mapcomplete.grid import Cell, as_cells
-from mapcomplete.sim import _kernels
+from mapcomplete.sim.kernels import planning as _kernels
 
 __all__ = ["distance_field", "extract_path", "traversable_mask", "disc_offsets", "path_length_m"]
 

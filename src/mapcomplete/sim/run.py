@@ -42,9 +42,9 @@ from mapcomplete._version import __version__
 from mapcomplete.envs import Environment
 from mapcomplete.errors import SimulationError
 from mapcomplete.grid import OccupancyGrid, Pose2D, as_cells
-from mapcomplete.sim._kernels import boxed_difference_counts, image_difference_counts
 from mapcomplete.sim.config import SIM_VERSION, BaselineConfig, SimConfig
 from mapcomplete.sim.explorer import ExplorationSim
+from mapcomplete.sim.kernels.mapdiff import boxed_difference_counts, image_difference_counts
 from mapcomplete.sim.strategies import Strategy
 
 __all__ = [

@@ -12,7 +12,7 @@ the path length from the robot to the closest reachable cell of frontier ``i``
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -21,9 +21,7 @@ from mapcomplete._registry import Registry
 from mapcomplete.errors import ConfigError, SimulationError
 from mapcomplete.grid import Cell, OccupancyGrid
 from mapcomplete.sim.frontiers import Frontier
-
-if TYPE_CHECKING:
-    from mapcomplete.sim.explorer import Observation
+from mapcomplete.sim.observation import Observation
 
 __all__ = [
     "Strategy",

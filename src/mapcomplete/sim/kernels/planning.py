@@ -1,0 +1,426 @@
+"""Planning on the block grid: the wavefront (:func:`plan_field`; :func:`dijkstra` is the plain
+one behind :func:`mapcomplete.sim.planning.distance_field`), frontier distances, steepest descent,
+line-of-sight shortcuts and waypoints; and the motion model's two queries (leg lengths, the
+nearest known obstacle)."""
+
+from __future__ import annotations
+
+import heapq
+import math
+
+import numba
+import numpy as np
+
+from mapcomplete.sim.kernels._cache import share_source_stamp
+from mapcomplete.sim.kernels.common import BF_ESCAPE, BF_TARGET, BF_TRAV, OCCUPIED
+
+__all__ = ["dijkstra", "plan_field", "frontier_distances_blocks", "descend", "shortcut_path_usable",
+           "path_waypoints", "leg_lengths", "nearest_occupied_cells"]
+
+_SQRT2 = math.sqrt(2.0)
+
+
+@numba.njit(cache=True, nogil=True)
+def dijkstra(trav, escape, start_r, start_c, resolution_m, escape_m, targets, stop_after,
+             stop_slack_m):  # pragma: no cover
+    """Shortest 8-connected path lengths (metres) from ``(start_r, start_c)``.
+
+    A cell may be entered when ``trav`` is True, or when ``escape`` is True and the
+    current cell is closer than ``escape_m`` to the start (so a robot that finds
+    itself too close to a wall can still leave). Diagonal moves need both orthogonal
+    neighbours enterable (no corner cutting). Once ``stop_after`` cells with ``targets``
+    True are settled (``stop_after <= 0``: never), the search goes on only to distances
+    up to ``stop_slack_m`` beyond the last of them, then stops; cells not settled by
+    then are ``inf`` like unreachable ones.
+    """
+    nr, nc = trav.shape
+    dist = np.full((nr, nc), np.inf)
+    done = np.zeros((nr, nc), np.bool_)
+    dist[start_r, start_c] = 0.0
+    heap = [(0.0, start_r * nc + start_c)]
+    settled_targets = 0
+    stop_dist = np.inf
+    step = resolution_m
+    diag = resolution_m * _SQRT2
+    while len(heap) > 0:
+        d, idx = heapq.heappop(heap)
+        r = idx // nc
+        c = idx - r * nc
+        if done[r, c]:
+            continue
+        if d > stop_dist:
+            break
+        done[r, c] = True
+        if targets[r, c]:
+            settled_targets += 1
+            if stop_after > 0 and settled_targets == stop_after:
+                stop_dist = d + stop_slack_m
+        can_escape = d < escape_m
+        for dr in range(-1, 2):
+            for dc in range(-1, 2):
+                if dr == 0 and dc == 0:
+                    continue
+                rr = r + dr
+                cc = c + dc
+                if rr < 0 or rr >= nr or cc < 0 or cc >= nc or done[rr, cc]:
+                    continue
+                if not (trav[rr, cc] or (can_escape and escape[rr, cc])):
+                    continue
+                if dr != 0 and dc != 0:
+                    ok1 = trav[r + dr, c] or (can_escape and escape[r + dr, c])
+                    ok2 = trav[r, c + dc] or (can_escape and escape[r, c + dc])
+                    if not (ok1 and ok2):
+                        continue
+                    nd = d + diag
+                else:
+                    nd = d + step
+                if nd < dist[rr, cc]:
+                    dist[rr, cc] = nd
+                    heapq.heappush(heap, (nd, rr * nc + cc))
+    # cells pushed but not settled hold tentative (upper-bound) values; only settled
+    # cells are exact, so clear the rest when the search stopped early
+    if stop_after > 0:
+        for r in range(nr):
+            for c in range(nc):
+                if not done[r, c]:
+                    dist[r, c] = np.inf
+    return dist
+
+
+@numba.njit(cache=True, nogil=True)
+def plan_field(bflags, escape_bit, start_r, start_c, resolution_m, escape_m, f_rows, f_cols, k, nearest_only,
+               stop_slack_m, dist, touched, state, q_dist, q_idx):  # pragma: no cover
+    """:func:`dijkstra` over the whole block grid, in place, touching only what it reaches.
+
+    A block may be entered when it has ``BF_TRAV`` in ``bflags``, or ``escape_bit`` from a
+    block closer than ``escape_m`` to the start (diagonal moves need both side blocks
+    enterable). Targets are the traversable blocks of the frontier cells ``f_rows, f_cols``
+    (``k`` cells per block side, marked ``BF_TARGET`` during the search); the search stops
+    as :func:`dijkstra` does with ``stop_after`` = 1 (``nearest_only``) or the number of
+    targets. ``dist`` (block grid) holds the field on return until the next call, which
+    first resets the blocks listed in ``touched[:state[0]]``. Blocks outside the known box
+    are never enterable, so the field equals the reference's over the box.
+
+    The field is the reference's bit for bit: a Dijkstra field is the unique fixed point
+    ``D(v) = min_u fl(D(u) + w(u, v))`` whatever order blocks of equal distance are settled
+    in, and the early stop keeps exactly the blocks with ``D <= stop_dist``. With only two
+    step lengths, two FIFO queues replace the heap (Dijkstra with one queue per edge
+    weight): blocks settle in nondecreasing distance, so each queue receives nondecreasing
+    distances and the smaller head is the next block. ``q_dist``, ``q_idx`` ``(2, cap)``
+    (``cap`` a power of two) hold the queues as rings; returns False, with everything
+    reset, when they overflow (the caller grows them and calls again).
+    """
+    inf = np.inf
+    nbr, nbc = dist.shape
+    for i in range(state[0]):
+        j = touched[i]
+        r = j // nbc
+        dist[r, j - r * nbc] = inf
+    state[0] = 0
+    nt = 0
+    tlist = np.empty(f_rows.shape[0], np.int64)
+    for j in range(f_rows.shape[0]):
+        br = f_rows[j] // k
+        bc = f_cols[j] // k
+        fl = bflags[br, bc]
+        if (fl & BF_TRAV) and not (fl & BF_TARGET):
+            bflags[br, bc] = fl | BF_TARGET
+            tlist[nt] = br * nbc + bc
+            nt += 1
+    stop_after = 1 if nearest_only else nt
+    step = resolution_m
+    diag = resolution_m * _SQRT2
+    cap = q_dist.shape[1]
+    mask = cap - 1
+    s = start_r * nbc + start_c
+    dist[start_r, start_c] = 0.0
+    touched[0] = s
+    n_touched = 1
+    # queue 0: straight moves, queue 1: diagonal moves; head / tail counters (ring indices & mask)
+    h0 = 0
+    t0 = 1
+    h1 = 0
+    t1 = 0
+    q_dist[0, 0] = 0.0
+    q_idx[0, 0] = s
+    settled_targets = 0
+    stop_dist = inf
+    overflow = False
+    trav_bit = np.uint8(BF_TRAV)
+    esc_bit = np.uint8(escape_bit)
+    while h0 < t0 or h1 < t1:
+        if h1 >= t1 or (h0 < t0 and q_dist[0, h0 & mask] <= q_dist[1, h1 & mask]):
+            d = q_dist[0, h0 & mask]
+            idx = q_idx[0, h0 & mask]
+            h0 += 1
+        else:
+            d = q_dist[1, h1 & mask]
+            idx = q_idx[1, h1 & mask]
+            h1 += 1
+        r = idx // nbc
+        c = idx - r * nbc
+        if d != dist[r, c]:
+            continue  # superseded by a shorter entry, already settled
+        if d > stop_dist:
+            break
+        if bflags[r, c] & BF_TARGET:
+            settled_targets += 1
+            if stop_after > 0 and settled_targets == stop_after:
+                stop_dist = d + stop_slack_m
+        m = trav_bit | esc_bit if d < escape_m else trav_bit
+        for dr in range(-1, 2):
+            for dc in range(-1, 2):
+                if dr == 0 and dc == 0:
+                    continue
+                rr = r + dr
+                cc = c + dc
+                if rr < 0 or rr >= nbr or cc < 0 or cc >= nbc:
+                    continue
+                if not (bflags[rr, cc] & m):
+                    continue
+                if dr != 0 and dc != 0:
+                    if not ((bflags[r + dr, c] & m) and (bflags[r, c + dc] & m)):
+                        continue
+                    nd = d + diag
+                else:
+                    nd = d + step
+                # settled blocks have dist <= d < nd: this skips them too
+                if nd < dist[rr, cc]:
+                    if dist[rr, cc] == inf:
+                        touched[n_touched] = rr * nbc + cc
+                        n_touched += 1
+                    dist[rr, cc] = nd
+                    if dr != 0 and dc != 0:
+                        if t1 - h1 == cap:
+                            overflow = True
+                            break
+                        q_dist[1, t1 & mask] = nd
+                        q_idx[1, t1 & mask] = rr * nbc + cc
+                        t1 += 1
+                    else:
+                        if t0 - h0 == cap:
+                            overflow = True
+                            break
+                        q_dist[0, t0 & mask] = nd
+                        q_idx[0, t0 & mask] = rr * nbc + cc
+                        t0 += 1
+            if overflow:
+                break
+        if overflow:
+            break
+    # only settled blocks (D <= stop_dist) are exact: clear the rest when the search stopped early
+    for i in range(n_touched):
+        j = touched[i]
+        r = j // nbc
+        c = j - r * nbc
+        if overflow or (stop_after > 0 and dist[r, c] > stop_dist):
+            dist[r, c] = inf
+    for i in range(nt):
+        j = tlist[i]
+        r = j // nbc
+        c = j - r * nbc
+        bflags[r, c] &= ~np.uint8(BF_TARGET)
+    state[0] = 0 if overflow else n_touched
+    return not overflow
+
+
+@numba.njit(cache=True, nogil=True)
+def frontier_distances_blocks(dist, bflags, rows, cols, starts, k):  # pragma: no cover
+    """Per frontier group: the smallest ``dist`` value over its cells' traversable (``BF_TRAV``)
+    blocks of ``k x k`` cells (inf if none) and the index (into ``rows``) of the cell that has
+    it (the reference ``frontier_distances`` of ``tests/sim_reference.py`` over the whole
+    block grid)."""
+    g = starts.shape[0] - 1
+    out = np.full(g, np.inf)
+    arg = np.empty(g, np.int64)
+    for i in range(g):
+        arg[i] = starts[i]
+        for j in range(starts[i], starts[i + 1]):
+            br = rows[j] // k
+            bc = cols[j] // k
+            if (bflags[br, bc] & BF_TRAV) and dist[br, bc] < out[i]:
+                out[i] = dist[br, bc]
+                arg[i] = j
+    return out, arg
+
+
+@numba.njit(cache=True, nogil=True)
+def descend(field, goal_r, goal_c):  # pragma: no cover
+    """Steepest descent on ``field`` from the goal to the cell where it is 0.
+
+    Returns the cells from the start to the goal, or an empty array when the
+    descent gets stuck (the caller turns that into an error).
+    """
+    nr, nc = field.shape
+    path_r = [goal_r]
+    path_c = [goal_c]
+    r = goal_r
+    c = goal_c
+    limit = nr * nc
+    while field[r, c] > 0.0:
+        best = field[r, c]
+        br = -1
+        bc = -1
+        for dr in range(-1, 2):
+            for dc in range(-1, 2):
+                if dr == 0 and dc == 0:
+                    continue
+                rr = r + dr
+                cc = c + dc
+                if 0 <= rr < nr and 0 <= cc < nc and field[rr, cc] < best:
+                    best = field[rr, cc]
+                    br = rr
+                    bc = cc
+        if br < 0 or len(path_r) > limit:
+            return np.empty((0, 2), np.int64)
+        r = br
+        c = bc
+        path_r.append(r)
+        path_c.append(c)
+    n = len(path_r)
+    out = np.empty((n, 2), np.int64)
+    for i in range(n):
+        out[i, 0] = path_r[n - 1 - i]
+        out[i, 1] = path_c[n - 1 - i]
+    return out
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _usable(bflags, field, thr, r, c):  # pragma: no cover
+    f = bflags[r, c]
+    return (f & BF_TRAV) != 0 or ((f & BF_ESCAPE) != 0 and field[r, c] < thr)
+
+
+@numba.njit(cache=True, nogil=True)
+def _line_clear_usable(bflags, field, thr, r0, c0, r1, c1):  # pragma: no cover
+    """True when every block on the supercover line from (r0, c0) to (r1, c1) is usable
+    (:func:`_usable`: ``BF_TRAV | (BF_ESCAPE & field < thr)``); a diagonal step needs both
+    side blocks usable as well (no corner cutting)."""
+    dr = abs(r1 - r0)
+    dc = abs(c1 - c0)
+    sr = 1 if r1 > r0 else -1
+    sc = 1 if c1 > c0 else -1
+    r = r0
+    c = c0
+    err = dc - dr
+    n = dr + dc
+    for _ in range(n):
+        e2 = 2 * err
+        if e2 > -dr and e2 < dc:
+            if not (_usable(bflags, field, thr, r, c + sc) and _usable(bflags, field, thr, r + sr, c)):
+                return False
+            err += dc - dr
+            r += sr
+            c += sc
+            n -= 1
+        elif e2 > -dr:
+            err -= dr
+            c += sc
+        else:
+            err += dc
+            r += sr
+        if not _usable(bflags, field, thr, r, c):
+            return False
+    return True
+
+
+@numba.njit(cache=True, nogil=True)
+def shortcut_path_usable(path, bflags, field, thr, max_lookahead):  # pragma: no cover
+    """Indices of the path points kept by greedy line-of-sight shortcutting over the blocks
+    usable near the start (``BF_TRAV | (BF_ESCAPE & field < thr)``), without building that mask.
+
+    From each kept point, the farthest later point (at most ``max_lookahead`` ahead)
+    whose straight line stays usable is kept next; the first and last points are always
+    kept: what a global planner plus a smoothing local planner make of a grid path, straight
+    runs between corners. The reference ``shortcut_path`` of ``tests/sim_reference.py`` does
+    the same over an explicit mask."""
+    n = path.shape[0]
+    keep = [0]
+    i = 0
+    while i < n - 1:
+        best = i + 1
+        hi = min(n - 1, i + max_lookahead)
+        for j in range(i + 2, hi + 1):
+            if _line_clear_usable(bflags, field, thr, path[i, 0], path[i, 1], path[j, 0], path[j, 1]):
+                best = j
+        keep.append(best)
+        i = best
+    out = np.empty(len(keep), np.int64)
+    for q in range(len(keep)):
+        out[q] = keep[q]
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def path_waypoints(path_b, k, resolution_m, spacing_m):  # pragma: no cover
+    """Waypoints (local metres, ``(N, 2)`` x, y) at the centres of the blocks of ``path_b``,
+    legs split into pieces of at most ``spacing_m``; the first point is left out.
+
+    Same arithmetic, in the same order, as the reference's numpy loop (``a + (b - a) *
+    (j / n)`` from the previous point, ``hypot`` from the C library as ``np.hypot``)."""
+    n = path_b.shape[0]
+    xs = np.empty(n)
+    ys = np.empty(n)
+    for i in range(n):
+        ys[i] = (path_b[i, 0] * k + 0.5 * k) * resolution_m
+        xs[i] = (path_b[i, 1] * k + 0.5 * k) * resolution_m
+    ax = xs[0] if n > 0 else 0.0
+    ay = ys[0] if n > 0 else 0.0
+    out_x = [0.0]
+    out_y = [0.0]
+    for i in range(1, n):
+        bx = xs[i]
+        by = ys[i]
+        m = max(1, int(math.ceil(math.hypot(bx - ax, by - ay) / spacing_m)))
+        ex = ax
+        ey = ay
+        for j in range(1, m + 1):
+            f = j / m
+            ex = ax + (bx - ax) * f
+            ey = ay + (by - ay) * f
+            out_x.append(ex)
+            out_y.append(ey)
+        ax = ex
+        ay = ey
+    total = len(out_x) - 1
+    out = np.empty((total, 2))
+    for i in range(total):
+        out[i, 0] = out_x[i + 1]
+        out[i, 1] = out_y[i + 1]
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def leg_lengths(points):  # pragma: no cover
+    """``np.sqrt((d * d).sum(axis=1))`` with ``d = np.diff(points, axis=0)`` for ``(N, 2)``
+    points: the same operations, element by element."""
+    n = max(points.shape[0] - 1, 0)
+    out = np.empty(n)
+    for i in range(n):
+        dx = points[i + 1, 0] - points[i, 0]
+        dy = points[i + 1, 1] - points[i, 1]
+        out[i] = math.sqrt(dx * dx + dy * dy)
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def nearest_occupied_cells(cells, r, c, radius_cells):  # pragma: no cover
+    """Distance (cells) from ``(r, c)`` to the nearest OCCUPIED cell within the window, else inf."""
+    nr, nc = cells.shape
+    best = np.inf
+    for dr in range(-radius_cells, radius_cells + 1):
+        rr = r + dr
+        if rr < 0 or rr >= nr:
+            continue
+        for dc in range(-radius_cells, radius_cells + 1):
+            cc = c + dc
+            if cc < 0 or cc >= nc:
+                continue
+            if cells[rr, cc] == OCCUPIED:
+                d = math.sqrt(dr * dr + dc * dc)
+                if d < best:
+                    best = d
+    return best
+
+
+share_source_stamp(globals())

@@ -1,0 +1,199 @@
+"""Plain versions of simulator kernels, for tests only.
+
+The explorer runs the faster kernels of :mod:`mapcomplete.sim.kernels`; these are the
+straightforward versions they were checked against (whole-grid passes, per-call
+allocations), kept here so that tests can keep checking them (``tests/test_sim.py``,
+``tests/test_sim_reference.py``):
+
+* :func:`integrate_scan` — the map update of :func:`~mapcomplete.sim.kernels.mapping.scan_update`
+  without the per-row frontier counts and block flags;
+* :func:`group_frontiers_tiled` — frontier grouping with a visit stamp array instead of
+  :func:`~mapcomplete.sim.kernels.frontiers.group_frontiers_rows`'s in-place marking;
+* :func:`block_all` / :func:`block_any` — the planner's block masks computed from scratch
+  instead of the incremental block counts;
+* :func:`frontier_distances`, :func:`shortcut_path` — over explicit masks of the known box
+  instead of the block flags (``frontier_distances_blocks``, ``shortcut_path_usable``).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numba
+import numpy as np
+
+from mapcomplete.sim.kernels._cache import KERNEL_SOURCES, share_source_stamp
+from mapcomplete.sim.kernels.common import FRONTIER_TILE
+from mapcomplete.sim.kernels.frontiers import _grow_group8
+from mapcomplete.sim.kernels.mapping import _integrate
+
+
+@numba.njit(cache=True, nogil=True)
+def integrate_scan(cells, logodds, truth, infl, infl_near, frontier, ftile, disc, disc_near, stats, blocks, bk,
+                   u0, v0, yaw, offsets, ranges,
+                   hits, valid, pass_range, max_range_cells, clear_on_no_return, lo_free, lo_occ,
+                   lo_min, lo_max, occ_thr):  # pragma: no cover
+    """Log-odds update of every valid beam, measured from the (estimated) pose ``u0, v0, yaw``.
+
+    Cells crossed before the end point get ``lo_free``; the end cell of a beam that hit
+    an obstacle gets ``lo_occ``; a beam with no return clears up to max range when
+    ``clear_on_no_return``. Cells within one cell of ``pass_range[k]`` (>= 0 for beams
+    that went through glass) are left alone. Keeps ``cells``, the inflation counts
+    ``infl`` / ``infl_near`` (OCCUPIED cells within the ``disc`` / ``disc_near``
+    offsets), the planner ``blocks`` counts of ``bk x bk`` blocks (see ``_on_change``), the
+    ``frontier`` mask and
+    ``stats`` in step with the log-odds.
+    """
+    rows, cols = cells.shape
+    # per-row tile counts are not kept by this (reference) entry point
+    frow = np.zeros((rows, (cols + FRONTIER_TILE - 1) // FRONTIER_TILE), np.int32)
+    bflags = np.zeros((blocks.shape[1], blocks.shape[2]), np.uint8)
+    sat = np.zeros((rows, cols), np.bool_)
+    _integrate(cells, logodds, sat, False, truth, infl, infl_near, frontier, ftile, frow, disc, disc_near, stats,
+               blocks, bflags, bk, u0, v0, yaw, offsets, ranges, hits, valid, pass_range, max_range_cells,
+               clear_on_no_return, lo_free, lo_occ, lo_min, lo_max, occ_thr)
+
+
+@numba.njit(cache=True, nogil=True)
+def group_frontiers_tiled(frontier, ftile, stamp, epoch, r0, r1, c0, c1):  # pragma: no cover
+    """:func:`group_frontiers` of ``frontier[r0:r1, c0:c1]`` visiting only tiles with frontier cells.
+
+    ``stamp`` (int64, grid shape) marks visited cells with ``epoch`` (no clearing between
+    calls). Cells come back in grid coordinates; groups in the order their first cell is
+    met scanning tiles in raster order.
+    """
+    rows, cols = frontier.shape
+    n = 0
+    t0r, t1r = r0 // FRONTIER_TILE, (r1 - 1) // FRONTIER_TILE + 1
+    t0c, t1c = c0 // FRONTIER_TILE, (c1 - 1) // FRONTIER_TILE + 1
+    for tr in range(t0r, t1r):
+        for tc in range(t0c, t1c):
+            n += ftile[tr, tc]
+    out_r = np.empty(n, np.int64)
+    out_c = np.empty(n, np.int64)
+    starts = np.empty(n + 1, np.int64)
+    k = 0
+    g = 0
+    for tr in range(t0r, t1r):
+        for tc in range(t0c, t1c):
+            if ftile[tr, tc] == 0:
+                continue
+            for r in range(max(r0, tr * FRONTIER_TILE), min(r1, (tr + 1) * FRONTIER_TILE)):
+                for c in range(max(c0, tc * FRONTIER_TILE), min(c1, (tc + 1) * FRONTIER_TILE)):
+                    if not frontier[r, c] or stamp[r, c] == epoch:
+                        continue
+                    starts[g] = k
+                    g += 1
+                    k = _grow_group8(frontier, stamp, epoch, r0, r1, c0, c1, out_r, out_c, k, r, c)
+    starts[g] = k
+    return out_r[:k].copy(), out_c[:k].copy(), starts[: g + 1].copy()
+
+
+@numba.njit(cache=True, nogil=True)
+def block_all(mask, k):  # pragma: no cover
+    """[ceil(rows/k), ceil(cols/k)]: True where every cell of the k x k block is True."""
+    nr = (mask.shape[0] + k - 1) // k
+    nc = (mask.shape[1] + k - 1) // k
+    out = np.ones((nr, nc), np.bool_)
+    for r in range(mask.shape[0]):
+        for c in range(mask.shape[1]):
+            if not mask[r, c]:
+                out[r // k, c // k] = False
+    # blocks cut by the grid edge are not fully inside: block them
+    if mask.shape[0] % k != 0:
+        out[nr - 1, :] = False
+    if mask.shape[1] % k != 0:
+        out[:, nc - 1] = False
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def block_any(mask, k):  # pragma: no cover
+    """[ceil(rows/k), ceil(cols/k)]: True where some cell of the k x k block is True."""
+    nr = (mask.shape[0] + k - 1) // k
+    nc = (mask.shape[1] + k - 1) // k
+    out = np.zeros((nr, nc), np.bool_)
+    for r in range(mask.shape[0]):
+        for c in range(mask.shape[1]):
+            if mask[r, c]:
+                out[r // k, c // k] = True
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def frontier_distances(field, trav, rows, cols, starts, r0, c0, k):  # pragma: no cover
+    """Per frontier group: the smallest ``field`` value over its cells' traversable blocks
+    (inf if none) and the index (into ``rows``) of the cell that has it."""
+    g = starts.shape[0] - 1
+    dist = np.full(g, np.inf)
+    arg = np.empty(g, np.int64)
+    for i in range(g):
+        arg[i] = starts[i]
+        for j in range(starts[i], starts[i + 1]):
+            br = (rows[j] - r0) // k
+            bc = (cols[j] - c0) // k
+            if trav[br, bc] and field[br, bc] < dist[i]:
+                dist[i] = field[br, bc]
+                arg[i] = j
+    return dist, arg
+
+
+@numba.njit(cache=True, nogil=True)
+def _line_clear(mask, r0, c0, r1, c1):  # pragma: no cover
+    """True when every block on the supercover line from (r0, c0) to (r1, c1) is in ``mask``."""
+    dr = abs(r1 - r0)
+    dc = abs(c1 - c0)
+    sr = 1 if r1 > r0 else -1
+    sc = 1 if c1 > c0 else -1
+    r = r0
+    c = c0
+    err = dc - dr
+    n = dr + dc
+    for _ in range(n):
+        e2 = 2 * err
+        if e2 > -dr and e2 < dc:
+            # a diagonal step: both side blocks must be free as well (no corner cutting)
+            if not (mask[r, c + sc] and mask[r + sr, c]):
+                return False
+            err += dc - dr
+            r += sr
+            c += sc
+            n -= 1
+        elif e2 > -dr:
+            err -= dr
+            c += sc
+        else:
+            err += dc
+            r += sr
+        if not mask[r, c]:
+            return False
+    return True
+
+
+@numba.njit(cache=True, nogil=True)
+def shortcut_path(path, mask, max_lookahead):  # pragma: no cover
+    """Indices of the path points kept by greedy line-of-sight shortcutting over ``mask``.
+
+    From each kept point, the farthest later point (at most ``max_lookahead`` ahead)
+    whose straight line stays inside ``mask`` is kept next; the first and last points
+    are always kept. The result is what a global planner plus a smoothing local planner
+    make of a grid path: straight runs between corners.
+    """
+    n = path.shape[0]
+    keep = [0]
+    i = 0
+    while i < n - 1:
+        best = i + 1
+        hi = min(n - 1, i + max_lookahead)
+        for j in range(i + 2, hi + 1):
+            if _line_clear(mask, path[i, 0], path[i, 1], path[j, 0], path[j, 1]):
+                best = j
+        keep.append(best)
+        i = best
+    out = np.empty(len(keep), np.int64)
+    for k in range(len(keep)):
+        out[k] = keep[k]
+    return out
+
+
+share_source_stamp(globals(), (*KERNEL_SOURCES, Path(__file__).resolve()))

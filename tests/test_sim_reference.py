@@ -1,0 +1,223 @@
+"""The explorer's fast kernels against the plain versions in ``tests/sim_reference.py``.
+
+The regression fixture checks whole runs; these check the kernels one by one, bit for bit,
+on random inputs and on the live state of a simulator part way through a run.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from mapcomplete.envs import Environment
+from mapcomplete.grid import Cell, OccupancyGrid, Pose2D
+from mapcomplete.sim import ExplorationSim, LidarConfig, SimConfig
+from mapcomplete.sim.kernels import mapping as KM
+from mapcomplete.sim.kernels.common import BF_ESCAPE, BF_FREE, BF_TRAV, FRONTIER_TILE
+from mapcomplete.sim.kernels.frontiers import group_frontiers, group_frontiers_rows
+from mapcomplete.sim.kernels.planning import (
+    descend,
+    dijkstra,
+    frontier_distances_blocks,
+    plan_field,
+    shortcut_path_usable,
+)
+from mapcomplete.sim.kernels.raycast import cast_beams
+from mapcomplete.sim.planning import disc_offsets
+from sim_reference import (
+    block_all,
+    block_any,
+    frontier_distances,
+    group_frontiers_tiled,
+    integrate_scan,
+    shortcut_path,
+)
+
+U, F, O = int(Cell.UNKNOWN), int(Cell.FREE), int(Cell.OCCUPIED)
+
+
+def _random_blocks(rng: np.random.Generator, shape: tuple[int, int]) -> np.ndarray:
+    """Block flags: traversable blocks, escape-only blocks around them, some free bits."""
+    trav = rng.random(shape) < 0.72
+    escape = trav | (rng.random(shape) < 0.5)
+    return (trav * BF_TRAV + escape * BF_ESCAPE + (rng.random(shape) < 0.9) * BF_FREE).astype(np.uint8)
+
+
+def _plan(bflags: np.ndarray, start: tuple[int, int], escape_m: float, f_rows: np.ndarray, f_cols: np.ndarray,
+          k: int, nearest_only: bool, slack_m: float) -> np.ndarray:
+    dist = np.full(bflags.shape, np.inf)
+    touched = np.empty(bflags.size, np.int64)
+    state = np.zeros(1, np.int64)
+    cap = 1 << 4  # small rings: the overflow path (grow and search again) is taken too
+    while not plan_field(bflags, BF_ESCAPE, start[0], start[1], 0.1, escape_m, f_rows, f_cols, k, nearest_only,
+                         slack_m, dist, touched, state, np.empty((2, cap)), np.empty((2, cap), np.int64)):
+        cap *= 2
+    return dist
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_plan_field_and_frontier_distances_equal_the_plain_dijkstra(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    nb = (int(rng.integers(8, 40)), int(rng.integers(8, 40)))
+    k = 2
+    bflags = _random_blocks(rng, nb)
+    start = (int(rng.integers(nb[0])), int(rng.integers(nb[1])))
+    n = int(rng.integers(1, 60))
+    f_rows = np.sort(rng.integers(0, nb[0] * k, n)).astype(np.int64)
+    f_cols = rng.integers(0, nb[1] * k, n).astype(np.int64)
+    starts = np.unique(np.r_[0, np.sort(rng.integers(0, n, 4)), n]).astype(np.int64)
+    trav = (bflags & BF_TRAV) != 0
+    escape = (bflags & BF_ESCAPE) != 0
+    targets = np.zeros(nb, np.bool_)
+    targets[f_rows // k, f_cols // k] = True
+    targets &= trav
+    for nearest_only, slack in ((False, 0.0), (True, 0.0), (True, 0.25)):
+        escape_m = float(rng.choice([0.0, 0.35, 1.0]))
+        got = _plan(bflags.copy(), start, escape_m, f_rows, f_cols, k, nearest_only, slack)
+        stop_after = 1 if nearest_only else int(targets.sum())
+        want = dijkstra(trav, escape, start[0], start[1], 0.1, escape_m, targets, stop_after, slack)
+        assert np.array_equal(got, want), (seed, nearest_only, slack)
+        d_fast, a_fast = frontier_distances_blocks(got, bflags, f_rows, f_cols, starts, k)
+        d_ref, a_ref = frontier_distances(want, trav, f_rows, f_cols, starts, 0, 0, k)
+        assert np.array_equal(d_fast, d_ref) and np.array_equal(a_fast, a_ref)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_shortcuts_over_the_block_flags_equal_the_plain_ones(seed: int) -> None:
+    rng = np.random.default_rng(100 + seed)
+    nb = (30, 40)
+    bflags = _random_blocks(rng, nb)
+    bflags[14:17, 19:22] |= BF_TRAV | BF_ESCAPE
+    # a border of blocked blocks, as maps have: the line checks of both versions walk past the
+    # end point (a known quirk, kept: it is part of the simulator's results), and without a
+    # blocked border they could walk off the grid, where numba does no bounds checks
+    bflags[[0, -1], :] = 0
+    bflags[:, [0, -1]] = 0
+    trav = (bflags & BF_TRAV) != 0
+    escape = (bflags & BF_ESCAPE) != 0
+    escape_m = 0.45
+    field = dijkstra(trav, escape, 15, 20, 0.1, escape_m, np.zeros(nb, np.bool_), 0, 0.0)
+    reach = np.argwhere(np.isfinite(field) & (field > 0))
+    assert len(reach) > 0
+    for r, c in reach[rng.choice(len(reach), min(8, len(reach)), replace=False)]:
+        path = descend(field, int(r), int(c))
+        assert path.shape[0] >= 2
+        for lookahead in (3, 80):
+            mask = trav | (escape & (field < escape_m))
+            want = shortcut_path(path, mask, lookahead)
+            assert np.array_equal(shortcut_path_usable(path, bflags, field, escape_m, lookahead), want)
+
+
+@pytest.fixture(scope="module")
+def sim() -> ExplorationSim:
+    """A simulator part way through a run of two rooms joined by a door (frontiers left)."""
+    cells = np.full((40, 64), O, np.uint8)
+    cells[1:39, 1:63] = F
+    cells[1:39, 30] = O
+    cells[5:12, 30] = F
+    cells[20:23, 40:44] = O
+    env = Environment(name="two", grid=OccupancyGrid(cells, 0.05), start=Pose2D(0.5, 0.5, 0.0))
+    s = ExplorationSim(env, SimConfig(lidar=LidarConfig(n_beams=90, max_range_m=2.0)))
+    s.reset(seed=3)
+    for _ in range(25):
+        s.advance()
+    assert not s.terminated and s.n_frontiers > 0
+    return s
+
+
+def test_incremental_block_flags_equal_the_blocks_computed_from_scratch(sim: ExplorationSim) -> None:
+    m, k = sim.cells, sim._k
+    assert m.shape[0] % k == 0 and m.shape[1] % k == 0
+    free = m == F
+    assert np.array_equal((sim._bflags & BF_TRAV) != 0, block_all(free & (sim._infl == 0), k))
+    assert np.array_equal((sim._bflags & BF_ESCAPE) != 0, block_all(free & (sim._infl_near == 0), k))
+    assert np.array_equal((sim._bflags & BF_FREE) != 0, block_any(free, k))
+    # the inflation counts themselves (near disc: half the robot radius)
+    occ = np.argwhere(m == O)
+    near = np.zeros(m.shape, np.int64)
+    for dr, dc in disc_offsets(0.5 * 0.2 / 0.05).tolist():
+        rr, cc = occ[:, 0] + dr, occ[:, 1] + dc
+        ok = (rr >= 0) & (rr < m.shape[0]) & (cc >= 0) & (cc < m.shape[1])
+        np.add.at(near, (rr[ok], cc[ok]), 1)
+    assert np.array_equal(sim._infl_near, near)
+
+
+def test_row_grouping_equals_the_tiled_and_the_plain_grouping(sim: ExplorationSim) -> None:
+    front, ftile, frow = sim._front.copy(), sim._ftile.copy(), sim._frow.copy()
+    rows, cols = front.shape
+    for box in ((0, rows, 0, cols), (3, 37, 5, 61), (10, 11, 0, cols)):
+        got = group_frontiers_rows(sim._front, sim._ftile, sim._frow, *box)
+        stamp = np.zeros(front.shape, np.int64)
+        want = group_frontiers_tiled(front, ftile, stamp, 1, *box)
+        for a, b in zip(got, want):
+            assert np.array_equal(a, b), box
+        # the visit marks are undone
+        assert np.array_equal(sim._front, front) and np.array_equal(sim._ftile, ftile)
+        assert np.array_equal(sim._frow, frow)
+    # the same groups as the plain whole-mask grouping (which numbers them in raster order)
+    r, c, s = group_frontiers_rows(sim._front, sim._ftile, sim._frow, 0, rows, 0, cols)
+    pr, pc, ps = group_frontiers(front)
+    assert len(s) == len(ps) and len(s) > 2
+    groups = sorted(sorted(zip(r[a:b].tolist(), c[a:b].tolist())) for a, b in zip(s[:-1], s[1:]))
+    plain = sorted(sorted(zip(pr[a:b].tolist(), pc[a:b].tolist())) for a, b in zip(ps[:-1], ps[1:]))
+    assert groups == plain
+
+
+@pytest.mark.parametrize("skip_saturated", [False, True])
+def test_scan_update_equals_the_plain_map_update(skip_saturated: bool) -> None:
+    """scan_update (cast, noise, update with the extra book-keeping and the saturated-cell skip)
+    leaves the map, log-odds, inflation, blocks, frontiers and counters of integrate_scan."""
+    rng = np.random.default_rng(7)
+    truth = np.full((48, 60), O, np.uint8)
+    truth[2:46, 2:58] = F
+    truth[2:30, 25] = O
+    truth[30:34, 40:45] = O
+    truth[10:12, 8:12] = U  # void inside: beams pass
+    shape, k = truth.shape, 2
+    nb = (shape[0] // k, shape[1] // k)
+    disc, disc_near = disc_offsets(4.0), disc_offsets(2.0)
+    tile = FRONTIER_TILE
+    ntile = ((shape[0] + tile - 1) // tile, (shape[1] + tile - 1) // tile)
+
+    def fresh() -> dict[str, np.ndarray]:
+        stats = np.zeros(KM.N_STATS, np.int64)
+        stats[KM.ST_R0], stats[KM.ST_C0] = shape
+        blocks = np.zeros((3, *nb), np.int32)
+        blocks[:2] = k * k
+        return {"cells": np.zeros(shape, np.uint8), "logodds": np.zeros(shape, np.float32),
+                "infl": np.zeros(shape, np.int32), "infl_near": np.zeros(shape, np.int32),
+                "front": np.zeros(shape, np.bool_), "ftile": np.zeros(ntile, np.int32), "stats": stats,
+                "blocks": blocks}
+
+    fast, ref = fresh(), fresh()
+    sat = np.zeros(shape, np.bool_)
+    frow = np.zeros((shape[0], ntile[1]), np.int32)
+    bflags = np.zeros(nb, np.uint8)
+    n = 180
+    offsets = np.arange(n) * (2 * math.pi / n)
+    args = (-0.4, 0.85, -2.0, 3.5, 0.0)
+    for i in range(30):
+        u, v, yaw = 5.0 + 1.5 * i, 5.0 + 1.2 * (i % 30), 0.3 * i
+        passes = rng.random(n) < 0.1
+        valid = rng.random(n) >= 0.05
+        noise = rng.normal(0.0, 0.2, n)
+        eu, ev, eyaw = u + rng.normal(0, 0.1), v + rng.normal(0, 0.1), yaw + rng.normal(0, 0.01)
+        KM.scan_update(truth, fast["cells"], fast["logodds"], sat, skip_saturated, fast["infl"], fast["infl_near"],
+                       fast["front"], fast["ftile"], frow, disc, disc_near, fast["stats"], fast["blocks"], bflags,
+                       k, u, v, yaw, eu, ev, eyaw, offsets, 30.0, passes, noise, valid, True, *args)
+        # the reference: the same cast, noise and pass-through ranges, then the plain update
+        ranges, hits = np.empty(n), np.empty(n, np.bool_)
+        cast_beams(truth, u, v, yaw, offsets, 30.0, passes, ranges, hits)
+        first, first_hit = np.empty(n), np.empty(n, np.bool_)
+        cast_beams(truth, u, v, yaw, offsets, 30.0, np.zeros(n, np.bool_), first, first_hit)
+        pass_range = np.where(passes & first_hit, first, -1.0)
+        ranges = np.maximum(ranges + noise, 0.0)
+        integrate_scan(ref["cells"], ref["logodds"], truth, ref["infl"], ref["infl_near"], ref["front"],
+                       ref["ftile"], disc, disc_near, ref["stats"], ref["blocks"], k, eu, ev, eyaw, offsets, ranges,
+                       hits, valid, pass_range, 30.0, True, *args)
+        for name in fast:
+            assert np.array_equal(fast[name], ref[name]), (i, name)
+    assert int(fast["stats"][KM.ST_KNOWN]) > 1000 and fast["front"].any()
+    assert np.array_equal(sat, fast["logodds"] == np.float32(-2.0))
