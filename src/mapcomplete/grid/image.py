@@ -9,6 +9,13 @@ block of cells and is an obstacle if any of them is occupied (thin walls
 survive heavy downsampling), otherwise free if at least as many cells are free
 as unknown, otherwise unknown. When enlarging, each pixel takes its nearest cell.
 
+That rule (``resize="obstacle"``, the reference's look) closes doorways once a pixel is
+larger than a door: a 70 m building on 128 pixels has 0.55 m pixels, and the jambs of a
+0.9 m door fall into the door's pixels, so a room still unexplored behind an open door
+looks sealed. ``resize="open-frontier"`` keeps such openings: a pixel holding a frontier
+cell (a free cell next to an unknown region of at least ``min_frontier_region_m2``, so
+single unknown specks of a SLAM map do not count) is free, whatever else it holds.
+
 The same function serves training, evaluation and inference; the
 :class:`ImageTransform` it returns maps pixels back to grid cells (saliency).
 """
@@ -21,13 +28,18 @@ from typing import Any
 import numba
 import numpy as np
 from numpy.typing import NDArray
+from scipy import ndimage as ndi
 
 from mapcomplete._validation import check_int_at_least
 from mapcomplete.errors import GridError
 from mapcomplete.grid.cells import Cell
 from mapcomplete.grid.occupancy import OccupancyGrid, as_cells
 
-__all__ = ["ImageTransform", "map_to_model_image", "image_to_grid_cells", "rotate_cells"]
+__all__ = ["ImageTransform", "RESIZE_RULES", "map_to_model_image", "image_to_grid_cells", "rotate_cells",
+           "frontier_cells"]
+
+#: how a block of cells becomes one pixel when shrinking (module docstring)
+RESIZE_RULES = ("obstacle", "open-frontier")
 
 _FREE = int(Cell.FREE)
 _OCC = int(Cell.OCCUPIED)
@@ -53,7 +65,8 @@ class ImageTransform:
 
 
 @numba.njit(cache=True, nogil=True)
-def _resize_counts(square: np.ndarray, size: int) -> np.ndarray:  # pragma: no cover - compiled
+def _resize_counts(square: np.ndarray, size: int, opening: np.ndarray) -> np.ndarray:  # pragma: no cover
+    # ``opening``: [side, side] bool, cells that make their pixel free (all False: the plain rule)
     side = square.shape[0]
     out = np.full((size, size), 0.5, np.float32)
     if side <= size:
@@ -70,11 +83,14 @@ def _resize_counts(square: np.ndarray, size: int) -> np.ndarray:  # pragma: no c
     n_occ = np.zeros((size, size), np.int32)
     n_free = np.zeros((size, size), np.int32)
     n_unk = np.zeros((size, size), np.int32)
+    n_open = np.zeros((size, size), np.int32)
     for r in range(side):
         i = (r * size) // side
         for c in range(side):
             j = (c * size) // side
             v = square[r, c]
+            if opening[r, c]:
+                n_open[i, j] += 1
             if v == _OCC:
                 n_occ[i, j] += 1
             elif v == _FREE:
@@ -83,20 +99,43 @@ def _resize_counts(square: np.ndarray, size: int) -> np.ndarray:  # pragma: no c
                 n_unk[i, j] += 1
     for i in range(size):
         for j in range(size):
-            if n_occ[i, j] > 0:
+            if n_open[i, j] > 0:
+                out[i, j] = 1.0
+            elif n_occ[i, j] > 0:
                 out[i, j] = 0.0
             elif n_free[i, j] >= n_unk[i, j]:
                 out[i, j] = 1.0
     return out
 
 
-def map_to_model_image(grid: OccupancyGrid | Any, *, size: int) -> tuple[NDArray[np.float32], ImageTransform]:
+def frontier_cells(cells: NDArray[np.uint8], *, min_region_cells: int = 1) -> NDArray[np.bool_]:
+    """FREE cells [rows, cols] with a 4-neighbour in an UNKNOWN region (4-connected) of at least
+    ``min_region_cells`` cells; cells outside the array count as one unknown region of any size."""
+    m = check_int_at_least("min_region_cells", min_region_cells, 1)
+    unknown = np.pad(cells == int(Cell.UNKNOWN), 1, constant_values=True)
+    if m > 1:
+        labels, _ = ndi.label(unknown)
+        sizes = np.bincount(labels.ravel())
+        sizes[0] = 0
+        sizes[labels[0, 0]] = m  # the outside (the padding ring is one region)
+        unknown = sizes[labels] >= m
+    near = unknown[:-2, 1:-1] | unknown[2:, 1:-1] | unknown[1:-1, :-2] | unknown[1:-1, 2:]
+    return np.asarray(near & (cells == int(Cell.FREE)))
+
+
+def map_to_model_image(
+    grid: OccupancyGrid | Any, *, size: int, resize: str = "obstacle", min_frontier_region_m2: float = 1.0,
+) -> tuple[NDArray[np.float32], ImageTransform]:
     """Model image ([size, size] float32 in {0, 0.5, 1}) of ``grid`` and its :class:`ImageTransform`.
 
-    ``grid`` is an :class:`OccupancyGrid` or a 2-D array of :class:`Cell` values.
+    ``grid`` is an :class:`OccupancyGrid` or a 2-D array of :class:`Cell` values; ``resize`` is
+    one of :data:`RESIZE_RULES` (module docstring; ``min_frontier_region_m2`` needs the grid's
+    resolution, so a plain array counts every unknown region).
     Raises :class:`GridError` if no cell is known (there is nothing to centre on).
     """
     s = check_int_at_least("size", size, 1)
+    if resize not in RESIZE_RULES:
+        raise GridError(f"resize: expected one of {', '.join(RESIZE_RULES)}, got {str(resize)[:40]!r}")
     cells = grid.cells if isinstance(grid, OccupancyGrid) else as_cells(grid, name="grid")
     known = cells != int(Cell.UNKNOWN)
     rows = np.flatnonzero(known.any(axis=1))
@@ -109,7 +148,13 @@ def map_to_model_image(grid: OccupancyGrid | Any, *, size: int) -> tuple[NDArray
     pad_top, pad_left = (side - h) // 2, (side - w) // 2
     square = np.zeros((side, side), np.uint8)  # Cell.UNKNOWN == 0
     square[pad_top : pad_top + h, pad_left : pad_left + w] = cells[r0:r1, c0:c1]
-    image = _resize_counts(square, s)
+    opening = np.zeros((side, side), np.bool_)
+    if resize == "open-frontier" and side > s:
+        min_cells = 1
+        if isinstance(grid, OccupancyGrid):
+            min_cells = max(1, int(np.ceil(min_frontier_region_m2 / grid.resolution_m**2)))
+        opening = frontier_cells(square, min_region_cells=min_cells)
+    image = _resize_counts(square, s, opening)
     return image, ImageTransform(row0=r0 - pad_top, col0=c0 - pad_left, side_cells=side, size=s)
 
 

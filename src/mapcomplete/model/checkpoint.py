@@ -103,6 +103,14 @@ class Networks:
             raise ModelError("model has no network")
         return net.config.image_size
 
+    @property
+    def resize(self) -> str:
+        """The preprocessing's resize rule the networks were trained with."""
+        net = self.classifier or self.regressor
+        if net is None:  # pragma: no cover - load_networks never builds this
+            raise ModelError("model has no network")
+        return net.config.resize
+
     def describe(self) -> dict[str, Any]:
         out: dict[str, Any] = {}
         if self.classifier is not None:
@@ -146,6 +154,9 @@ def load_networks(path: str | os.PathLike[str]) -> Networks:
             regressor = net
     if classifier is None:
         raise ModelError(f"{path}: the model has no classifier network (p_explored)")
+    if regressor is not None and regressor.config.resize != classifier.config.resize:
+        raise ModelError(f"{path}: the classifier and the regressor were trained with different resize rules "
+                         f"({classifier.config.resize} and {regressor.config.resize})")
     if regressor is not None and regressor.config.image_size != classifier.config.image_size:
         raise ModelError(
             f"{path}: classifier and regressor use different image sizes "

@@ -30,7 +30,7 @@ from mapcomplete._validation import check_fraction
 from mapcomplete.dataset.store import DatasetStore, ManifestRow
 from mapcomplete.errors import ConfigError, DatasetError, GridError
 from mapcomplete.grid import Cell
-from mapcomplete.grid.image import map_to_model_image, rotate_cells
+from mapcomplete.grid.image import RESIZE_RULES, map_to_model_image, rotate_cells
 from mapcomplete.model.nets import EXPLORED_INDEX, NOT_EXPLORED_INDEX
 
 __all__ = [
@@ -175,6 +175,7 @@ class MapImageDataset(Dataset[tuple[torch.Tensor, int, float]]):
         rotate_prob: float = 0.0,
         cache: bool = True,
         max_maps: int | None = None,
+        resize: str = "obstacle",
     ) -> None:
         if isinstance(image_size, bool) or not isinstance(image_size, int) or image_size < 1:
             raise ConfigError(f"image_size: expected a positive integer, got {image_size!r}")
@@ -200,6 +201,9 @@ class MapImageDataset(Dataset[tuple[torch.Tensor, int, float]]):
         self.in_chans = in_chans
         self.zoom_range = (float(zoom_range[0]), float(zoom_range[1]))
         self.rotate_prob = check_fraction("rotate_prob", rotate_prob, exc=ConfigError)
+        if resize not in RESIZE_RULES:
+            raise ConfigError(f"resize: expected one of {', '.join(RESIZE_RULES)}, got {str(resize)[:40]!r}")
+        self.resize = resize
         self.epoch = 0
         self._cache: list[NDArray[np.uint8] | None] | None = [None] * len(rows) if cache else None
         if self._cache is not None:
@@ -244,7 +248,7 @@ class MapImageDataset(Dataset[tuple[torch.Tensor, int, float]]):
         row = self.rows[index]
         grid = self.store.load_grid(row)
         try:
-            image, _ = map_to_model_image(grid, size=self.image_size)
+            image, _ = map_to_model_image(grid, size=self.image_size, resize=self.resize)
         except GridError as exc:
             raise DatasetError(f"{self.store.path / row.file} snapshot {row.snapshot}: {exc}") from None
         return image

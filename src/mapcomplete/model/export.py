@@ -82,6 +82,7 @@ def export_onnx(
         "format": ONNX_FORMAT,
         "format_version": str(ONNX_VERSION),
         "image_size": str(size),
+        "resize": nets.resize,
         "outputs": ",".join(names),
         "networks": json.dumps(nets.describe(), sort_keys=True),
         "source": str(Path(model_dir_or_checkpoint)),

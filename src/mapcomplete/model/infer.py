@@ -34,7 +34,7 @@ from numpy.typing import NDArray
 from mapcomplete._validation import check_fraction, check_int_at_least
 from mapcomplete.errors import GridError, ModelError
 from mapcomplete.grid import Cell, OccupancyGrid, as_cells
-from mapcomplete.grid.image import map_to_model_image
+from mapcomplete.grid.image import RESIZE_RULES, map_to_model_image
 
 __all__ = [
     "DEFAULT_MODEL_DIR",
@@ -147,6 +147,7 @@ class CompletenessEstimator:
         self.backend = backend
         self.min_known_m2 = min_known_m2
         self.image_size = image_size
+        self.resize = "obstacle"  # set from the model file when it is opened
         self.threshold = threshold
         self.source = source
         self.onnx_path = onnx_path
@@ -259,6 +260,9 @@ class CompletenessEstimator:
             raise ModelError(f"{self.onnx_path}: not a mapcomplete ONNX model (export it with 'mapcomplete export')")
         self._session = sess
         self.image_size = int(meta["image_size"])
+        self.resize = meta.get("resize", "obstacle")  # exports before the resize rule: the plain rule
+        if self.resize not in RESIZE_RULES:
+            raise ModelError(f"{self.onnx_path}: unknown resize rule {self.resize[:40]!r} in the metadata")
         outputs = [o.name for o in sess.get_outputs()]
         self.has_area = "area_fraction" in outputs
         self._outputs = outputs
@@ -273,6 +277,7 @@ class CompletenessEstimator:
         self._networks = nets
         self._module = ExportModule(nets.classifier, nets.regressor).eval()  # type: ignore[arg-type]
         self.image_size = nets.image_size
+        self.resize = nets.resize
         self.has_area = nets.regressor is not None
 
     # --------------------------------------------------------------- properties
@@ -294,7 +299,7 @@ class CompletenessEstimator:
         return str(self.onnx_path if self.backend == "onnx" else self.checkpoint_path)
 
     def describe(self) -> dict[str, Any]:
-        return {"backend": self.backend, "model": self.model_name, "image_size": self.image_size,
+        return {"backend": self.backend, "model": self.model_name, "image_size": self.image_size, "resize": self.resize,
                 "threshold": self.threshold, "has_area": self.has_area, "num_threads": self.num_threads,
                 "min_known_m2": self.min_known_m2}
 
@@ -302,7 +307,7 @@ class CompletenessEstimator:
     def preprocess(self, grid: OccupancyGrid | NDArray[np.uint8]) -> NDArray[np.float32]:
         """The model image ``[S, S]`` of ``grid`` (the same preprocessing as training)."""
         g = _check_grid(grid)
-        image, _ = map_to_model_image(g, size=self.image_size)
+        image, _ = map_to_model_image(g, size=self.image_size, resize=self.resize)
         return image
 
     def run_images(self, images: NDArray[np.float32]) -> tuple[NDArray[np.float32], NDArray[np.float32] | None]:
@@ -349,7 +354,8 @@ class CompletenessEstimator:
         for start in range(0, len(checked), bs):
             t0 = time.perf_counter()
             chunk = checked[start : start + bs]
-            images = np.stack([map_to_model_image(g, size=self.image_size)[0] for g in chunk])[:, None]
+            images = np.stack([map_to_model_image(g, size=self.image_size, resize=self.resize)[0]
+                               for g in chunk])[:, None]
             p, a = self.run_images(images)
             ms = (time.perf_counter() - t0) * 1e3 / len(chunk)
             out.extend(self._prediction(float(p[i]), None if a is None else float(a[i]), ms, _known_m2(g))

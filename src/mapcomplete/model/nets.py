@@ -30,6 +30,7 @@ from torch import nn
 
 from mapcomplete._registry import Registry
 from mapcomplete.errors import ConfigError, ModelError
+from mapcomplete.grid.image import RESIZE_RULES
 
 __all__ = [
     "TASKS",
@@ -186,6 +187,9 @@ class ModelConfig:
     in_chans: int = 1
     freeze_blocks: int = 0
     dropout: float = 0.0
+    resize: str = "obstacle"
+    """How the map is shrunk to the model image (:data:`mapcomplete.grid.image.RESIZE_RULES`);
+    checkpoints from before this field was added used ``"obstacle"``."""
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -200,6 +204,7 @@ class ModelConfig:
                 in_chans=int(data.get("in_chans", 1)),
                 freeze_blocks=int(data.get("freeze_blocks", 0)),
                 dropout=float(data.get("dropout", 0.0)),
+                resize=str(data.get("resize", "obstacle")),
             )
         except (KeyError, TypeError, ValueError) as exc:
             raise ModelError(f"{source}: bad model configuration {data!r}: {exc}") from None
@@ -381,6 +386,7 @@ def create_model(
     pretrained_path: str | os.PathLike[str] | None = None,
     freeze_blocks: int = 0,
     dropout: float = 0.0,
+    resize: str = "obstacle",
 ) -> CompletenessNet:
     """Build a :class:`CompletenessNet` over the registered backbone ``name``.
 
@@ -400,11 +406,13 @@ def create_model(
         raise ConfigError(f"freeze_blocks: expected an integer >= 0, got {freeze_blocks!r}")
     if not 0.0 <= float(dropout) < 1.0:
         raise ConfigError(f"dropout: expected a number in [0, 1), got {dropout!r}")
+    if resize not in RESIZE_RULES:
+        raise ConfigError(f"resize: expected one of {', '.join(RESIZE_RULES)}, got {str(resize)[:40]!r}")
     backbone = spec.build(in_chans)
     if pretrained_path is not None:
         load_pretrained_weights(backbone, pretrained_path, in_chans=in_chans)
     config = ModelConfig(name=name, task=task, image_size=image_size, in_chans=in_chans,
-                         freeze_blocks=freeze_blocks, dropout=float(dropout))
+                         freeze_blocks=freeze_blocks, dropout=float(dropout), resize=resize)
     net = CompletenessNet(backbone, config)
     if freeze_blocks:
         net.freeze(freeze_blocks)
@@ -415,4 +423,4 @@ def model_from_config(config: ModelConfig) -> CompletenessNet:
     """An untrained network of ``config`` (weights are loaded by the caller)."""
     return create_model(config.name, task=config.task, image_size=config.image_size,
                         in_chans=config.in_chans, freeze_blocks=config.freeze_blocks,
-                        dropout=config.dropout)
+                        dropout=config.dropout, resize=config.resize)

@@ -261,7 +261,9 @@ def saliency_heat(
     """
     g = _check_grid(grid)
     net, size = _resolve(model, image_size)
-    image, transform = map_to_model_image(g, size=size)
+    cfg = getattr(net, "config", None)
+    resize = getattr(model, "resize", None) or getattr(cfg, "resize", "obstacle")
+    image, transform = map_to_model_image(g, size=size, resize=resize)
     x = _input_tensor(net, image)
     cam, logits = grad_cam(net, x, target=target)
     image_heat = _upsample(cam, size)

@@ -37,9 +37,17 @@ from torch.utils.data import DataLoader, Sampler
 from mapcomplete._io import atomic_write_json, atomic_write_text
 from mapcomplete.dataset.store import DatasetStore
 from mapcomplete.errors import ConfigError, ModelError
+from mapcomplete.grid.image import RESIZE_RULES
 from mapcomplete.model.checkpoint import read_checkpoint, save_checkpoint
 from mapcomplete.model.data import MapImageDataset
-from mapcomplete.model.nets import EXPLORED_INDEX, MODELS, TASKS, CompletenessNet, create_model
+from mapcomplete.model.nets import (
+    EXPLORED_INDEX,
+    MODELS,
+    TASKS,
+    CompletenessNet,
+    check_pretrained_spec,
+    create_model,
+)
 
 __all__ = [
     "MONITORS",
@@ -79,7 +87,7 @@ class TrainConfig:
     task: str = "two-head"
     image_size: int = 128
     in_chans: int = 1
-    pretrained: str | None = None  # local ImageNet state dict of the same timm architecture
+    pretrained: str | None = None  # local ImageNet state dict of the same timm architecture, or package:NAME
     freeze_blocks: int = 0
     dropout: float = 0.1
     lr: float = 1e-3
@@ -95,6 +103,7 @@ class TrainConfig:
     augment: bool = True
     zoom_max: float = 1.3
     rotate_prob: float = 0.0  # probability of an arbitrary-angle rotation (training augmentation)
+    resize: str = "obstacle"  # how maps shrink to the model image (grid.image.RESIZE_RULES)
     threshold: float = 0.5  # for validation accuracy only
     seed: int = 0
     num_threads: int = 2
@@ -108,6 +117,7 @@ class TrainConfig:
 
     def __post_init__(self) -> None:
         MODELS.get(self.model)  # RegistryError listing the valid names
+        check_pretrained_spec(self.pretrained, self.model)  # a path, or package:NAME that fits the model
         if self.task not in TASKS:
             raise ConfigError(f"task: expected one of {', '.join(TASKS)}, got {self.task!r}")
         if self.lr_schedule not in LR_SCHEDULES:
@@ -149,6 +159,8 @@ class TrainConfig:
             raise ConfigError(f"dropout: expected a number in [0, 1), got {self.dropout!r}")
         if self.in_chans not in (1, 3):
             raise ConfigError(f"in_chans: expected 1 or 3, got {self.in_chans!r}")
+        if self.resize not in RESIZE_RULES:
+            raise ConfigError(f"resize: expected one of {', '.join(RESIZE_RULES)}, got {str(self.resize)[:40]!r}")
         for name in ("augment", "cache_images"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"{name}: expected true or false, got {getattr(self, name)!r}")
@@ -431,10 +443,11 @@ def train(
     zoom = (1.0, float(config.zoom_max))
     train_ds = MapImageDataset(store, config.train_split, image_size=config.image_size, augment=config.augment,
                                seed=config.seed, in_chans=config.in_chans, zoom_range=zoom,
-                               rotate_prob=config.rotate_prob,
+                               rotate_prob=config.rotate_prob, resize=config.resize,
                                cache=config.cache_images, max_maps=config.max_train_maps)
     val_ds = MapImageDataset(store, config.val_split, image_size=config.image_size, augment=False,
                              seed=config.seed, in_chans=config.in_chans, cache=config.cache_images,
+                             resize=config.resize,
                              max_maps=config.max_val_maps)
     sampler = _EpochSampler(len(train_ds), config.seed)
     train_loader = _loader(train_ds, config, sampler=sampler)
@@ -443,7 +456,7 @@ def train(
     _seed_all(config.seed, 10**6)  # model initialisation
     model = create_model(config.model, task=config.task, image_size=config.image_size, in_chans=config.in_chans,
                          pretrained_path=config.pretrained, freeze_blocks=config.freeze_blocks,
-                         dropout=config.dropout).to(device)
+                         dropout=config.dropout, resize=config.resize).to(device)
     params = [p for p in model.parameters() if p.requires_grad]
     optimizer = torch.optim.Adam(params, lr=config.lr, weight_decay=config.weight_decay)
     mode = MONITORS[config.monitor]
@@ -455,7 +468,8 @@ def train(
         state = read_checkpoint(last_path)
         saved = dict(state.get("train_config", {}))
         mine = config.to_dict()
-        diff = sorted(k for k in mine if k != "epochs" and saved.get(k) != mine[k])
+        defaults = TrainConfig().to_dict()  # keys added since the run was saved hold their default
+        diff = sorted(k for k in mine if k != "epochs" and saved.get(k, defaults[k]) != mine[k])
         if diff:
             raise ConfigError(
                 f"{last_path}: cannot resume with a different config; changed keys: {diff} "
@@ -527,7 +541,8 @@ def train(
     test_metrics = None
     if config.test_split and config.test_split in store.splits():
         test_ds = MapImageDataset(store, config.test_split, image_size=config.image_size, augment=False,
-                                  seed=config.seed, in_chans=config.in_chans, cache=False)
+                                  seed=config.seed, in_chans=config.in_chans, cache=False,
+                                  resize=config.resize)
         test_metrics = validate(model, _loader(test_ds, config, sampler=None), device=device,
                                 threshold=config.threshold, area_loss_weight=config.area_loss_weight,
                              explored_weight=config.explored_weight)
