@@ -136,8 +136,8 @@ def test_report_files_and_metrics_keys(batch_data: Path, tmp_path: Path) -> None
     m = write_report(res, tmp_path / "rep")
     names = sorted(p.name for p in (tmp_path / "rep").iterdir())
     assert names == ["area_error.png", "confusion.png", "metrics.json", "pareto.png", "predictions.csv",
-                     "report.md"]
-    for png in ("area_error.png", "confusion.png", "pareto.png"):
+                     "reliability.png", "report.md"]
+    for png in ("area_error.png", "confusion.png", "pareto.png", "reliability.png"):
         assert (tmp_path / "rep" / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     on_disk = json.loads((tmp_path / "rep" / "metrics.json").read_text())
     assert on_disk["format"] == "mapcomplete-evaluation/1"
@@ -157,7 +157,10 @@ def test_report_files_and_metrics_keys(batch_data: Path, tmp_path: Path) -> None
         assert heading in md
     assert "| B (reference) | 0.5 | 1472 (48.92) | 53 (1.76)" in md
     lines = (tmp_path / "rep" / "predictions.csv").read_text().splitlines()
-    assert lines[0] == "env,run,snapshot,t_s,area_fraction,explored,p_explored,area_estimate" and len(lines) == 21
+    assert lines[0] == "env,run,snapshot,t_s,area_fraction,explored,p_explored,area_estimate,p_calibrated"
+    assert len(lines) == 21 and lines[1].endswith(",")  # no calibrated p from this predictor
+    assert on_disk["calibration"]["n_bins"] == 15 and on_disk["calibration"]["ece_calibrated"] is None
+    assert "## Calibration of p_explored" in md
 
 
 def test_online_protocol_and_period_check(tmp_path: Path) -> None:
@@ -230,7 +233,7 @@ def test_cli_evaluate_end_to_end(batch_data: Path, tiny_model: Path, tmp_path: P
     head = json.loads(capsys.readouterr().out)
     assert head["counts"]["n_maps"] == 20 and head["counts"]["n_predicted"] == 20
     assert head["files"] == ["area_error.png", "confusion.png", "metrics.json", "pareto.png", "predictions.csv",
-                             "report.md"]
+                             "reliability.png", "report.md"]
     assert set(head["stopping"]) == {c.label for c in make_criteria(DEFAULT_CRITERIA)}
     assert 0.0 <= head["err_A"] <= 1.0
     metrics = json.loads((out / "metrics.json").read_text())

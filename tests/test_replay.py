@@ -161,7 +161,7 @@ def test_csv_written(tmp_path: Path, estimator) -> None:
 def test_cli_replay_bag(tmp_path: Path, sources, model_dir: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "out"
     rc = main(["replay", str(sources["ros2_mcap"]), "--model", str(model_dir), "--threshold", "0.01",
-               "--min-known-m2", "0", "--out", str(out), "--json"])
+               "--criterion", "cnn", "--min-known-m2", "0", "--out", str(out), "--json"])
     assert rc == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["source_kind"] == "bag" and summary["topic"] == "/map"
@@ -281,7 +281,9 @@ def test_cli_replay_rows_on_stdout_without_out(tmp_path: Path, sources, model_di
     lines = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
     assert [r["type"] for r in lines] == ["map"] * 6 + ["summary"]
     assert set(lines[0]) == {"type", "index", "stamp_s", "t_rel_s", "p_explored", "area_fraction", "explored", "threshold",
-                             "judgeable", "known_m2", "latency_ms", "source", "stop"}
+                             "judgeable", "known_m2", "latency_ms", "source", "stop",
+                             "p_calibrated", "known_free_m2", "estimated_total_free_m2", "remaining_free_m2",
+                             "remaining_free_m2_low", "remaining_free_m2_high", "coverage_rate_m2_s", "eta_s"}
     assert [r["index"] for r in lines[:6]] == list(range(6))
     assert [r["t_rel_s"] for r in lines[:6]] == pytest.approx([0.0, 30.0, 60.0, 90.0, 120.0, 150.0])
     assert [r["stop"] for r in lines[:6]] == [False, False, True, True, True, True]
@@ -321,7 +323,7 @@ def test_replay_does_not_stop_on_a_tiny_first_map(model_dir: Path) -> None:
     est = CompletenessEstimator.load(model_dir, threshold=0.01)  # default min_known_m2
     tiny = TimedMap(0.0, OccupancyGrid(np.full((1, 1), F, np.uint8), 0.05))
     room = TimedMap(30.0, OccupancyGrid(_exploration()[5].grid.cells, 0.25))  # 30 m2 known
-    result = replay([tiny, room], est, threshold=0.01)  # theta 0.01: the tiny map alone would stop it
+    result = replay([tiny, room], est, criterion="cnn", threshold=0.01)  # theta 0.01: the tiny map alone would stop it
     assert [s.judgeable for s in result.samples] == [False, True]
     assert [s.explored for s in result.samples] == [False, True]
     assert result.stop_index == 1

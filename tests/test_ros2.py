@@ -29,6 +29,7 @@ from mapcomplete.ros2 import (
     saliency_image,
 )
 from mapcomplete.ros2.node import completeness_json
+from mapcomplete.stopping import DEFAULT_ONLINE_CRITERION
 
 U, F, O = int(Cell.UNKNOWN), int(Cell.FREE), int(Cell.OCCUPIED)
 HAVE_RCLPY = importlib.util.find_spec("rclpy") is not None
@@ -63,7 +64,8 @@ def test_importing_the_package_needs_neither_rclpy_nor_torch() -> None:
 # ------------------------------------------------------------------ settings
 def test_node_settings_defaults_and_errors() -> None:
     s = NodeSettings({})
-    assert (s.model_path, s.threshold, s.rate_hz, s.map_topic, s.criterion) == ("", 0.5, 1.0, "/map", "cnn")
+    assert (s.model_path, s.threshold, s.rate_hz, s.map_topic, s.criterion) == ("", 0.5, 1.0, "/map",
+                                                                                DEFAULT_ONLINE_CRITERION)
     assert (s.occupied_pct, s.free_pct, s.saliency, s.saliency_encoding) == (65, 25, True, "rgb8")
     assert NodeSettings({"threshold": 0.8, "rate_hz": 0.2}).threshold == 0.8
     for bad, msg in (

@@ -62,7 +62,7 @@ T5 = [0.0, 600.0, 1200.0, 1800.0, 2400.0]
 # ------------------------------------------------------------------ registry
 def test_registry_names() -> None:
     assert CRITERIA.names() == [
-        "baseline", "cnn", "cnn-conservative", "entropy", "frontiers", "oracle", "time-budget",
+        "baseline", "cnn", "cnn-conservative", "entropy", "frontiers", "oracle", "sprt", "time-budget",
     ]
 
 

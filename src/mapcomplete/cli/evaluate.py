@@ -37,7 +37,9 @@ def register(sub: Any) -> None:
     p.add_argument("--split", default="test", help="split of --data to evaluate, or 'all' (default: test)")
     p.add_argument("--criteria", default=None, metavar="A,B,...",
                    help="criteria as NAME[:KEY=VALUE...] separated by commas "
-                        "(default: cnn,cnn:theta=0.8,cnn-conservative,baseline,frontiers,entropy,time-budget,oracle)")
+                        "(default: mapcomplete.evaluation.DEFAULT_CRITERIA: cnn, cnn:theta=0.8, cnn-conservative, "
+                        "the hold rule cnn-conservative:theta=0.8:hold_s=30, sprt, the default online criterion, "
+                        "baseline, frontiers, entropy, time-budget, oracle)")
     p.add_argument("--backend", choices=("auto", "onnx", "torch"), default="auto", help="inference backend")
     p.add_argument("--batch-size", type=int, default=16, help="maps per inference batch (default 16)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
@@ -60,6 +62,8 @@ def _headline(metrics: dict[str, Any], out: Path) -> dict[str, Any]:
                      for label, c in crit.items()},
         "pareto_front": metrics["stopping"]["pareto_front"],
         "err_A": None if metrics["area"] is None else metrics["area"]["overall"]["mean"],
+        "ece_raw": (metrics.get("calibration") or {}).get("ece_raw"),
+        "ece_calibrated": (metrics.get("calibration") or {}).get("ece_calibrated"),
         "files": sorted(["report.md", "metrics.json", "predictions.csv", *metrics["plots"].values()]),
     }
 
@@ -100,7 +104,9 @@ def run(args: argparse.Namespace) -> int:
     result = evaluate_dataset(main, predictor, protocol=args.protocol, split=split, criteria=specs,
                               progress=progress, extra=rest)
     model_info = {"source": str(estimator.source), "name": estimator.model_name, "backend": estimator.backend,
-                  **{k: v for k, v in estimator.describe().items() if isinstance(v, (str, int, float, bool))}}
+                  **{k: v for k, v in estimator.describe().items() if isinstance(v, (str, int, float, bool))},
+                  "calibration": None if estimator.calibration is None else
+                  {"method": estimator.calibration.method, "file": str(estimator.calibration.path)}}
     metrics = write_report(result, out, model=model_info, plots=not args.no_plots)
     if args.json:
         print_json(_headline(metrics, out))
@@ -117,4 +123,8 @@ def run(args: argparse.Namespace) -> int:
               f"err_t {100 * o['err_t']:.1f}%, area missed {100 * o['area_missed']:.2f}%")
     if metrics["area"] is not None:
         print(f"  err_A {100 * metrics['area']['overall']['mean']:.2f}%")
+    cal = metrics.get("calibration")
+    if cal and cal.get("ece_raw") is not None:
+        after = "" if cal.get("ece_calibrated") is None else f", calibrated {100 * cal['ece_calibrated']:.2f}%"
+        print(f"  ECE ({cal['n_bins']} bins) raw {100 * cal['ece_raw']:.2f}%{after}; reliability.png")
     return 0

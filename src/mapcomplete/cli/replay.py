@@ -46,9 +46,10 @@ def register(sub: Any) -> None:
     p.add_argument("--min-known-m2", type=float, default=None, metavar="M2",
                    help="smallest known area (m2) of a map the model judges; no model criterion stops on a "
                         "smaller one (default 5)")
-    p.add_argument("--criterion", default="cnn", metavar="SPEC",
-                   help="stopping criterion NAME[:KEY=VALUE...], e.g. cnn, cnn-conservative:k=3, "
-                        "frontiers, entropy:window_s=300 (default cnn)")
+    p.add_argument("--criterion", default=None, metavar="SPEC",
+                   help="stopping criterion NAME[:KEY=VALUE...], e.g. cnn, cnn-conservative:k=3, sprt, "
+                        "frontiers, entropy:window_s=300 (default: the default online criterion, "
+                        "mapcomplete.stopping.DEFAULT_ONLINE_CRITERION; --threshold then sets only 'explored')")
     p.add_argument("--every-s", type=float, default=None, metavar="S",
                    help="evaluate one map every S seconds of recorded time (default: every map)")
     p.add_argument("--period-s", type=float, default=None, metavar="S",
@@ -180,6 +181,13 @@ def _print_summary(source: str, result: Any) -> None:
     last = result.samples[-1]
     last_area = "n/a" if last.area_fraction is None else f"{last.area_fraction:.3f}"
     print(f"  last map: p_explored {last.p_explored:.3f}, estimated area fraction {last_area}")
+    if last.remaining_free_m2 is not None:
+        lo, hi = last.remaining_free_m2_low, last.remaining_free_m2_high
+        band = "" if lo is None and hi is None else \
+            f" [{'?' if lo is None else f'{lo:.0f}'}, {'unbounded' if hi is None else f'{hi:.0f}'}]"
+        eta = "" if last.eta_s is None else f", about {last.eta_s / 60:.1f} min at the recent coverage rate"
+        print(f"  left: ~{last.remaining_free_m2:.0f} m2 of free area{band} of an estimated "
+              f"{last.estimated_total_free_m2:.0f} m2{eta}")
 
 
 def plot_timeseries(result: Any, path: Path, *, title: str = "") -> Path:
@@ -209,6 +217,20 @@ def plot_timeseries(result: Any, path: Path, *, title: str = "") -> Path:
     ax.set_title(title or "replay")
     ax.grid(alpha=0.3)
     ax.legend(loc="lower right", fontsize=8)
+    rem = [s.remaining_free_m2 for s in result.samples]
+    if any(r is not None for r in rem):  # how much is left, on a second axis
+        ax2 = ax.twinx()
+        nan = float("nan")
+        ax2.plot(t, [nan if r is None else r for r in rem], "-", color="tab:purple", lw=1.2,
+                 label="remaining free m² (estimate)")
+        lo = [s.remaining_free_m2_low for s in result.samples]
+        hi = [s.remaining_free_m2_high for s in result.samples]
+        if any(v is not None for v in lo):
+            ax2.fill_between(t, [nan if v is None else v for v in lo], [nan if v is None else v for v in hi],
+                             color="tab:purple", alpha=0.15, lw=0, label="90 % interval")
+        ax2.set_ylim(bottom=0)
+        ax2.set_ylabel("remaining free area (m²)")
+        ax2.legend(loc="upper right", fontsize=8)
     fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format="png")

@@ -4,7 +4,9 @@
   (the reference's figure of the area estimate's error as exploration progresses);
 * ``pareto.png`` — time saved Δt̂ against area missed 1 − A_t̂, one point per
   criterion, the Pareto front joined;
-* ``confusion.png`` — the classification confusion matrices at each θ.
+* ``confusion.png`` — the classification confusion matrices at each θ;
+* ``reliability.png`` — the reliability diagram of p_explored (explored fraction against mean p
+  per bin, 15 equal-width bins; raw and, for a calibrated model, calibrated) with the ECE.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ from __future__ import annotations
 import os
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -19,7 +22,8 @@ from mapcomplete._io import atomic_open
 from mapcomplete.evaluation.metrics import summarize_stops
 from mapcomplete.evaluation.runner import EvaluationResult
 
-__all__ = ["write_plots", "plot_area_error", "plot_pareto", "plot_confusion"]
+__all__ = ["write_plots", "plot_area_error", "plot_pareto", "plot_confusion", "plot_reliability",
+           "reliability_figure"]
 
 
 def _figure(width_in: float, height_in: float):  # type: ignore[no-untyped-def]
@@ -114,13 +118,60 @@ def plot_confusion(result: EvaluationResult, path: str | os.PathLike[str]) -> Pa
     return out
 
 
+def reliability_figure(curves: Sequence[tuple[str, Sequence[dict[str, Any]], float | None]], *,
+                       title: str = ""):  # type: ignore[no-untyped-def]
+    """A reliability diagram: per curve ``(label, bins, ece)`` with bins as in
+    :func:`mapcomplete.model.calibration.reliability_bins`; bars of the map counts below."""
+    fig = _figure(5.0, 5.4)
+    ax, axn = fig.subplots(2, 1, height_ratios=[3, 1], sharex=True)
+    ax.plot([0, 1], [0, 1], ls=":", color="0.5", label="perfectly calibrated")
+    colours = ["tab:red", "tab:blue", "tab:green", "tab:purple"]
+    width = 1.0 / max(1, len(curves[0][1])) if curves else 0.0
+    for k, (label, bins, ece) in enumerate(curves):
+        pts = [(b["mean_p"], b["frac_explored"]) for b in bins if b["n"]]
+        tag = label if ece is None else f"{label} (ECE {100.0 * ece:.1f} %)"
+        if pts:
+            ax.plot([p[0] for p in pts], [p[1] for p in pts], "o-", color=colours[k % len(colours)], ms=4, label=tag)
+        lo = [b["lo"] for b in bins]
+        n = [b["n"] for b in bins]
+        axn.bar([x + width * (0.25 + 0.5 * k / max(1, len(curves))) for x in lo], n,
+                width=width / max(1, len(curves)) * 0.9, color=colours[k % len(colours)], alpha=0.6, align="edge")
+    ax.set_xlim(0, 1)
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_ylabel("fraction labelled explored")
+    ax.set_title(title or "Reliability of p_explored", fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper left", fontsize=8)
+    axn.set_yscale("symlog")
+    axn.set_xlabel("predicted p_explored (bin mean)")
+    axn.set_ylabel("# maps")
+    axn.grid(alpha=0.3)
+    return fig
+
+
+def plot_reliability(result: EvaluationResult, path: str | os.PathLike[str]) -> Path:
+    """The reliability diagram of the evaluation's maps (raw p, and calibrated p when there is one)."""
+    cal = result.calibration or {}
+    curves: list[tuple[str, Sequence[dict[str, Any]], float | None]] = []
+    if cal.get("reliability_raw"):
+        curves.append(("raw p_explored", cal["reliability_raw"], cal.get("ece_raw")))
+    if cal.get("reliability_calibrated"):
+        curves.append(("calibrated", cal["reliability_calibrated"], cal.get("ece_calibrated")))
+    fig = reliability_figure(curves, title=f"Reliability of p_explored ({result.protocol}, "
+                                           f"{cal.get('n_maps', 0)} maps, {cal.get('n_bins', 15)} bins)")
+    out = Path(path)
+    _save(fig, out)
+    return out
+
+
 def write_plots(result: EvaluationResult, out_dir: str | os.PathLike[str], *,
                 pareto: Sequence[str] = ()) -> dict[str, str]:
-    """Write the three plots into ``out_dir``; returns ``{name: file name}``."""
+    """Write the four plots into ``out_dir``; returns ``{name: file name}``."""
     out = Path(out_dir)
     files = {
         "area_error": plot_area_error(result, out / "area_error.png"),
         "pareto": plot_pareto(result, out / "pareto.png", front=pareto),
         "confusion": plot_confusion(result, out / "confusion.png"),
+        "reliability": plot_reliability(result, out / "reliability.png"),
     }
     return {k: v.name for k, v in files.items()}

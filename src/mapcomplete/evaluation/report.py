@@ -104,6 +104,7 @@ def metrics_dict(result: EvaluationResult, *, model: dict[str, Any] | None = Non
             "pareto_front": _pareto(crit),
         },
         "area": area,
+        "calibration": result.calibration,
         "reference": REFERENCE[result.protocol],
         "notes": list(result.notes),
         "timing_s": dict(result.timing_s),
@@ -201,6 +202,28 @@ def render_markdown(metrics: dict[str, Any]) -> str:
             out += ["(The reference reports err_A for the batch protocol only: the online runs hold many "
                     "near-identical late maps.)", ""]
 
+    # Calibration
+    cal = metrics.get("calibration")
+    if cal:
+        out += ["## Calibration of p_explored", ""]
+        ece_c = cal.get("ece_calibrated")
+        out += [f"ECE ({cal['n_bins']} equal-width bins of p_explored; Σ n_b/N · |explored fraction − mean p|): "
+                f"raw {_pct(cal['ece_raw'])}"
+                + ("" if ece_c is None else f", calibrated {_pct(ece_c)}")
+                + f" over {cal['n_maps']} maps.", ""]
+        rows = []
+        cal_bins = cal.get("reliability_calibrated") or [None] * len(cal["reliability_raw"])
+        for b, bc in zip(cal["reliability_raw"], cal_bins):
+            row = [f"[{b['lo']:.3f}, {b['hi']:.3f}{']' if b['hi'] >= 1.0 else ')'}", str(b["n"]),
+                   _num(b["mean_p"]), _num(b["frac_explored"])]
+            if bc is not None:
+                row += [str(bc["n"]), _num(bc["mean_p"]), _num(bc["frac_explored"])]
+            rows.append(row)
+        header = ["p bin", "# maps (raw)", "mean p", "explored fraction"]
+        if cal.get("reliability_calibrated"):
+            header += ["# maps (calibrated)", "mean p_cal", "explored fraction"]
+        out += [_table(header, rows), ""]
+
     # Criteria comparison
     out += ["## Every criterion on the same runs", ""]
     header = ["criterion", "uses truth", "# runs", "Δt̂ (time saved)", "err_t", "1 − A_t̂ mean", "1 − A_t̂ max",
@@ -258,11 +281,13 @@ def _predictions_csv(result: EvaluationResult) -> str:
     m = result.maps
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(["env", "run", "snapshot", "t_s", "area_fraction", "explored", "p_explored", "area_estimate"])
+    w.writerow(["env", "run", "snapshot", "t_s", "area_fraction", "explored", "p_explored", "area_estimate",
+                "p_calibrated"])
     for i in range(len(m)):
         est = "" if m.area_estimate is None else repr(float(m.area_estimate[i]))
+        cal = "" if m.p_calibrated is None else repr(float(m.p_calibrated[i]))
         w.writerow([m.env[i], int(m.run[i]), int(m.snapshot[i]), repr(float(m.t_s[i])), repr(float(m.area_fraction[i])),
-                    int(m.explored[i]), repr(float(m.p_explored[i])), est])
+                    int(m.explored[i]), repr(float(m.p_explored[i])), est, cal])
     return buf.getvalue()
 
 

@@ -13,7 +13,10 @@ Both work on any data set (generated or imported environments);
 :func:`simulate_dataset` builds one from a directory of environments first.
 The model is plugged in as a :data:`BatchPredictor`; :func:`estimator_predictor`
 adapts a :class:`mapcomplete.model.infer.CompletenessEstimator` (duck-typed, so this
-module does not import torch).
+module does not import torch). A predictor may also return the calibrated p_explored
+(a calibrated model's ``Prediction.p_calibrated``); the criteria then see it as
+``CriterionInput.p_calibrated`` and the result holds the ECE of the raw and the calibrated
+probabilities (:func:`mapcomplete.model.calibration.expected_calibration_error`).
 """
 
 from __future__ import annotations
@@ -47,7 +50,9 @@ from mapcomplete.evaluation.metrics import (
     summarize_area_errors,
 )
 from mapcomplete.grid import OccupancyGrid
+from mapcomplete.model.calibration import ECE_BINS, expected_calibration_error, reliability_bins
 from mapcomplete.stopping import (
+    DEFAULT_ONLINE_CRITERION,
     Criterion,
     CriterionInput,
     GroundTruth,
@@ -67,6 +72,7 @@ __all__ = [
     "evaluate_dataset",
     "simulate_dataset",
     "make_criteria",
+    "calibration_summary",
 ]
 
 log = logging.getLogger(__name__)
@@ -74,22 +80,36 @@ log = logging.getLogger(__name__)
 PROTOCOLS: tuple[str, ...] = ("batch", "online")
 #: The snapshot period each protocol expects, s (reference: 10 min and 30 s).
 PROTOCOL_SNAPSHOT_EVERY_S: dict[str, float] = {"batch": 600.0, "online": 30.0}
-#: The criteria compared by default (``NAME[:KEY=VALUE...]`` specs).
-DEFAULT_CRITERIA: tuple[str, ...] = (
+def _unique_specs(specs: Sequence[str]) -> tuple[str, ...]:
+    out: dict[str, str] = {}
+    for spec in specs:
+        out.setdefault(parse_criterion_spec(spec).label, spec)
+    return tuple(out.values())
+
+
+#: The criteria compared by default (``NAME[:KEY=VALUE...]`` specs): the per-map rule at θ = 0.5
+#: and 0.8, two in a row, the hold rule, the sequential test, the default online criterion
+#: (:data:`mapcomplete.stopping.DEFAULT_ONLINE_CRITERION`, if not one of those) and the
+#: model-free ones.
+DEFAULT_CRITERIA: tuple[str, ...] = _unique_specs((
     "cnn",
     "cnn:theta=0.8",
     "cnn-conservative",
+    "cnn-conservative:theta=0.8:hold_s=30",
+    "sprt",
+    DEFAULT_ONLINE_CRITERION,
     "baseline",
     "frontiers",
     "entropy",
     "time-budget",
     "oracle",
-)
+))
 #: Classification thresholds of Table I.
 DEFAULT_THETAS: tuple[float, ...] = (0.5, 0.8)
 
-#: ``predict(grids) -> (p_explored [n], area_estimate [n] or None)``.
-BatchPredictor = Callable[[Sequence[OccupancyGrid]], tuple[NDArray[np.float64], NDArray[np.float64] | None]]
+#: ``predict(grids) -> (p_explored [n], area_estimate [n] or None)``, optionally with a third
+#: item, the calibrated p_explored ``[n]`` (or None): ``(p, a, p_calibrated)``.
+BatchPredictor = Callable[[Sequence[OccupancyGrid]], tuple[Any, ...]]
 
 
 def estimator_predictor(estimator: Any, *, batch_size: int = 16) -> BatchPredictor:
@@ -97,24 +117,34 @@ def estimator_predictor(estimator: Any, *, batch_size: int = 16) -> BatchPredict
 
     A map without any known cell cannot be shown to the model; it is predicted
     ``p_explored = 0`` (not explored) and ``Â = 0`` (nothing mapped) without calling it.
+    With a calibrated estimator (predictions with ``p_calibrated``) it returns
+    ``(p, a, p_calibrated)``; an empty map's calibrated p is 0 too.
     """
     if not callable(getattr(estimator, "predict_many", None)):
         raise EvaluationError(f"estimator: expected an object with predict_many(), got {type(estimator).__name__}")
 
-    def predict(grids: Sequence[OccupancyGrid]) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
+    def predict(grids: Sequence[OccupancyGrid]) -> tuple[Any, ...]:
         n = len(grids)
         p = np.zeros(n, np.float64)
         a = np.zeros(n, np.float64)
+        c = np.zeros(n, np.float64)
         has_area = True
+        has_cal = False
         known = [i for i, g in enumerate(grids) if g.known_mask.any()]
         if known:
             preds = estimator.predict_many([grids[i] for i in known], batch_size=batch_size)
             for i, pr in zip(known, preds):
                 p[i] = float(pr.p_explored)
+                pc = getattr(pr, "p_calibrated", None)
+                if pc is not None:
+                    has_cal = True
+                    c[i] = float(pc)
                 if pr.area_fraction is None:
                     has_area = False
                 else:
                     a[i] = float(pr.area_fraction)
+        if has_cal:
+            return p, (a if has_area else None), c
         return p, (a if has_area else None)
 
     return predict
@@ -144,6 +174,7 @@ class MapTable:
     explored: NDArray[np.bool_]
     p_explored: NDArray[np.float64]
     area_estimate: NDArray[np.float64] | None  # None when the model has no area regressor
+    p_calibrated: NDArray[np.float64] | None = None  # None when the predictor gives no calibrated p
 
     def __len__(self) -> int:
         return len(self.env)
@@ -173,6 +204,7 @@ class EvaluationResult:
     notes: list[str] = field(default_factory=list)
     timing_s: dict[str, float] = field(default_factory=dict)
     n_predicted: int = 0
+    calibration: dict[str, Any] | None = None  # ECE and reliability bins (:func:`calibration_summary`)
 
     @property
     def envs(self) -> list[str]:
@@ -287,7 +319,9 @@ def evaluate_dataset(
     stops: dict[str, list[RunStop]] = {c.label: [] for c in crits}
     t_predict = t_crit = 0.0
     n_predicted = 0
-    cache: dict[tuple[str, str, int], tuple[float, float | None]] = {}
+    cache: dict[tuple[str, str, int], tuple[float, float | None, float | None]] = {}
+    cal_l: list[float] = []
+    has_cal = True
 
     from tqdm import tqdm
 
@@ -303,17 +337,24 @@ def evaluate_dataset(
         todo = [k for k, i in enumerate(idx) if (where, file, i) not in cache]
         if todo:
             t0 = time.perf_counter()
-            p, a = predictor([grids[k] for k in todo])
+            out = tuple(predictor([grids[k] for k in todo]))
             t_predict += time.perf_counter() - t0
-            p = np.asarray(p, np.float64)
-            if p.shape != (len(todo),) or (a is not None and np.asarray(a).shape != (len(todo),)):
+            if len(out) not in (2, 3):
+                raise EvaluationError(f"predictor: expected (p, area[, p_calibrated]), got {len(out)} values")
+            p, a = np.asarray(out[0], np.float64), out[1]
+            pc = None if len(out) == 2 or out[2] is None else np.asarray(out[2], np.float64)
+            if (p.shape != (len(todo),) or (a is not None and np.asarray(a).shape != (len(todo),))
+                    or (pc is not None and pc.shape != (len(todo),))):
                 raise EvaluationError(f"predictor: expected {len(todo)} predictions, got shape {p.shape}")
             n_predicted += len(todo)
             for j, k in enumerate(todo):
-                cache[(where, file, idx[k])] = (float(p[j]), None if a is None else float(np.asarray(a)[j]))
+                cache[(where, file, idx[k])] = (float(p[j]), None if a is None else float(np.asarray(a)[j]),
+                                                None if pc is None else float(min(max(pc[j], 0.0), 1.0)))
         preds = [cache[(where, file, i)] for i in idx]
         if any(pa[1] is None for pa in preds):
             has_area = False
+        if any(pa[2] is None for pa in preds):
+            has_cal = False
         times = rec.times_s[idx]
         areas = rec.area_fraction[idx]
         n_frontiers = _reachable_frontiers(rec, idx)
@@ -324,6 +365,7 @@ def evaluate_dataset(
                 n_frontiers=n_frontiers[k],
                 p_explored=preds[k][0],
                 area_estimate=preds[k][1],
+                p_calibrated=preds[k][2],
             )
             for k, i in enumerate(idx)
         ]
@@ -345,6 +387,7 @@ def evaluate_dataset(
             a_l.append(float(areas[k]))
             ex_l.append(bool(rec.explored[i]))
             p_l.append(preds[k][0])
+            cal_l.append(math.nan if preds[k][2] is None else float(preds[k][2]))  # type: ignore[arg-type]
             est_l.append(math.nan if preds[k][1] is None else float(preds[k][1]))  # type: ignore[arg-type]
     bar.close()
 
@@ -357,6 +400,7 @@ def evaluate_dataset(
         explored=np.array(ex_l, np.bool_),
         p_explored=np.array(p_l, np.float64),
         area_estimate=np.array(est_l, np.float64) if has_area else None,
+        p_calibrated=np.array(cal_l, np.float64) if has_cal and cal_l else None,
     )
     ths = tuple(float(t) for t in thetas)
     classification = {th: confusion(maps.explored, maps.p_explored, theta=th) for th in ths}
@@ -408,7 +452,27 @@ def evaluate_dataset(
         notes=notes,
         timing_s={"predict_s": t_predict, "criteria_s": t_crit},
         n_predicted=n_predicted,
+        calibration=calibration_summary(maps),
     )
+
+
+def calibration_summary(maps: MapTable, *, n_bins: int = ECE_BINS) -> dict[str, Any] | None:
+    """ECE (15 equal-width bins) and reliability bins of the raw and, if any, the calibrated p_explored."""
+    if len(maps) == 0:
+        return None
+    y = maps.explored.astype(np.float64)
+    out: dict[str, Any] = {
+        "n_bins": n_bins,
+        "n_maps": len(maps),
+        "ece_raw": expected_calibration_error(maps.p_explored, y, n_bins=n_bins),
+        "reliability_raw": reliability_bins(maps.p_explored, y, n_bins=n_bins),
+        "ece_calibrated": None,
+        "reliability_calibrated": None,
+    }
+    if maps.p_calibrated is not None:
+        out["ece_calibrated"] = expected_calibration_error(maps.p_calibrated, y, n_bins=n_bins)
+        out["reliability_calibrated"] = reliability_bins(maps.p_calibrated, y, n_bins=n_bins)
+    return out
 
 
 def simulate_dataset(

@@ -15,6 +15,14 @@ worth of cells blown up to the whole image, and a 1 × 1 free map comes out "exp
 p = 1.0. Its prediction is flagged ``judgeable=False`` and ``explored=False`` (the network
 still runs; ``p_explored`` and ``area_fraction`` are its raw answers, not to be acted on), so
 no stopping criterion stops on it.
+When a ``calibration.json`` lies beside the model (``mapcomplete calibrate``,
+:mod:`mapcomplete.model.calibration`), :meth:`CompletenessEstimator.load` reads it and every
+prediction also carries ``p_calibrated`` (the calibrated probability of *explored*;
+``p_explored`` and ``explored`` stay the network's own, so θ keeps its meaning) and, with an
+area head, how much is left: ``estimated_total_free_m2`` = known free area / Â,
+``remaining_free_m2`` and its interval from the validation error of Â
+(:mod:`mapcomplete.model.remaining`). Without a calibration file ``p_calibrated`` is ``None``
+and the remaining area has no interval.
 """
 
 from __future__ import annotations
@@ -24,7 +32,7 @@ import os
 import threading
 import time
 from collections.abc import Iterable, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -35,6 +43,8 @@ from mapcomplete._validation import check_fraction, check_int_at_least
 from mapcomplete.errors import GridError, ModelError
 from mapcomplete.grid import Cell, OccupancyGrid, as_cells
 from mapcomplete.grid.image import RESIZE_RULES, map_to_model_image
+from mapcomplete.model.calibration import Calibration, calibration_path_for, load_calibration
+from mapcomplete.model.remaining import estimate_remaining, known_free_m2
 
 __all__ = [
     "DEFAULT_MODEL_DIR",
@@ -78,6 +88,11 @@ class Prediction:
     which has no cell size); ``judgeable``: ``known_m2 >= min_known_m2`` (``True`` when
     ``known_m2`` is ``None``) -- when ``False`` the map is too small for the model to judge and
     ``explored`` is ``False`` whatever ``p_explored`` says.
+    ``p_calibrated``: ``p_explored`` through the model's calibration (``None`` without a
+    ``calibration.json``); ``known_free_m2``: the map's free area (m²); ``estimated_total_free_m2``
+    (known free / Â), ``remaining_free_m2`` and its interval ``remaining_free_m2_low`` /
+    ``remaining_free_m2_high`` (from the calibration's Â error quantiles; ``None`` when unknown or
+    unbounded) -- see :mod:`mapcomplete.model.remaining`.
     """
 
     p_explored: float
@@ -85,6 +100,12 @@ class Prediction:
     area_fraction: float | None
     threshold: float
     latency_ms: float
+    p_calibrated: float | None = None
+    known_free_m2: float | None = None
+    estimated_total_free_m2: float | None = None
+    remaining_free_m2: float | None = None
+    remaining_free_m2_low: float | None = None
+    remaining_free_m2_high: float | None = None
     judgeable: bool = True
     known_m2: float | None = None
     min_known_m2: float = DEFAULT_MIN_KNOWN_M2
@@ -128,6 +149,17 @@ def _check_min_known_m2(value: Any) -> float:
     return v
 
 
+def _find_calibration(root: Path, calibration: Any) -> Calibration | None:
+    """The calibration to use: ``True`` the ``calibration.json`` beside the model if there is one,
+    ``False``/``None`` none, else the path of one (which must exist)."""
+    if calibration is None or calibration is False:
+        return None
+    if calibration is True:
+        path = calibration_path_for(root)
+        return load_calibration(path) if path.is_file() else None
+    return load_calibration(Path(calibration))
+
+
 class CompletenessEstimator:
     """A loaded completeness model; create it with :meth:`load`."""
 
@@ -158,6 +190,7 @@ class CompletenessEstimator:
         self._session: Any = None
         self._module: Any = None
         self._networks: Any = None
+        self.calibration: Calibration | None = None
 
     # ------------------------------------------------------------------ loading
     @classmethod
@@ -169,6 +202,7 @@ class CompletenessEstimator:
         threshold: float = 0.5,
         num_threads: int = 1,
         warmup: bool = True,
+        calibration: bool | str | os.PathLike[str] = True,
         min_known_m2: float = DEFAULT_MIN_KNOWN_M2,
     ) -> CompletenessEstimator:
         """Load a model file (``.onnx`` / ``.pt``) or directory; ``None``: the shipped default model.
@@ -179,6 +213,9 @@ class CompletenessEstimator:
         tiny map at load time so the first real map does not pay for JIT compilation (~0.5 s).
         ``min_known_m2``: smallest known area (m², >= 0) of a map the model judges; smaller maps
         are predicted ``judgeable=False``, ``explored=False`` (module docstring; 0 judges every map).
+        ``calibration``: ``True`` (default) reads the ``calibration.json`` beside the model when
+        there is one, ``False`` ignores it, a path names another; a corrupt file is a ModelError
+        naming it.
         """
         if backend not in BACKENDS:
             raise ModelError(f"backend: expected one of {', '.join(BACKENDS)}, got {backend!r}")
@@ -210,6 +247,7 @@ class CompletenessEstimator:
 
             torch.set_num_threads(threads)
             est._open_torch()
+        est.calibration = _find_calibration(root, calibration)
         if warmup:
             est._warm_up()
         return est
@@ -335,13 +373,28 @@ class CompletenessEstimator:
                           area_fraction=area, threshold=self.threshold, latency_ms=latency_ms,
                           judgeable=bool(judgeable), known_m2=known_m2, min_known_m2=self.min_known_m2)
 
+    def _finish(self, grid: OccupancyGrid | NDArray[np.uint8], pred: Prediction) -> Prediction:
+        """Add the calibrated p and how much is left (module docstring) to ``pred``."""
+        cal = self.calibration
+        p_cal = None if cal is None else cal.apply_one(pred.p_explored)
+        if not isinstance(grid, OccupancyGrid):
+            return replace(pred, p_calibrated=p_cal)
+        free = known_free_m2(grid)
+        rem = estimate_remaining(free, pred.area_fraction if getattr(pred, "judgeable", True) else None,
+                                 None if cal is None else cal.area_error)
+        return replace(pred, p_calibrated=p_cal, known_free_m2=free,
+                       estimated_total_free_m2=rem.estimated_total_free_m2,
+                       remaining_free_m2=rem.remaining_free_m2, remaining_free_m2_low=rem.remaining_free_m2_low,
+                       remaining_free_m2_high=rem.remaining_free_m2_high)
+
     def predict(self, grid: OccupancyGrid | NDArray[np.uint8]) -> Prediction:
         """The estimate for one partial map. Raises :class:`ModelError` when no cell is known."""
         t0 = time.perf_counter()
         image = self.preprocess(grid)
         p, a = self.run_images(image[None, None])
         ms = (time.perf_counter() - t0) * 1e3
-        return self._prediction(float(p[0]), None if a is None else float(a[0]), ms, _known_m2(grid))
+        pred = self._prediction(float(p[0]), None if a is None else float(a[0]), ms, _known_m2(grid))
+        return self._finish(grid, pred)
 
     def predict_many(
         self, grids: Iterable[OccupancyGrid | NDArray[np.uint8]], *, batch_size: int = 16
@@ -360,4 +413,4 @@ class CompletenessEstimator:
             ms = (time.perf_counter() - t0) * 1e3 / len(chunk)
             out.extend(self._prediction(float(p[i]), None if a is None else float(a[i]), ms, _known_m2(g))
                        for i, g in enumerate(chunk))
-        return out
+        return [self._finish(g, pr) for g, pr in zip(checked, out)]

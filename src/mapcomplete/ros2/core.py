@@ -6,7 +6,9 @@
   attributes) to a :class:`CompletenessSample`.
 * :class:`RateGate` keeps one map every ``every_s`` seconds of message time.
 * :class:`StopMonitor` feeds samples to a stopping criterion
-  (:mod:`mapcomplete.stopping`) and remembers when it first said stop.
+  (:mod:`mapcomplete.stopping`; by default
+  :data:`~mapcomplete.stopping.DEFAULT_ONLINE_CRITERION`), remembers when it first said stop,
+  and adds the recent coverage rate and the estimated time to completion to each sample.
 * :func:`saliency_image` turns a saliency heat map into the pixels of a
   ``sensor_msgs/Image`` (``mono8`` heat or ``rgb8`` heat over the map).
 """
@@ -16,7 +18,7 @@ from __future__ import annotations
 import importlib
 import math
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from types import ModuleType
 from typing import Any, Protocol
 
@@ -28,7 +30,14 @@ from mapcomplete.errors import ConfigError, GridError, MapCompleteError
 from mapcomplete.grid import Cell, OccupancyGrid
 from mapcomplete.grid.ros import DEFAULT_FREE_PCT, DEFAULT_OCCUPIED_PCT
 from mapcomplete.mapio.rosbag import grid_from_msg
-from mapcomplete.stopping import Criterion, CriterionInput, create_criterion, parse_criterion_spec
+from mapcomplete.model.remaining import DEFAULT_RATE_WINDOW_S, CoverageRate, known_free_m2
+from mapcomplete.stopping import (
+    DEFAULT_ONLINE_CRITERION,
+    Criterion,
+    CriterionInput,
+    create_criterion,
+    parse_criterion_spec,
+)
 
 __all__ = [
     "Ros2UnavailableError",
@@ -96,6 +105,13 @@ class CompletenessSample:
     evaluation (ms), ``source`` where the map came from, ``judgeable`` whether the map is
     large enough for the model to judge (``Prediction.judgeable``; when ``False``,
     ``explored`` is ``False`` and no criterion that uses the model stops on it).
+
+    How much is left (:mod:`mapcomplete.model.remaining`): ``p_calibrated`` (the calibrated
+    p_explored, ``None`` without a ``calibration.json``), ``known_free_m2`` (the map's free area),
+    ``estimated_total_free_m2`` (known free / Â), ``remaining_free_m2`` and its interval
+    ``remaining_free_m2_low`` / ``_high`` (m²; ``None``: unknown or unbounded), and, filled in by
+    :class:`StopMonitor`, ``coverage_rate_m2_s`` (free m² gained per s over the last
+    ``rate_window_s``) and ``eta_s`` (remaining / rate: the estimated time to completion, s).
     """
 
     stamp_s: float
@@ -107,6 +123,14 @@ class CompletenessSample:
     latency_ms: float
     source: str = ""
     judgeable: bool = True
+    p_calibrated: float | None = None
+    known_free_m2: float | None = None
+    estimated_total_free_m2: float | None = None
+    remaining_free_m2: float | None = None
+    remaining_free_m2_low: float | None = None
+    remaining_free_m2_high: float | None = None
+    coverage_rate_m2_s: float | None = None
+    eta_s: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -125,6 +149,10 @@ def evaluate_grid(
     area = None if pred.area_fraction is None else float(pred.area_fraction)
     if not (math.isfinite(p) and (area is None or math.isfinite(area))):
         raise MapCompleteError(f"{source or 'map'}: the model returned non-finite figures ({p}, {area})")
+
+    def opt(name: str) -> float | None:
+        v = getattr(pred, name, None)
+        return None if v is None or not math.isfinite(float(v)) else float(v)
     return CompletenessSample(
         stamp_s=float(stamp_s),
         p_explored=p,
@@ -135,6 +163,12 @@ def evaluate_grid(
         latency_ms=float(getattr(pred, "latency_ms", latency_ms) or latency_ms),
         source=source,
         judgeable=bool(getattr(pred, "judgeable", True)),
+        p_calibrated=opt("p_calibrated"),
+        known_free_m2=known_free_m2(grid),
+        estimated_total_free_m2=opt("estimated_total_free_m2"),
+        remaining_free_m2=opt("remaining_free_m2"),
+        remaining_free_m2_low=opt("remaining_free_m2_low"),
+        remaining_free_m2_high=opt("remaining_free_m2_high"),
     )
 
 
@@ -174,12 +208,16 @@ class RateGate:
         return True
 
 
-def make_criterion(spec: str | Criterion, *, threshold: float | None = None) -> Criterion:
+def make_criterion(spec: str | Criterion | None = None, *, threshold: float | None = None) -> Criterion:
     """A criterion from ``NAME[:KEY=VALUE...]`` (e.g. ``cnn``, ``cnn-conservative:k=3``) or as given.
+
+    ``None``: the default online criterion (:data:`~mapcomplete.stopping.DEFAULT_ONLINE_CRITERION`).
 
     A bare ``cnn``/``cnn-conservative`` takes ``theta = threshold`` when a threshold is given.
     Criteria that need the ground truth (``oracle``) are refused: a robot has none.
     """
+    if spec is None:
+        spec = DEFAULT_ONLINE_CRITERION
     if isinstance(spec, Criterion):
         crit = spec
     elif isinstance(spec, str) and ":" not in spec and threshold is not None and spec.strip() in (
@@ -197,14 +235,21 @@ class StopMonitor:
     """Feeds samples to a stopping criterion; ``stop_sample`` is the first one it stopped at.
 
     Criterion time is the time since the first sample (``stamp_s - first stamp``).
+    ``criterion``: a criterion, a spec, or ``None`` for the default online criterion
+    (:data:`~mapcomplete.stopping.DEFAULT_ONLINE_CRITERION`). ``last_sample`` is the latest
+    sample with ``coverage_rate_m2_s`` and ``eta_s`` filled in (recent coverage rate over
+    ``rate_window_s`` seconds, :class:`~mapcomplete.model.remaining.CoverageRate`).
     """
 
-    def __init__(self, criterion: Criterion) -> None:
-        self.criterion = criterion
+    def __init__(self, criterion: Criterion | str | None = None, *,
+                 rate_window_s: float = DEFAULT_RATE_WINDOW_S) -> None:
+        self.criterion = criterion if isinstance(criterion, Criterion) else make_criterion(criterion)
         self.criterion.reset()
         self.start_s: float | None = None
         self.stop_sample: CompletenessSample | None = None
         self.stop_index: int | None = None
+        self.last_sample: CompletenessSample | None = None
+        self.coverage = CoverageRate(rate_window_s)
         self._count = 0
 
     def observe(self, sample: CompletenessSample, grid: OccupancyGrid) -> bool:
@@ -218,9 +263,14 @@ class StopMonitor:
                 f"({self.start_s:.3f} s)"
             )
         area = None if sample.area_fraction is None else max(sample.area_fraction, 0.0)
+        p_cal = None if sample.p_calibrated is None else min(max(sample.p_calibrated, 0.0), 1.0)
         obs = CriterionInput(time_s=t_rel, grid=grid, p_explored=min(max(sample.p_explored, 0.0), 1.0),
-                             area_estimate=area, judgeable=sample.judgeable)
+                             area_estimate=area, judgeable=sample.judgeable, p_calibrated=p_cal)
         stop = self.criterion.observe(obs)
+        free = sample.known_free_m2 if sample.known_free_m2 is not None else known_free_m2(grid)
+        rate, eta = self.coverage.update(t_rel, free, sample.remaining_free_m2)
+        sample = replace(sample, known_free_m2=free, coverage_rate_m2_s=rate, eta_s=eta)
+        self.last_sample = sample
         if stop and self.stop_sample is None:
             self.stop_sample = sample
             self.stop_index = self._count

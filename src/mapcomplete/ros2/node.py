@@ -13,7 +13,8 @@ Parameters (``--ros-args -p NAME:=VALUE``):
 ``rate_hz``            ``1.0``     evaluations per second at most (the newest map each time)
 ``map_topic``          ``/map``    ``nav_msgs/OccupancyGrid`` input
 ``map_durability``     volatile    ``volatile`` or ``transient_local`` (latched map servers)
-``criterion``          ``cnn``     stopping criterion spec, e.g. ``cnn-conservative:k=3``
+``criterion``          (default)   stopping criterion spec (default: ``DEFAULT_ONLINE_CRITERION``
+                                   of :mod:`mapcomplete.stopping`), e.g. ``cnn``
 ``occupied_pct``       ``65``      map values >= this are obstacles
 ``free_pct``           ``25``      map values 0..this are free
 ``saliency``           ``true``    publish the saliency image (only while someone listens)
@@ -24,7 +25,9 @@ Published topics (relative to the node, default ``/mapcomplete/...``):
 ``~/p_explored`` and ``~/area_fraction`` (``std_msgs/Float32``), ``~/explored``
 and ``~/stop`` (``std_msgs/Bool``; ``stop`` latches once the criterion says
 stop), ``~/completeness`` (``std_msgs/String``, one JSON object with every
-figure) and ``~/saliency`` (``sensor_msgs/Image``).
+figure: p_explored, p_calibrated, Â, how much is left -- ``estimated_total_free_m2``,
+``remaining_free_m2`` and its interval, ``coverage_rate_m2_s``, ``eta_s`` -- and the stop)
+and ``~/saliency`` (``sensor_msgs/Image``).
 """
 
 from __future__ import annotations
@@ -47,6 +50,7 @@ from mapcomplete.ros2.core import (
     require_rclpy,
     saliency_image,
 )
+from mapcomplete.stopping import DEFAULT_ONLINE_CRITERION
 
 __all__ = ["CompletenessNode", "DEFAULT_PARAMETERS", "NodeSettings"]
 
@@ -57,7 +61,7 @@ DEFAULT_PARAMETERS: dict[str, Any] = {
     "rate_hz": 1.0,
     "map_topic": "/map",
     "map_durability": "volatile",
-    "criterion": "cnn",
+    "criterion": DEFAULT_ONLINE_CRITERION,
     "occupied_pct": 65,
     "free_pct": 25,
     "saliency": True,
@@ -205,6 +209,7 @@ class CompletenessNode:
             self.node.get_logger().warning("mapcomplete: map time went backwards; restarting the criterion")
             self.monitor = StopMonitor(make_criterion(s.criterion, threshold=s.threshold))
             stop = self.monitor.observe(sample, grid)
+        sample = self.monitor.last_sample or sample  # with the coverage rate and the time to completion
         self.pub_p.publish(self._std.Float32(data=sample.p_explored))
         self.pub_area.publish(self._std.Float32(data=sample.area_fraction))
         self.pub_explored.publish(self._std.Bool(data=sample.explored))

@@ -37,7 +37,8 @@ __all__ = ["CSV_COLUMNS", "MAX_BAD_LISTED", "MapStream", "ReplayResult", "open_s
 
 #: Columns of ``timeseries.csv``.
 CSV_COLUMNS = ("stamp_s", "t_rel_s", "p_explored", "area_fraction", "explored", "known_m2", "latency_ms", "source",
-               "judgeable")
+               "judgeable", "p_calibrated", "known_free_m2", "estimated_total_free_m2", "remaining_free_m2",
+               "remaining_free_m2_low", "remaining_free_m2_high", "coverage_rate_m2_s", "eta_s")
 #: How many skipped maps :meth:`ReplayResult.summary` lists with their reasons (all are counted).
 MAX_BAD_LISTED = 5
 
@@ -154,6 +155,11 @@ class ReplayResult:
             "stop_area_fraction": None if stop is None else stop.area_fraction,
             "final_p_explored": self.samples[-1].p_explored if self.samples else None,
             "final_area_fraction": self.samples[-1].area_fraction if self.samples else None,
+            "final_estimated_total_free_m2": self.samples[-1].estimated_total_free_m2 if self.samples else None,
+            "final_remaining_free_m2": self.samples[-1].remaining_free_m2 if self.samples else None,
+            "final_remaining_free_m2_low": self.samples[-1].remaining_free_m2_low if self.samples else None,
+            "final_remaining_free_m2_high": self.samples[-1].remaining_free_m2_high if self.samples else None,
+            "final_eta_s": self.samples[-1].eta_s if self.samples else None,
             "mean_latency_ms": (sum(s.latency_ms for s in self.samples) / len(self.samples)) if self.samples else None,
             **self.settings,
         }
@@ -163,7 +169,7 @@ def replay(
     maps: Iterable[TimedMap],
     estimator: EstimatorLike,
     *,
-    criterion: str | Criterion = "cnn",
+    criterion: str | Criterion | None = None,
     threshold: float | None = None,
     every_s: float | None = None,
     on_sample: Callable[[CompletenessSample], None] | None = None,
@@ -174,7 +180,10 @@ def replay(
     ``every_s`` keeps one map every that many seconds of recorded time (the
     first map always); ``criterion`` is a name/spec for
     :func:`mapcomplete.ros2.core.make_criterion` (a bare ``cnn`` takes
-    ``theta = threshold``) or a criterion. Maps with no known cell (a SLAM map
+    ``theta = threshold``), a criterion, or ``None`` for the default online criterion
+    (:data:`mapcomplete.stopping.DEFAULT_ONLINE_CRITERION`). Each sample carries how much is
+    left and, from the monitor, the recent coverage rate and the estimated time to
+    completion (``eta_s``). Maps with no known cell (a SLAM map
     just started) are skipped. Maps the reader could not read are counted and
     listed in the result: ``skipped``, or by default ``maps.skipped`` of a
     :class:`MapStream` (:func:`open_source`). Stamps must not decrease. Raises
@@ -202,6 +211,7 @@ def replay(
             continue
         sample = evaluate_grid(estimator, m.grid, stamp_s=m.stamp_s, source=m.source)
         monitor.observe(sample, m.grid)
+        sample = monitor.last_sample or sample
         samples.append(sample)
         if on_sample is not None:
             on_sample(sample)
@@ -228,11 +238,18 @@ def write_timeseries_csv(result: ReplayResult, path: str | os.PathLike[str]) -> 
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(CSV_COLUMNS)
     t0 = result.start_s
+
+    def opt(v: float | None, fmt: str = ".3f") -> str:
+        return "" if v is None else format(v, fmt)
+
     for s in result.samples:
         w.writerow([
             f"{s.stamp_s:.9f}", f"{s.stamp_s - t0:.9f}", f"{s.p_explored:.6f}",
             "" if s.area_fraction is None else f"{s.area_fraction:.6f}",
             int(s.explored), f"{s.known_m2:.6f}", f"{s.latency_ms:.3f}", s.source, int(s.judgeable),
+            opt(s.p_calibrated, ".6f"), opt(s.known_free_m2), opt(s.estimated_total_free_m2),
+            opt(s.remaining_free_m2), opt(s.remaining_free_m2_low), opt(s.remaining_free_m2_high),
+            opt(s.coverage_rate_m2_s, ".6f"), opt(s.eta_s, ".1f"),
         ])
     target = Path(path)
     atomic_write_text(target, buf.getvalue())

@@ -6,6 +6,7 @@ answers ``True`` when the robot should stop. Only the ``oracle`` sees the truth.
 """
 
 from mapcomplete.stopping import criteria as _criteria  # noqa: F401  (registers the criteria)
+from mapcomplete.stopping import sequential as _sequential  # noqa: F401  (registers sprt)
 from mapcomplete.stopping.base import (
     CRITERIA,
     Criterion,
@@ -27,6 +28,7 @@ from mapcomplete.stopping.criteria import (
     OracleCriterion,
     TimeBudgetCriterion,
 )
+from mapcomplete.stopping.defaults import DEFAULT_CRITERION_SELECTION, DEFAULT_ONLINE_CRITERION
 from mapcomplete.stopping.mapdiff import (
     count_frontiers,
     known_area_m2,
@@ -34,6 +36,7 @@ from mapcomplete.stopping.mapdiff import (
     map_entropy_bits,
 )
 from mapcomplete.stopping.observer import CriterionObserver, Decision, estimator_single_predictor
+from mapcomplete.stopping.sequential import SprtCriterion, map_evidence
 
 __all__ = [
     "CRITERIA",
@@ -53,6 +56,10 @@ __all__ = [
     "FrontiersCriterion",
     "OracleCriterion",
     "TimeBudgetCriterion",
+    "SprtCriterion",
+    "map_evidence",
+    "DEFAULT_ONLINE_CRITERION",
+    "DEFAULT_CRITERION_SELECTION",
     "CriterionObserver",
     "Decision",
     "estimator_single_predictor",

@@ -38,8 +38,9 @@ __all__ = [
 ]
 
 #: ``predictor(grid) -> (p_explored, area_estimate)``: how a criterion's caller
-#: plugs in a completeness model without this layer importing torch.
-Predictor = Callable[[OccupancyGrid], tuple[float, float]]
+#: plugs in a completeness model without this layer importing torch. A third value, the
+#: calibrated p_explored (or None), may follow: ``(p_explored, area_estimate, p_calibrated)``.
+Predictor = Callable[[OccupancyGrid], tuple[float, ...]]
 
 
 @dataclass(frozen=True, eq=False)
@@ -51,6 +52,9 @@ class CriterionInput:
     explorer still knows of (``None`` when the source does not say), and, when a model
     is used, ``p_explored`` (model probability of the class *explored*, in [0, 1]) and
     ``area_estimate`` (the model's estimate Â_t of the explored-area fraction, >= 0).
+    ``p_calibrated`` is ``p_explored`` through the model's calibration (``calibration.json``;
+    ``None`` without one): criteria that add up evidence (``sprt``) use it, the per-map
+    thresholds (``cnn``, ``cnn-conservative``) keep ``p_explored``.
     ``judgeable`` is ``False`` when the model's prediction says the map is too small to judge
     (``Prediction.judgeable``, below ``min_known_m2``): criteria that use the model never stop
     on such a map (:meth:`Criterion.observe`).
@@ -62,6 +66,7 @@ class CriterionInput:
     p_explored: float | None = None
     area_estimate: float | None = None
     judgeable: bool = True
+    p_calibrated: float | None = None
 
     def __post_init__(self) -> None:
         t = _finite("time_s", self.time_s)
@@ -87,6 +92,11 @@ class CriterionInput:
             if a < 0.0:
                 raise EvaluationError(f"CriterionInput.area_estimate: expected a fraction >= 0, got {a!r}")
             object.__setattr__(self, "area_estimate", a)
+        if self.p_calibrated is not None:
+            c = _finite("p_calibrated", self.p_calibrated)
+            if not 0.0 <= c <= 1.0:
+                raise EvaluationError(f"CriterionInput.p_calibrated: expected a probability in [0, 1], got {c!r}")
+            object.__setattr__(self, "p_calibrated", c)
         if not isinstance(self.judgeable, (bool, np.bool_)):
             raise EvaluationError(f"CriterionInput.judgeable: expected True or False, got {self.judgeable!r}")
         object.__setattr__(self, "judgeable", bool(self.judgeable))
@@ -125,9 +135,15 @@ def make_input(
     """Build a :class:`CriterionInput`, asking ``predictor`` for the model's figures if given."""
     p: float | None = None
     a: float | None = None
+    c: float | None = None
     if predictor is not None:
-        p, a = predictor(grid)
-    return CriterionInput(time_s=time_s, grid=grid, n_frontiers=n_frontiers, p_explored=p, area_estimate=a)
+        out = tuple(predictor(grid))
+        if len(out) not in (2, 3):
+            raise EvaluationError(f"predictor: expected (p_explored, area_estimate[, p_calibrated]), got {len(out)} values")
+        p, a = out[0], out[1]
+        c = out[2] if len(out) == 3 else None
+    return CriterionInput(time_s=time_s, grid=grid, n_frontiers=n_frontiers, p_explored=p, area_estimate=a,
+                          p_calibrated=c)
 
 
 class Criterion(abc.ABC):

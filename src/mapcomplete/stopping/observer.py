@@ -13,7 +13,15 @@ from dataclasses import dataclass
 from typing import Any
 
 from mapcomplete.errors import EvaluationError
-from mapcomplete.stopping.base import Criterion, CriterionInput, GroundTruth, Predictor, make_input
+from mapcomplete.stopping.base import (
+    Criterion,
+    CriterionInput,
+    GroundTruth,
+    Predictor,
+    make_input,
+    parse_criterion_spec,
+)
+from mapcomplete.stopping.defaults import DEFAULT_ONLINE_CRITERION
 
 __all__ = ["CriterionObserver", "Decision", "estimator_single_predictor"]
 
@@ -27,11 +35,13 @@ class Decision:
     p_explored: float | None
     area_estimate: float | None
     n_frontiers: int | None
+    p_calibrated: float | None = None
 
 
 def estimator_single_predictor(estimator: Any) -> Predictor:
     """Adapt an object with ``predict(grid)`` (``CompletenessEstimator``) to a :data:`Predictor`.
 
+    With a calibrated model the predictor also returns the calibrated p: ``(p, Â, p_calibrated)``.
     A map with no known cell is ``(0.0, 0.0)`` without calling the model, and so is a map the
     model cannot judge (its prediction has ``judgeable=False``: below ``min_known_m2``), so
     that no criterion stops on it.
@@ -46,7 +56,10 @@ def estimator_single_predictor(estimator: Any) -> Predictor:
         if not getattr(pr, "judgeable", True):
             return 0.0, 0.0
         a = pr.area_fraction
-        return float(pr.p_explored), (0.0 if a is None else float(a))
+        c = getattr(pr, "p_calibrated", None)
+        if c is None:
+            return float(pr.p_explored), (0.0 if a is None else float(a))
+        return float(pr.p_explored), (0.0 if a is None else float(a)), float(c)
 
     return predict
 
@@ -54,14 +67,18 @@ def estimator_single_predictor(estimator: Any) -> Predictor:
 class CriterionObserver:
     """A callable ``observer(snapshot) -> bool`` that stops a run when ``criterion`` fires.
 
+    ``criterion`` is a :class:`Criterion`, a ``NAME[:KEY=VALUE...]`` spec, or ``None`` for the
+    default online criterion (:data:`~mapcomplete.stopping.defaults.DEFAULT_ONLINE_CRITERION`).
     ``predictor`` is required for criteria that need the model (``cnn``...), and is
     only called for those. ``truth`` is passed to criteria that use it (``oracle``).
     :attr:`decisions` records every observation; :attr:`stop_time_s` is the time of
     the first stop (``None`` while running).
     """
 
-    def __init__(self, criterion: Criterion, *, predictor: Predictor | None = None,
+    def __init__(self, criterion: Criterion | str | None = None, *, predictor: Predictor | None = None,
                  truth: GroundTruth | None = None) -> None:
+        if criterion is None or isinstance(criterion, str):
+            criterion = parse_criterion_spec(DEFAULT_ONLINE_CRITERION if criterion is None else criterion)
         if not isinstance(criterion, Criterion):
             raise EvaluationError(f"criterion: expected a Criterion, got {type(criterion).__name__}")
         if criterion.needs_model and predictor is None:
@@ -79,7 +96,8 @@ class CriterionObserver:
                                          n_frontiers=None if n is None else int(n), predictor=self.predictor)
         stop = self.criterion.observe(obs)
         self.decisions.append(Decision(time_s=obs.time_s, stop=stop, p_explored=obs.p_explored,
-                                       area_estimate=obs.area_estimate, n_frontiers=obs.n_frontiers))
+                                       area_estimate=obs.area_estimate, n_frontiers=obs.n_frontiers,
+                                       p_calibrated=obs.p_calibrated))
         if stop and self.stop_time_s is None:
             self.stop_time_s = obs.time_s
         return stop

@@ -1,0 +1,176 @@
+"""``mapcomplete calibrate``: fit the calibration of p_explored (and Â's error model) on a validation split.
+
+Predicts every map of ``--split`` (default ``val``) of ``--data`` with the raw model, fits
+temperature scaling and isotonic regression (``--method auto`` keeps the one with the lower
+cross-validated log-loss), and writes ``calibration.json`` beside the model (or ``--out``), where
+``CompletenessEstimator.load`` finds it, plus ``calibration_reliability.png`` (the reliability
+diagram before and after) beside it. ECE before / after is in the file and in ``--json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from mapcomplete.cli.common import print_json
+from mapcomplete.errors import ConfigError, DatasetError, ModelError
+
+ORDER = 59
+
+
+def register(sub: Any) -> None:
+    p = sub.add_parser(
+        "calibrate",
+        help="calibrate p_explored (temperature / isotonic) on a data set's validation split",
+        description="Predict the maps of a data set split with the model, fit temperature scaling and isotonic "
+                    "regression of p_explored, choose one (--method), and write calibration.json beside the model "
+                    "(read by every command that loads it) with the ECE before and after, the error quantiles "
+                    "of the area estimate, and a reliability diagram PNG.",
+    )
+    p.add_argument("--model", default=None, metavar="M",
+                   help="model directory or file (default: the shipped model)")
+    p.add_argument("--data", required=True, metavar="DATA", help="data set directory ('mapcomplete dataset build')")
+    p.add_argument("--split", default="val", help="split to fit on (default val)")
+    p.add_argument("--method", choices=("temperature", "isotonic", "auto"), default="auto",
+                   help="calibration method (default auto: the lower cross-validated log-loss)")
+    p.add_argument("--out", default=None, metavar="FILE.json",
+                   help="where to write the calibration (default: calibration.json beside the model)")
+    p.add_argument("--backend", choices=("auto", "onnx", "torch"), default="auto", help="inference backend")
+    p.add_argument("--batch-size", type=int, default=32, help="maps per inference batch (default 32)")
+    p.add_argument("--no-plot", action="store_true", help="skip the reliability diagram")
+    p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    p.set_defaults(func=run)
+
+
+def collect_predictions(store: Any, estimator: Any, split: str, *, batch_size: int = 32) -> dict[str, Any]:
+    """Raw predictions and labels of every judgeable map of ``split``: arrays ``p``, ``y``, ``area_true``,
+    ``area_estimate`` (or None), ``env``, ``run`` (one per map), and ``n_skipped``."""
+    import numpy as np
+
+    rows = store.rows(split)
+    if not rows:
+        have = ", ".join(store.splits()) or "(none)"
+        raise DatasetError(f"{store.path}: no map in split {split!r} to calibrate on; splits in the data set: {have}"
+                           " (calibrate on a validation split the model was not trained on)")
+    files: dict[str, list[int]] = {}
+    for r in sorted(rows, key=lambda r: (r.env, r.run, r.snapshot)):
+        files.setdefault(r.file, []).append(r.snapshot)
+    p: list[float] = []
+    y: list[float] = []
+    at: list[float] = []
+    ah: list[float] = []
+    env: list[str] = []
+    run: list[str] = []
+    has_area = True
+    skipped = 0
+    for file, snaps in files.items():
+        rec = store.run(file)
+        grids = []
+        keep = []
+        for i in snaps:
+            g = rec.grid(i)
+            if g.known_mask.any():
+                grids.append(g)
+                keep.append(i)
+            else:
+                skipped += 1
+        if not grids:
+            continue
+        for i, pr in zip(keep, estimator.predict_many(grids, batch_size=batch_size)):
+            if not getattr(pr, "judgeable", True):
+                skipped += 1
+                continue
+            p.append(float(pr.p_explored))
+            y.append(1.0 if bool(rec.explored[i]) else 0.0)
+            at.append(float(rec.area_fraction[i]))
+            if pr.area_fraction is None:
+                has_area = False
+                ah.append(0.0)
+            else:
+                ah.append(float(pr.area_fraction))
+            env.append(rec.env)
+            run.append(f"{rec.env}/{rec.run}")
+    return {"p": np.array(p), "y": np.array(y), "area_true": np.array(at),
+            "area_estimate": np.array(ah) if has_area else None, "env": env, "run": run, "n_skipped": skipped}
+
+
+def run(args: argparse.Namespace) -> int:
+    from mapcomplete.dataset.store import DatasetStore
+    from mapcomplete.model.calibration import (
+        calibration_path_for,
+        fit_calibration,
+        load_calibration,
+        save_calibration,
+    )
+    from mapcomplete.model.infer import DEFAULT_MODEL_DIR, CompletenessEstimator
+
+    if args.batch_size < 1:
+        raise ConfigError(f"--batch-size: expected an integer >= 1, got {args.batch_size}")
+    store = DatasetStore(args.data)
+    estimator = CompletenessEstimator.load(args.model, backend=args.backend, calibration=False)
+    target = Path(args.out) if args.out else calibration_path_for(args.model or DEFAULT_MODEL_DIR)
+    if target.is_dir():
+        raise ConfigError(f"--out {target}: is a directory; give the calibration file's path (e.g. {target / 'calibration.json'})")
+    data = collect_predictions(store, estimator, args.split, batch_size=args.batch_size)
+    envs = sorted(set(data["env"]))
+    groups = data["env"] if len(envs) >= 2 else data["run"]
+    source = {"data": str(store.path), "split": args.split, "model": estimator.model_name,
+              "backend": estimator.backend, "n_envs": len(envs), "n_runs": len(set(data["run"])),
+              "n_skipped_maps": data["n_skipped"], "folds_by": "environment" if len(envs) >= 2 else "run"}
+    try:
+        cal = fit_calibration(data["p"], data["y"], method=args.method, groups=groups,
+                              area_true=data["area_true"] if data["area_estimate"] is not None else None,
+                              area_estimate=data["area_estimate"], source=source)
+    except ModelError as exc:
+        raise ModelError(f"{store.path} (split {args.split!r}): {exc}") from None
+    target.parent.mkdir(parents=True, exist_ok=True)
+    save_calibration(cal, target)
+    load_calibration(target)  # what load() will read back
+    png = None
+    if not args.no_plot:
+        from mapcomplete._io import atomic_open
+        from mapcomplete.evaluation.plots import reliability_figure
+
+        fit = cal.fit
+        fig = reliability_figure(
+            [("raw p_explored", fit["reliability_raw"], fit["ece_raw"]),
+             (f"{cal.method} (in-sample)", fit["reliability_calibrated"], fit["ece_calibrated_in_sample"])],
+            title=f"{args.split} split of {store.path.name}: {fit['n_maps']} maps, {fit['ece_bins']} bins")
+        png = target.with_name(target.stem + "_reliability.png")
+        with atomic_open(png, "wb") as fh:
+            fig.savefig(fh, format="png")
+    fit = cal.fit
+    summary = {
+        "calibration": str(target),
+        "reliability_png": None if png is None else str(png),
+        "method": cal.method,
+        "params": cal.params if cal.method == "temperature" else {"n_knots": len(cal.params["x"])},
+        "n_maps": fit["n_maps"],
+        "n_explored": fit["n_explored"],
+        "ece_bins": fit["ece_bins"],
+        "ece_raw": fit["ece_raw"],
+        "ece_calibrated_in_sample": fit["ece_calibrated_in_sample"],
+        "ece_calibrated_cv": fit["ece_calibrated_cv"],
+        "log_loss_raw": fit["log_loss_raw"],
+        "candidates": fit["candidates"],
+        "chosen_because": fit["chosen_because"],
+        "area_error": None if cal.area_error is None else cal.area_error.overall,
+        "source": source,
+    }
+    if args.json:
+        print_json(summary)
+        return 0
+
+    def pct(v: float | None) -> str:
+        return "n/a" if v is None else f"{100 * v:.2f}%"
+
+    extra = f"T = {cal.params['temperature']:.3f}" if cal.method == "temperature" else \
+        f"{len(cal.params['x'])} knots"
+    print(f"{target}: {cal.method} ({extra}; {fit['chosen_because']}) from {fit['n_maps']} maps "
+          f"({fit['n_explored']} explored) of split {args.split!r}")
+    print(f"  ECE ({fit['ece_bins']} bins): raw {pct(fit['ece_raw'])} -> calibrated {pct(fit['ece_calibrated_in_sample'])} "
+          f"in-sample, {pct(fit['ece_calibrated_cv'])} cross-validated")
+    if png is not None:
+        print(f"  reliability diagram {png}")
+    return 0

@@ -1,0 +1,146 @@
+"""The sequential criterion ``sprt`` on literal prediction sequences, with the stop times written out.
+
+Evidence of one map: ℓ = logit(p) − logit(p0); logit(0.9) = 2.1972, logit(0.95) = 2.9444,
+logit(0.4) = −0.4055. Weight: min(Δt, corr_s) / corr_s. S = max(0, S · decay + w · ℓ).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from mapcomplete.errors import ConfigError
+from mapcomplete.grid import Cell, OccupancyGrid
+from mapcomplete.stopping import (
+    CRITERIA,
+    DEFAULT_ONLINE_CRITERION,
+    CriterionInput,
+    CriterionObserver,
+    SprtCriterion,
+    create_criterion,
+    first_stop,
+    map_evidence,
+    parse_criterion_spec,
+)
+
+L09 = math.log(9.0)  # logit(0.9) = 2.1972
+L095 = math.log(19.0)  # logit(0.95) = 2.9444
+
+
+def grid_known(m2: int) -> OccupancyGrid:
+    """A 10 x 10 map of 1 m cells with ``m2`` known (free) cells."""
+    cells = np.full((10, 10), int(Cell.UNKNOWN), np.uint8)
+    cells.flat[:m2] = int(Cell.FREE)
+    return OccupancyGrid(cells, 1.0)
+
+
+GRID = grid_known(50)
+
+
+def inputs(times: list[float], ps: list[float], *, grids: list[OccupancyGrid] | None = None,
+           p_cal: list[float | None] | None = None, judgeable: list[bool] | None = None) -> list[CriterionInput]:
+    n = len(times)
+    return [CriterionInput(time_s=times[i], grid=(grids[i] if grids else GRID), p_explored=ps[i],
+                           area_estimate=0.5, p_calibrated=None if p_cal is None else p_cal[i],
+                           judgeable=True if judgeable is None else judgeable[i]) for i in range(n)]
+
+
+def llrs(crit: SprtCriterion, obs: list[CriterionInput]) -> list[float]:
+    crit.reset()
+    out = []
+    for o in obs:
+        crit.observe(o)
+        out.append(crit.llr)
+    return out
+
+
+def test_registered_with_its_defaults() -> None:
+    assert "sprt" in CRITERIA
+    c = parse_criterion_spec("sprt")
+    assert c.params == {"threshold": 3.0, "p0": 0.5, "corr_s": 60.0, "decay_growth": None, "p_clip": 0.99}
+    assert c.needs_model and not c.uses_truth
+    assert parse_criterion_spec("sprt:threshold=4.5:p0=0.8:decay_growth=0.02").params["decay_growth"] == 0.02
+
+
+def test_map_evidence() -> None:
+    assert map_evidence(0.9) == pytest.approx(L09)
+    assert map_evidence(0.5) == 0.0
+    assert map_evidence(0.9, p0=0.9) == pytest.approx(0.0)
+    assert map_evidence(1.0) == pytest.approx(math.log(99.0))  # clipped at p_clip = 0.99
+    assert map_evidence(0.0) == pytest.approx(-math.log(99.0))
+
+
+def test_30_s_maps_stop_after_a_minute_and_a_half_of_p_09() -> None:
+    # t = 0 (weight 0), then maps at p = 0.9 every 30 s: half a look each, +1.0986 nats
+    obs = inputs([0, 30, 60, 90, 120], [0.2, 0.9, 0.9, 0.9, 0.9])
+    crit = create_criterion("sprt", threshold=3.0)
+    assert llrs(crit, obs) == pytest.approx([0.0, L09 / 2, L09, 1.5 * L09, 1.5 * L09])  # latched after the stop
+    assert first_stop(crit, obs) == 3  # t = 90 s: 3.2958 >= 3
+
+
+def test_10_min_maps_are_one_look_each() -> None:
+    obs = inputs([0, 600, 1200], [0.2, 0.9, 0.9])
+    crit = create_criterion("sprt", threshold=3.0)
+    assert llrs(crit, obs) == pytest.approx([0.0, L09, 2 * L09])
+    assert first_stop(crit, obs) == 2  # t = 1200 s: 4.394 >= 3 (2.197 at 600 s is not)
+
+
+def test_one_doubtful_map_does_not_restart_the_count() -> None:
+    obs = inputs([30, 60, 90, 120, 150], [0.95, 0.95, 0.4, 0.95, 0.95])
+    crit = create_criterion("sprt", threshold=4.0)
+    l04 = math.log(0.4 / 0.6)
+    assert llrs(crit, obs)[:4] == pytest.approx([L095 / 2, L095, L095 + l04 / 2, 1.5 * L095 + l04 / 2])
+    assert first_stop(crit, obs) == 3  # t = 120 s: 4.2138 >= 4
+    # the hold rule restarts its streak at the doubtful map: 30-60 s, then 120-150 s, never 60 s held
+    assert first_stop(create_criterion("cnn-conservative", theta=0.8, hold_s=60.0), obs) is None
+
+
+def test_evidence_against_floors_at_zero() -> None:
+    obs = inputs([0, 60, 120, 180, 240, 300], [0.1, 0.1, 0.1, 0.9, 0.9, 0.9])
+    crit = create_criterion("sprt", threshold=4.0)
+    assert llrs(crit, obs)[:5] == pytest.approx([0.0, 0.0, 0.0, L09, 2 * L09])
+    assert first_stop(crit, obs) == 4  # t = 240 s, two looks after the map turned explored
+
+
+def test_growth_of_the_map_decays_the_evidence() -> None:
+    # known area 50, 50, 55 (+10 %), 55 m²; maps 60 s apart (one look each), p = 0.9
+    grids = [grid_known(50), grid_known(50), grid_known(55), grid_known(55)]
+    obs = inputs([60, 120, 180, 240], [0.9] * 4, grids=grids)
+    decayed = create_criterion("sprt", threshold=5.0, decay_growth=0.1)
+    assert llrs(decayed, obs) == pytest.approx([L09, 2 * L09, 2 * L09 * math.exp(-1.0) + L09,
+                                                2 * L09 * math.exp(-1.0) + 2 * L09])
+    assert first_stop(decayed, obs) == 3  # t = 240 s: 5.01 >= 5 (3.81 at 180 s)
+    assert first_stop(create_criterion("sprt", threshold=5.0), obs) == 2  # no decay: 6.59 at 180 s
+
+
+def test_calibrated_p_is_used_when_given() -> None:
+    obs = inputs([60, 120, 180], [0.99, 0.99, 0.99], p_cal=[0.5, 0.5, 0.5])
+    assert first_stop(create_criterion("sprt", threshold=1.0), obs) is None  # calibrated 0.5: no evidence
+    obs = inputs([60, 120], [0.2, 0.2], p_cal=[0.9, 0.9])
+    assert first_stop(create_criterion("sprt", threshold=4.0), obs) == 1
+
+
+def test_a_map_the_model_cannot_judge_resets_the_evidence() -> None:
+    obs = inputs([60, 120, 180, 240], [0.9] * 4, judgeable=[True, False, True, True])
+    crit = create_criterion("sprt", threshold=4.0)
+    assert llrs(crit, obs) == pytest.approx([L09, 0.0, L09, 2 * L09])
+    assert first_stop(crit, obs) == 3
+
+
+def test_bad_parameters() -> None:
+    for bad in ({"threshold": 0.0}, {"p0": 1.0}, {"p0": 0.0}, {"corr_s": -1.0}, {"decay_growth": 0.0},
+                {"p_clip": 0.4}, {"p0": 0.9, "p_clip": 0.8}, {"p0": True}):
+        with pytest.raises(ConfigError, match="sprt"):
+            create_criterion("sprt", **bad)
+
+
+def test_default_online_criterion_is_used_by_the_observer_and_the_monitor() -> None:
+    from mapcomplete.ros2.core import StopMonitor, make_criterion
+
+    label = parse_criterion_spec(DEFAULT_ONLINE_CRITERION).label
+    assert StopMonitor().criterion.label == label
+    assert make_criterion(None).label == label
+    assert CriterionObserver(predictor=lambda g: (0.5, 0.5)).criterion.label == label
+    assert CriterionObserver("cnn:theta=0.8", predictor=lambda g: (0.5, 0.5)).criterion.label == "cnn(theta=0.8)"
