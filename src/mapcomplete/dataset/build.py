@@ -566,9 +566,27 @@ def _run_local(tasks: Sequence[RunTask], workers: int) -> Iterator[RunOutcome]:
             pool.join()
 
 
+def _task_key(task: RunTask) -> str:
+    """The Dask key of a run: readable, and unique to the task (output directory and every
+    parameter included). Keys are shared by all clients of a scheduler: with ``ENV-RUN`` alone,
+    a second build of the same environments into another directory, submitted while the first
+    one's futures were held, got the first build's results and never wrote its own files."""
+    import json
+
+    token = hashlib.sha256(json.dumps(asdict(task), sort_keys=True, default=str).encode()).hexdigest()[:16]
+    return f"mapcomplete-run-{task.env_name}-{task.run}-{token}"
+
+
 def _run_dask(tasks: Sequence[RunTask], address: str) -> Iterator[RunOutcome]:
+    """Map :func:`build_run` over a Dask cluster, in the order given (the scheduler runs the
+    earlier submissions first). A worker lost in the middle of a run (killed, out of memory,
+    its machine gone) costs nothing but time: the scheduler gives its runs to other workers
+    (``build_run`` is idempotent and writes atomically), each future is yielded once. A run
+    whose workers died ``distributed.scheduler.allowed-failures`` times (3) stops the build
+    with a :class:`DatasetError` naming it; run the build again to resume."""
     try:
         from dask.distributed import Client, as_completed
+        from distributed import KilledWorker
     except ImportError:
         raise DatasetError(
             "scheduler_address: dask.distributed is not installed (pip install 'mapcomplete[dask]')"
@@ -578,9 +596,18 @@ def _run_dask(tasks: Sequence[RunTask], address: str) -> Iterator[RunOutcome]:
     except (OSError, TimeoutError) as exc:
         raise DatasetError(f"scheduler_address: cannot connect to the Dask scheduler at {address}: {exc}") from None
     try:
-        futures = client.map(build_run, list(tasks), pure=False, key=[f"mapcomplete-run-{t.env_name}-{t.run}" for t in tasks])
+        by_key = {_task_key(t): t for t in tasks}
+        futures = client.map(build_run, list(by_key.values()), pure=False, key=list(by_key))
         for fut in as_completed(futures):
-            yield fut.result()
+            try:
+                outcome = fut.result()
+            except KilledWorker as exc:
+                t = by_key[fut.key]
+                raise DatasetError(
+                    f"environment {t.env_name} run {t.run}: every Dask worker that took it died ({exc}); "
+                    f"out of memory? Run the build again to resume"
+                ) from None
+            yield outcome
     finally:
         client.close()
 
@@ -804,7 +831,10 @@ def build_dataset(
         if todo:
             outcomes = _run_dask(todo, scheduler_address) if scheduler_address else _run_local(todo, n_workers)
             for o in outcomes:
-                n_built += 0 if o.skipped else 1
+                # every run of ``todo`` was missing when the build started, so it was built now,
+                # even when the outcome says "skipped": a Dask worker lost after writing its run
+                # file, and the rescheduled task found the file
+                n_built += 1
                 n_snapshots += o.n_snapshots
                 bar.update(1)
                 bar.set_postfix(snapshots=n_snapshots, refresh=False)
@@ -812,6 +842,9 @@ def build_dataset(
                     on_run_done(o)
     finally:
         bar.close()
+    # the partial file of a run whose worker was lost while writing it (the run itself was
+    # written again by the worker it was rescheduled to)
+    _remove_stale_temp_files(out)
     meta = _finalize(out, params, envs, splits, versions, str(envs_path))
     wall = time.perf_counter() - t0
     counts = meta["counts"]
