@@ -4,7 +4,9 @@
     python benchmarks/bench_backbones.py --data DATA --epochs 6  # + val accuracy / area MAE
 
 Speed: training images/s of a two-head model (batch 32, Adam, forward + backward) on 2
-threads; inference ms/map (batch 1, PyTorch, no preprocessing) on 1 thread; parameters.
+threads, and images per CPU second on 1 thread (process time: what an unshared core gives, for a
+machine busy with other jobs); inference ms/map (batch 1, PyTorch, no preprocessing) on 1
+thread; parameters. ``--freeze-blocks N`` times training with the stem and N blocks frozen.
 ``est_train_h_8k_x12`` extrapolates the time to train 12 epochs on 8,000 maps.
 With ``--data``: each combination is trained with ``mapcomplete.model.train.train``
 (the config's other values from configs/default.yaml) and its validation metrics reported.
@@ -27,7 +29,8 @@ from _common import emit  # noqa: E402
 DEFAULT_GRID = [
     ("tiny", 128), ("mobilenetv3_small_050", 128), ("mobilenetv3_small_100", 96),
     ("mobilenetv3_small_100", 128), ("mobilenetv3_small_100", 160), ("mobilenetv3_small_100", 224),
-    ("mobilenetv3_large_100", 128), ("efficientnet_b0", 128), ("resnet10t", 128), ("resnet18", 128),
+    ("mobilenetv3_large_100", 128), ("efficientnet_b0", 128), ("efficientnet_lite0", 128),
+    ("tf_efficientnet_lite0", 128), ("resnet10t", 128), ("resnet18", 128),
     ("efficientnet_b1", 224), ("efficientnet_b1", 500),
 ]
 
@@ -37,13 +40,14 @@ def _images(batch: int, size: int, seed: int) -> torch.Tensor:
     return torch.randint(0, 3, (batch, 1, size, size), generator=g).float() * 0.5
 
 
-def train_speed(name: str, size: int, *, batch: int, steps: int, threads: int) -> float:
+def train_speed(name: str, size: int, *, batch: int, steps: int, threads: int, freeze_blocks: int = 0) -> float:
+    """Training images/s (forward + backward + Adam step) on random images, ``threads`` threads."""
     from mapcomplete.model.nets import create_model
     from mapcomplete.model.train import compute_loss
 
     torch.set_num_threads(threads)
-    net = create_model(name, task="two-head", image_size=size)
-    opt = torch.optim.Adam(net.parameters(), lr=1e-4)
+    net = create_model(name, task="two-head", image_size=size, freeze_blocks=freeze_blocks)
+    opt = torch.optim.Adam([p for p in net.parameters() if p.requires_grad], lr=1e-4)
     x = _images(batch, size, 0)
     y = torch.randint(0, 2, (batch,))
     a = torch.rand(batch)
@@ -57,6 +61,31 @@ def train_speed(name: str, size: int, *, batch: int, steps: int, threads: int) -
         if i:  # the first step warms up
             times.append(time.perf_counter() - t0)
     return batch / (sum(times) / len(times))
+
+
+def train_cpu_rate(name: str, size: int, *, batch: int, steps: int, freeze_blocks: int = 0) -> float:
+    """Training images per CPU second on one thread (``time.process_time``): what an unshared
+    core gives, nearly independent of other jobs on a shared machine (unlike :func:`train_speed`)."""
+    from mapcomplete.model.nets import create_model
+    from mapcomplete.model.train import compute_loss
+
+    torch.set_num_threads(1)
+    net = create_model(name, task="two-head", image_size=size, freeze_blocks=freeze_blocks)
+    opt = torch.optim.Adam([p for p in net.parameters() if p.requires_grad], lr=1e-4)
+    x = _images(batch, size, 0)
+    y = torch.randint(0, 2, (batch,))
+    a = torch.rand(batch)
+    net.train()
+    cpu = []
+    for i in range(steps + 1):
+        t0 = time.process_time()
+        opt.zero_grad()
+        compute_loss(net(x), y, a).backward()
+        opt.step()
+        if i:
+            cpu.append(time.process_time() - t0)
+    cpu.sort()
+    return batch / cpu[len(cpu) // 2]
 
 
 @torch.inference_mode()
@@ -96,6 +125,8 @@ def main() -> None:
     ap.add_argument("--only", nargs="*", default=None, metavar="NAME@SIZE", help="e.g. mobilenetv3_small_100@128")
     ap.add_argument("--steps", type=int, default=3, help="timed training steps per combination")
     ap.add_argument("--reps", type=int, default=15, help="timed inference calls per combination")
+    ap.add_argument("--freeze-blocks", type=int, default=0,
+                    help="train speed with the stem and the first N blocks frozen (as a fine-tuning config does)")
     args = ap.parse_args()
     grid = DEFAULT_GRID
     if args.only:
@@ -106,10 +137,14 @@ def main() -> None:
     for name, size in grid:
         params = sum(p.numel() for p in create_model(name, task="two-head", image_size=size).parameters())
         big = size >= 400
-        ips = train_speed(name, size, batch=8 if big else 32, steps=1 if big else args.steps, threads=2)
+        ips = train_speed(name, size, batch=8 if big else 32, steps=1 if big else args.steps, threads=2,
+                          freeze_blocks=args.freeze_blocks)
         row: dict[str, Any] = {
-            "model": name, "image_size": size, "params": params,
+            "model": name, "image_size": size, "params": params, "freeze_blocks": args.freeze_blocks,
             "train_images_per_s_2threads": round(ips, 2),
+            "train_images_per_cpu_s_1thread": round(train_cpu_rate(
+                name, size, batch=8 if big else 32, steps=1 if big else args.steps,
+                freeze_blocks=args.freeze_blocks), 2),
             "infer_ms_per_map_1thread": round(infer_ms(name, size, reps=3 if big else args.reps), 2),
             "est_train_h_8k_x12": round(8000 * 12 / ips / 3600, 2),
         }
