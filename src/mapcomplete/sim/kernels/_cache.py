@@ -41,9 +41,12 @@ def share_source_stamp(namespace: dict[str, Any], files: Iterable[Path | str] | 
     ``globals()``) on the contents of ``files`` (default: :data:`KERNEL_SOURCES`).
 
     Call it at the end of the module, before any kernel runs. Returns the number of kernels
-    stamped (0 if this numba keeps its cache index elsewhere; then numba's own per-file
-    stamp applies, which ``tests/test_sim_kernels_cache.py`` notices).
+    stamped (0 if this numba keeps its cache index elsewhere, or the package's sources cannot
+    be read; then numba's own per-file stamp applies, which ``tests/test_sim_kernels_cache.py``
+    notices).
     """
+    if files is None and not KERNEL_SOURCES:
+        return 0  # no sources to read (a zipped or sources-less install): numba's own stamps
     stamp = _STAMP if files is None else source_stamp(files)
     name = namespace.get("__name__")
     n = 0
