@@ -28,6 +28,7 @@ from mapcomplete.model.calibration import (
     fit_calibration,
     fit_temperature,
     load_calibration,
+    model_fingerprint,
     reliability_bins,
     save_calibration,
     smoothed_targets,
@@ -88,6 +89,20 @@ def test_isotonic_and_auto_by_cross_validation() -> None:
     assert auto.method == min(cands, key=lambda m: cands[m]["log_loss_cv"])
     one_group = fit_calibration(p, y, method="auto", groups=["a"] * p.size)
     assert one_group.method == "temperature" and "fewer than 2 groups" in one_group.fit["chosen_because"]
+
+
+def test_auto_keeps_the_raw_p_when_no_fit_helps() -> None:
+    p, y = synthetic(n=3000, sharpen=1.0, seed=2)  # already calibrated
+    groups = [f"env{i % 6}" for i in range(p.size)]
+    cal = fit_calibration(p, y, method="auto", groups=groups)
+    cands = cal.fit["candidates"]
+    assert set(cands) == {"temperature", "isotonic", "identity"}
+    assert cands["identity"]["log_loss_cv"] == pytest.approx(cands["identity"]["log_loss_in_sample"])
+    assert cal.method == min(("identity", "temperature", "isotonic"), key=lambda m: cands[m]["log_loss_cv"])
+    if cal.method == "identity":
+        assert cal.apply_one(0.37) == pytest.approx(0.37)
+    back = Calibration.from_dict(Calibration(method="identity", params={}).to_dict())
+    assert back.method == "identity" and back.apply_one(0.2) == pytest.approx(0.2)
 
 
 def test_one_class_is_refused() -> None:
@@ -211,6 +226,20 @@ def test_estimator_reads_the_calibration_beside_the_model(model_dir: Path, tmp_p
     assert [m.p_calibrated for m in many] == pytest.approx([pred.p_calibrated] * 2)
     assert "p_calibrated" in pred.to_dict() and "remaining_free_m2_high" in pred.to_dict()
     assert CompletenessEstimator.load(d, calibration=False).calibration is None
+    # fitted for another model file: ignored, with a warning, until recalibrated
+    cal.fit["model_sha256"] = {"model.pt": "0" * 64}
+    save_calibration(cal, d / "calibration.json")
+    import logging
+
+    with pytest.MonkeyPatch.context() as mp:
+        records: list[logging.LogRecord] = []
+        mp.setattr(logging.getLogger("mapcomplete.model.infer"), "warning",
+                   lambda msg, *a: records.append(logging.makeLogRecord({"msg": msg, "args": a})))
+        assert CompletenessEstimator.load(d).calibration is None
+    assert records and "fitted for another model.pt" in records[0].getMessage()
+    cal.fit["model_sha256"] = model_fingerprint(d)
+    save_calibration(cal, d / "calibration.json")
+    assert CompletenessEstimator.load(d).calibration is not None
     (d / "calibration.json").write_text("{oops")
     with pytest.raises(ModelError, match="calibration.json: the calibration file is not valid JSON"):
         CompletenessEstimator.load(d)
@@ -256,6 +285,7 @@ def test_cli_calibrate(model_dir: Path, tmp_path: Path, capsys: pytest.CaptureFi
     assert Path(summary["reliability_png"]).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     cal = load_calibration(out)
     assert cal.area_error is not None and cal.fit["source"]["split"] == "val"
+    assert cal.fit["model_sha256"] == model_fingerprint(model_dir)
     assert main(["calibrate", "--model", str(model_dir), "--data", str(data), "--out", str(out)]) == 0
     assert "ECE (15 bins): raw" in capsys.readouterr().out
 
@@ -268,3 +298,51 @@ def test_cli_calibrate_without_a_val_split(model_dir: Path, tmp_path: Path,
     err = capsys.readouterr().err
     assert f"{data}: no map in split 'val'" in err and "splits in the data set: test" in err
     assert not (tmp_path / "c.json").exists()
+
+
+def test_cli_predict_reports_how_much_is_left(model_dir: Path, tmp_path: Path,
+                                              capsys: pytest.CaptureFixture[str]) -> None:
+    import shutil
+
+    from mapcomplete.mapio import save_npz
+
+    d = tmp_path / "m"
+    shutil.copytree(model_dir, d)
+    save_calibration(Calibration(method="temperature", params={"temperature": 2.0},
+                                 area_error=error_model(-0.1, 0.1)), d / "calibration.json")
+    cells = np.full((40, 40), int(Cell.FREE), np.uint8)
+    cells[:, 20:] = int(Cell.UNKNOWN)
+    path = tmp_path / "map.npz"
+    save_npz(OccupancyGrid(cells, 0.1), path)
+    assert main(["predict", str(path), "--model", str(d), "--min-known-m2", "0", "--json"]) == 0
+    rec = json.loads(capsys.readouterr().out)
+    assert rec["known_free_m2"] == pytest.approx(8.0) and 0.0 <= rec["p_calibrated"] <= 1.0
+    for key in ("estimated_total_free_m2", "remaining_free_m2", "remaining_free_m2_low", "remaining_free_m2_high"):
+        assert key in rec
+    if rec["area_fraction"] >= 0.05:
+        assert rec["remaining_free_m2"] == pytest.approx(8.0 / rec["area_fraction"] - 8.0)
+    assert main(["predict", str(path), "--model", str(d), "--min-known-m2", "0"]) == 0
+    assert "p_calibrated" in capsys.readouterr().out
+
+
+def test_evaluation_reports_the_ece_of_raw_and_calibrated_p(tmp_path: Path) -> None:
+    from mapcomplete.evaluation import evaluate_dataset, write_report
+
+    data = write_split_dataset(tmp_path / "data", "test")
+
+    def predictor(grids):  # type: ignore[no-untyped-def]
+        known = np.array([float(np.count_nonzero(g.known_mask)) / g.cells.size for g in grids])
+        return known, known, known ** 4  # raw p = known fraction, calibrated = its 4th power
+
+    res = evaluate_dataset(data, predictor, protocol="online", criteria=["cnn", "sprt:threshold=0.5"])
+    assert res.maps.p_calibrated is not None
+    assert res.maps.p_calibrated == pytest.approx(res.maps.p_explored ** 4)
+    cal = res.calibration
+    assert cal is not None and cal["n_bins"] == 15
+    assert cal["ece_raw"] == pytest.approx(expected_calibration_error(res.maps.p_explored, res.maps.explored))
+    assert cal["ece_calibrated"] == pytest.approx(expected_calibration_error(res.maps.p_calibrated, res.maps.explored))
+    m = write_report(res, tmp_path / "rep")
+    assert m["calibration"]["ece_calibrated"] == pytest.approx(cal["ece_calibrated"])
+    lines = (tmp_path / "rep" / "predictions.csv").read_text().splitlines()
+    assert lines[0].endswith(",p_calibrated") and float(lines[2].split(",")[-1]) == pytest.approx((5 / 12) ** 4)
+    assert (tmp_path / "rep" / "reliability.png").read_bytes()[:4] == b"\x89PNG"

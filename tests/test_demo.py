@@ -11,13 +11,15 @@ import pytest
 from PIL import Image
 
 from mapcomplete.cli.main import main
+from mapcomplete.stopping import DEFAULT_ONLINE_CRITERION, parse_criterion_spec
 
 
 def test_demo_end_to_end_with_a_short_budget(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "demo"
     assert main(["demo", "--max-time", "240", "--every", "30", "--seed", "1", "--out", str(out), "--json"]) == 0
     res = json.loads(capsys.readouterr().out)
-    assert res["env"] == "demo" and res["seed"] == 1 and res["criterion"] == "cnn(theta=0.5)"
+    assert res["env"] == "demo" and res["seed"] == 1
+    assert res["criterion"] == parse_criterion_spec(DEFAULT_ONLINE_CRITERION).label
     assert res["n_maps"] >= 8  # t = 0, 30, ..., 240 s
     assert res["T_s"] > 0
     if res["t_hat_s"] is not None:
@@ -30,6 +32,8 @@ def test_demo_end_to_end_with_a_short_budget(tmp_path: Path, capsys: pytest.Capt
     assert len(saved["series"]["t_s"]) == res["n_maps"]
     assert saved["series"]["t_s"] == sorted(saved["series"]["t_s"])
     assert all(0.0 <= p <= 1.0 for p in saved["series"]["p_explored"])
+    assert len(saved["series"]["remaining_true_m2"]) == res["n_maps"]
+    assert saved["series"]["remaining_true_m2"][0] > saved["series"]["remaining_true_m2"][-1] >= 0.0
     assert saved["sim_summary"]["seed"] == 1
 
 
@@ -42,6 +46,17 @@ def test_demo_is_deterministic(tmp_path: Path, capsys: pytest.CaptureFixture[str
         res.pop("figure")
         runs.append(res)
     assert runs[0] == runs[1]
+
+
+def test_demo_takes_a_criterion_spec(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["demo", "--max-time", "60", "--criterion", "cnn", "--threshold", "0.8", "--out",
+                 str(tmp_path / "d"), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["criterion"] == "cnn(theta=0.8)"
+    assert main(["demo", "--max-time", "60", "--criterion", "sprt:threshold=4", "--out", str(tmp_path / "e"),
+                 "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["criterion"].startswith("sprt(threshold=4,")
+    assert main(["demo", "--criterion", "oracle", "--out", str(tmp_path / "f")]) == 2
+    assert "uses the ground truth" in capsys.readouterr().err
 
 
 def test_demo_bad_environment_is_one_error_line(tmp_path: Path) -> None:

@@ -2,8 +2,11 @@
 
 The demo explores an environment (the built-in office unless one is given),
 asks the completeness model about the map every ``snapshot_every_s`` seconds of
-simulated time, and lets a stopping criterion (``cnn`` at θ by default) decide
-when it would have stopped. The run itself continues to the end so that the
+simulated time, and lets a stopping criterion (by default
+:data:`mapcomplete.stopping.DEFAULT_ONLINE_CRITERION`; ``cnn`` is the per-map θ rule) decide
+when it would have stopped. Each map also gets the estimate of how much free area is left
+(with its interval when the model has a ``calibration.json``) and the time to completion at
+the recent coverage rate; the figure shows them against the truth. The run itself continues to the end so that the
 stop can be compared with the reference baseline's end ``T`` and the ideal stop
 ``t̄`` (first map labelled explored against the ground truth, which the
 criterion never sees).
@@ -15,6 +18,7 @@ import dataclasses
 import io
 import math
 import os
+import textwrap
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -29,9 +33,10 @@ from mapcomplete.dataset.labels import label_snapshot
 from mapcomplete.envs import Environment, builtin_environment, load_environment
 from mapcomplete.errors import ConfigError
 from mapcomplete.grid import Cell, OccupancyGrid
+from mapcomplete.model.remaining import CoverageRate
 from mapcomplete.sim import SimConfig, Snapshot, run_exploration
-from mapcomplete.stopping import create_criterion
-from mapcomplete.stopping.base import CriterionInput
+from mapcomplete.stopping import DEFAULT_ONLINE_CRITERION, create_criterion, parse_criterion_spec
+from mapcomplete.stopping.base import Criterion, CriterionInput
 
 __all__ = ["DemoResult", "run_demo", "render_demo_figure"]
 
@@ -57,6 +62,11 @@ class DemoResult:
     wall_time_s: float
     model: str
     figure: str | None = None
+    p_calibrated_at_stop: float | None = None
+    remaining_at_stop_m2: float | None = None  # estimated free area still unseen at the stop
+    remaining_at_stop_low_m2: float | None = None
+    remaining_at_stop_high_m2: float | None = None
+    remaining_at_stop_true_m2: float | None = None  # free_area_m2 * (1 - A_t) at the stop
     series: dict[str, list[float]] = field(default_factory=dict)
 
     def to_dict(self, *, with_series: bool = False) -> dict[str, Any]:
@@ -74,19 +84,40 @@ def _resolve_env(env: str | os.PathLike[str] | Environment | None) -> Environmen
     return load_environment(env)
 
 
+def _make_criterion(criterion: str | Criterion | None, threshold: float) -> Criterion:
+    """``None``: the default online criterion; a bare ``cnn`` / ``cnn-conservative`` takes θ = threshold."""
+    if isinstance(criterion, Criterion):
+        return criterion
+    spec = DEFAULT_ONLINE_CRITERION if criterion is None else str(criterion).strip()
+    if spec in ("cnn", "cnn-conservative"):
+        return create_criterion(spec, theta=threshold)
+    crit = parse_criterion_spec(spec)
+    if crit.uses_truth:
+        raise ConfigError(f"criterion {crit.name!r} uses the ground truth; the demo stops as a robot would")
+    return crit
+
+
+def _nan(v: float | None) -> float:
+    return math.nan if v is None else float(v)
+
+
 def run_demo(
     *,
     env: str | os.PathLike[str] | Environment | None = None,
     seed: int = 0,
     model: str | os.PathLike[str] | None = None,
     threshold: float = 0.5,
-    criterion: str = "cnn",
+    criterion: str | Criterion | None = None,
     snapshot_every_s: float = 30.0,
     max_time_s: float | None = None,
     out_dir: str | os.PathLike[str] | None = "demo_out",
     progress: Callable[[float], None] | None = None,
 ) -> DemoResult:
-    """Run the demo; writes ``demo.png`` and ``demo.json`` into ``out_dir`` (unless ``None``)."""
+    """Run the demo; writes ``demo.png`` and ``demo.json`` into ``out_dir`` (unless ``None``).
+
+    ``criterion``: a spec ``NAME[:KEY=VALUE...]`` (a bare ``cnn`` / ``cnn-conservative`` takes
+    θ = ``threshold``), a criterion, or ``None`` for the default online criterion.
+    """
     from mapcomplete.model.infer import CompletenessEstimator
 
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
@@ -94,8 +125,7 @@ def run_demo(
     wall0 = time.perf_counter()
     environment = _resolve_env(env)
     estimator = CompletenessEstimator.load(model, threshold=threshold)
-    crit_params: dict[str, Any] = {"theta": threshold} if criterion in ("cnn", "cnn-conservative") else {}
-    crit = create_criterion(criterion, **crit_params)
+    crit = _make_criterion(criterion, threshold)
     crit.reset()
     config = SimConfig() if max_time_s is None else dataclasses.replace(SimConfig(), max_time_s=float(max_time_s))
 
@@ -106,6 +136,12 @@ def run_demo(
     explored_true: list[bool] = []
     stop_index: list[int] = []
     grids: list[OccupancyGrid] = []
+    p_cal: list[float] = []
+    rem: list[float] = []
+    rem_lo: list[float] = []
+    rem_hi: list[float] = []
+    eta: list[float] = []
+    coverage = CoverageRate()
     truth = environment.free_mask
 
     def observe(snap: Snapshot) -> None:
@@ -119,10 +155,15 @@ def run_demo(
         a_true.append(label.area_fraction)
         explored_true.append(label.explored)
         grids.append(snap.grid)
+        p_cal.append(_nan(pred.p_calibrated))
+        rem.append(_nan(pred.remaining_free_m2))
+        rem_lo.append(_nan(pred.remaining_free_m2_low))
+        rem_hi.append(_nan(pred.remaining_free_m2_high))
+        eta.append(_nan(coverage.update(snap.time_s, _nan(pred.known_free_m2), pred.remaining_free_m2)[1]))
         if not stop_index and not crit.stopped:
             obs = CriterionInput(time_s=snap.time_s, grid=snap.grid, n_frontiers=snap.n_frontiers,
                                  p_explored=pred.p_explored, area_estimate=pred.area_fraction,
-                                 judgeable=pred.judgeable)
+                                 judgeable=pred.judgeable, p_calibrated=pred.p_calibrated)
             if crit.observe(obs):
                 stop_index.append(len(times) - 1)
 
@@ -155,7 +196,15 @@ def run_demo(
         n_maps=len(times),
         wall_time_s=0.0,
         model=str(estimator.source),
-        series={"t_s": times, "p_explored": p_series, "area_estimate": a_hat, "area_true": a_true},
+        p_calibrated_at_stop=None if i_hat is None or math.isnan(p_cal[i_hat]) else p_cal[i_hat],
+        remaining_at_stop_m2=None if i_hat is None or math.isnan(rem[i_hat]) else rem[i_hat],
+        remaining_at_stop_low_m2=None if i_hat is None or math.isnan(rem_lo[i_hat]) else rem_lo[i_hat],
+        remaining_at_stop_high_m2=None if i_hat is None or math.isnan(rem_hi[i_hat]) else rem_hi[i_hat],
+        remaining_at_stop_true_m2=None if i_hat is None else environment.free_area_m2 * (1.0 - a_true[i_hat]),
+        series={"t_s": times, "p_explored": p_series, "area_estimate": a_hat, "area_true": a_true,
+                "p_calibrated": p_cal, "remaining_free_m2": rem, "remaining_free_m2_low": rem_lo,
+                "remaining_free_m2_high": rem_hi,
+                "remaining_true_m2": [environment.free_area_m2 * (1.0 - a) for a in a_true], "eta_s": eta},
     )
     if out_dir is not None:
         out = Path(out_dir)
@@ -193,6 +242,38 @@ def _map_rgb(grid: OccupancyGrid) -> NDArray[np.float32]:
     return base
 
 
+def _remaining_panel(ax: Any, result: DemoResult, t_min: NDArray[np.float64],
+                     marks: list[tuple[float | None, str, str]]) -> None:
+    """How much free area is left: the estimate (and its interval) against the truth."""
+    s = result.series
+    est = np.asarray(s.get("remaining_free_m2", []), dtype=np.float64)
+    true = np.asarray(s.get("remaining_true_m2", []), dtype=np.float64)
+    if true.size == t_min.size:
+        ax.plot(t_min, true, color="black", ls=":", label="left, truth (m²)")
+    if est.size == t_min.size and np.isfinite(est).any():
+        ax.plot(t_min, est, color="tab:purple", label="left, estimated: known free · (1/Â − 1)")
+        lo = np.asarray(s.get("remaining_free_m2_low", []), dtype=np.float64)
+        hi = np.asarray(s.get("remaining_free_m2_high", []), dtype=np.float64)
+        if lo.size == t_min.size and np.isfinite(lo).any():
+            top = np.where(np.isfinite(hi), hi, np.nanmax(np.concatenate([est, true, lo])) * 1.5)
+            ax.fill_between(t_min, lo, top, color="tab:purple", alpha=0.15, lw=0, label="90 % interval")
+    for t, _name, colour in marks:
+        if t is not None:
+            ax.axvline(t / 60.0, color=colour, ls="--", lw=1.2)
+    finite = np.concatenate([true[np.isfinite(true)], est[np.isfinite(est)]])
+    top_y = float(np.percentile(finite, 98)) * 1.2 if finite.size else 1.0
+    ax.set_ylim(0.0, max(top_y, 1.0))
+    ax.set_xlabel("exploration time (min)")
+    ax.set_ylabel("free area still unseen (m²)")
+    title = "how much is left"
+    if result.remaining_at_stop_m2 is not None and result.remaining_at_stop_true_m2 is not None:
+        title += (f"\nat the stop: ~{result.remaining_at_stop_m2:.0f} m² estimated, "
+                  f"{result.remaining_at_stop_true_m2:.0f} m² true")
+    ax.set_title(title, fontsize=10)
+    ax.legend(loc="upper right", fontsize=8)
+    ax.grid(alpha=0.3)
+
+
 def render_demo_figure(
     result: DemoResult, grid: OccupancyGrid, heat: NDArray[np.float32], out_png: str | os.PathLike[str]
 ) -> Path:
@@ -214,9 +295,9 @@ def render_demo_figure(
     w_m, h_m = g.extent_m
     extent = (g.origin.x, g.origin.x + w_m, g.origin.y, g.origin.y + h_m)
 
-    fig = Figure(figsize=(13.0, 5.2), dpi=110)
+    fig = Figure(figsize=(18.0, 5.2), dpi=110)
     FigureCanvasAgg(fig)
-    ax0 = fig.add_subplot(1, 2, 1)
+    ax0 = fig.add_subplot(1, 3, 1)
     ax0.imshow(_map_rgb(g), origin="lower", extent=extent, interpolation="nearest")
     ax0.imshow(overlay, origin="lower", extent=extent, interpolation="nearest")
     when = "stop" if result.t_hat_s is not None else "end (criterion never fired)"
@@ -226,9 +307,13 @@ def render_demo_figure(
     ax0.set_xlabel("x (m)")
     ax0.set_ylabel("y (m)")
 
-    ax1 = fig.add_subplot(1, 2, 2)
+    ax1 = fig.add_subplot(1, 3, 2)
     t_min = np.asarray(result.series["t_s"]) / 60.0
     ax1.plot(t_min, result.series["p_explored"], color="tab:blue", label="p_explored (model)")
+    p_cal = np.asarray(result.series.get("p_calibrated", []), dtype=np.float64)
+    raw = np.asarray(result.series["p_explored"], dtype=np.float64)
+    if p_cal.size == t_min.size and np.isfinite(p_cal).any() and not np.allclose(p_cal, raw, equal_nan=True):
+        ax1.plot(t_min, p_cal, color="tab:cyan", lw=1.0, label="p_explored, calibrated")
     ax1.plot(t_min, result.series["area_estimate"], color="tab:orange", label="Â_t (model)")
     ax1.plot(t_min, result.series["area_true"], color="tab:orange", ls=":", label="A_t (ground truth)")
     ax1.axhline(result.threshold, color="tab:blue", ls=":", lw=0.8)
@@ -240,9 +325,10 @@ def render_demo_figure(
     ax1.set_ylim(-0.02, 1.05)
     ax1.set_xlabel("exploration time (min)")
     saved = "" if result.time_saved_fraction is None else f", {100 * result.time_saved_fraction:.0f} % saved"
-    ax1.set_title(f"online stopping with {result.criterion}{saved}", fontsize=10)
+    ax1.set_title("\n".join(textwrap.wrap(f"online stopping with {result.criterion}{saved}", 70)), fontsize=10)
     ax1.legend(loc="lower right", fontsize=8)
     ax1.grid(alpha=0.3)
+    _remaining_panel(fig.add_subplot(1, 3, 3), result, t_min, marks)
     fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format="png")

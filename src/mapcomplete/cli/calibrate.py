@@ -31,7 +31,9 @@ def register(sub: Any) -> None:
     p.add_argument("--model", default=None, metavar="M",
                    help="model directory or file (default: the shipped model)")
     p.add_argument("--data", required=True, metavar="DATA", help="data set directory ('mapcomplete dataset build')")
-    p.add_argument("--split", default="val", help="split to fit on (default val)")
+    p.add_argument("--split", default="val",
+                   help="split to fit on (default val; several comma-separated, e.g. train,val of an evaluation "
+                        "set no model was trained on)")
     p.add_argument("--method", choices=("temperature", "isotonic", "auto"), default="auto",
                    help="calibration method (default auto: the lower cross-validated log-loss)")
     p.add_argument("--out", default=None, metavar="FILE.json",
@@ -43,7 +45,7 @@ def register(sub: Any) -> None:
     p.set_defaults(func=run)
 
 
-def collect_predictions(store: Any, estimator: Any, split: str, *, batch_size: int = 32) -> dict[str, Any]:
+def collect_predictions(store: Any, estimator: Any, split: Any, *, batch_size: int = 32) -> dict[str, Any]:
     """Raw predictions and labels of every judgeable map of ``split``: arrays ``p``, ``y``, ``area_true``,
     ``area_estimate`` (or None), ``env``, ``run`` (one per map), and ``n_skipped``."""
     import numpy as np
@@ -101,6 +103,7 @@ def run(args: argparse.Namespace) -> int:
         calibration_path_for,
         fit_calibration,
         load_calibration,
+        model_fingerprint,
         save_calibration,
     )
     from mapcomplete.model.infer import DEFAULT_MODEL_DIR, CompletenessEstimator
@@ -112,7 +115,8 @@ def run(args: argparse.Namespace) -> int:
     target = Path(args.out) if args.out else calibration_path_for(args.model or DEFAULT_MODEL_DIR)
     if target.is_dir():
         raise ConfigError(f"--out {target}: is a directory; give the calibration file's path (e.g. {target / 'calibration.json'})")
-    data = collect_predictions(store, estimator, args.split, batch_size=args.batch_size)
+    split: Any = tuple(s.strip() for s in args.split.split(",")) if "," in args.split else args.split
+    data = collect_predictions(store, estimator, split, batch_size=args.batch_size)
     envs = sorted(set(data["env"]))
     groups = data["env"] if len(envs) >= 2 else data["run"]
     source = {"data": str(store.path), "split": args.split, "model": estimator.model_name,
@@ -124,6 +128,7 @@ def run(args: argparse.Namespace) -> int:
                               area_estimate=data["area_estimate"], source=source)
     except ModelError as exc:
         raise ModelError(f"{store.path} (split {args.split!r}): {exc}") from None
+    cal.fit["model_sha256"] = model_fingerprint(args.model or DEFAULT_MODEL_DIR)
     target.parent.mkdir(parents=True, exist_ok=True)
     save_calibration(cal, target)
     load_calibration(target)  # what load() will read back
@@ -145,7 +150,7 @@ def run(args: argparse.Namespace) -> int:
         "calibration": str(target),
         "reliability_png": None if png is None else str(png),
         "method": cal.method,
-        "params": cal.params if cal.method == "temperature" else {"n_knots": len(cal.params["x"])},
+        "params": {"n_knots": len(cal.params["x"])} if cal.method == "isotonic" else cal.params,
         "n_maps": fit["n_maps"],
         "n_explored": fit["n_explored"],
         "ece_bins": fit["ece_bins"],
@@ -165,8 +170,9 @@ def run(args: argparse.Namespace) -> int:
     def pct(v: float | None) -> str:
         return "n/a" if v is None else f"{100 * v:.2f}%"
 
-    extra = f"T = {cal.params['temperature']:.3f}" if cal.method == "temperature" else \
-        f"{len(cal.params['x'])} knots"
+    extra = {"temperature": lambda: f"T = {cal.params['temperature']:.3f}",
+             "isotonic": lambda: f"{len(cal.params['x'])} knots",
+             "identity": lambda: "the raw p kept"}[cal.method]()
     print(f"{target}: {cal.method} ({extra}; {fit['chosen_because']}) from {fit['n_maps']} maps "
           f"({fit['n_explored']} explored) of split {args.split!r}")
     print(f"  ECE ({fit['ece_bins']} bins): raw {pct(fit['ece_raw'])} -> calibrated {pct(fit['ece_calibrated_in_sample'])} "

@@ -23,8 +23,11 @@ def register(sub: Any) -> None:
     p.add_argument("--seed", type=int, default=0, help="simulation seed (default 0)")
     p.add_argument("--model", default=None, metavar="MODEL", help="model dir or file (default: shipped model)")
     p.add_argument("--threshold", type=float, default=0.5, metavar="THETA",
-                   help="p_explored threshold (0.5 default, 0.8 conservative)")
-    p.add_argument("--criterion", default="cnn", help="stopping criterion name (default cnn)")
+                   help="p_explored threshold of 'explored' and of a bare --criterion cnn / cnn-conservative "
+                        "(0.5 default, 0.8 conservative)")
+    p.add_argument("--criterion", default=None, metavar="SPEC",
+                   help="stopping criterion NAME[:KEY=VALUE...] (default: mapcomplete.stopping."
+                        "DEFAULT_ONLINE_CRITERION; 'cnn' is the per-map theta rule)")
     p.add_argument("--every", type=float, default=30.0, metavar="S",
                    help="seconds of simulated time between evaluations (default 30, the online protocol)")
     p.add_argument("--max-time", type=float, default=None, metavar="S", help="simulated time budget, s")
@@ -73,6 +76,11 @@ def run(args: argparse.Namespace) -> int:
     if res.area_at_stop_true is not None:
         est = "n/a" if res.area_at_stop_estimated is None else f"{100 * res.area_at_stop_estimated:.1f} %"
         print(f"area at the stop   {100 * res.area_at_stop_true:.1f} % true, {est} estimated")
+    if res.remaining_at_stop_m2 is not None and res.remaining_at_stop_true_m2 is not None:
+        lo, hi = res.remaining_at_stop_low_m2, res.remaining_at_stop_high_m2
+        band = "" if lo is None else f" [{lo:.0f}, {'unbounded' if hi is None else f'{hi:.0f}'}]"
+        print(f"left at the stop   {res.remaining_at_stop_m2:.0f} m2{band} estimated, "
+              f"{res.remaining_at_stop_true_m2:.0f} m2 true")
     print(f"figure             {res.figure}")
     print(f"wall time          {res.wall_time_s:.1f} s")
     return 0

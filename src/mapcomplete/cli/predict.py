@@ -19,7 +19,10 @@ def register(sub: Any) -> None:
         "predict", help="estimate p_explored and the explored-area fraction of map files",
         description="Run the completeness model on each map (ROS map YAML, image with --resolution, or .npz) "
                     "and print p_explored, explored (judgeable and p_explored >= threshold), area_fraction, "
-                    "judgeable (known area >= --min-known-m2), known_m2, threshold, model and latency_ms. "
+                    "judgeable (known area >= --min-known-m2), known_m2, threshold, model and latency_ms; "
+                    "p_calibrated (with the model's calibration.json) and how much is left: known_free_m2, "
+                    "estimated_total_free_m2 (known free / area_fraction), remaining_free_m2 and its interval "
+                    "remaining_free_m2_low / _high. "
                     "Uses the shipped default model unless --model is given.",
     )
     p.add_argument("maps", nargs="+", metavar="MAP", help="map files")
@@ -110,9 +113,23 @@ def _text(name: str, pred: Any, record: dict[str, Any], regions: list[dict[str, 
     extra = f"  saliency {record['saliency']}" if "saliency" in record else ""
     lines = [f"{name}: {verdict}  p_explored {pred.p_explored:.3f} (threshold {pred.threshold:g})  "
              f"area_fraction {area}  {pred.latency_ms:.1f} ms{extra}"]
+    lines += _left_lines(pred)  # issue 16: calibrated p and how much is left
     for rank, r in enumerate(regions[:3], start=1):
         lines.append(f"  region {rank}: ({r['centroid_x_m']:.2f}, {r['centroid_y_m']:.2f}) m, "
                      f"{r['area_m2']:.2f} m2, score {r['score']:.2f}")
     if "frontiers" in record:
         lines.append(f"  frontiers: {len(record['frontiers'])}")
     return "\n".join(lines) + "\n"
+
+
+def _left_lines(pred: Any) -> list[str]:
+    """The calibrated p (with a calibration.json) and the estimated free area still unseen."""
+    out = []
+    if getattr(pred, "p_calibrated", None) is not None:
+        out.append(f"  p_calibrated {pred.p_calibrated:.3f}")
+    if getattr(pred, "remaining_free_m2", None) is not None:
+        lo, hi = pred.remaining_free_m2_low, pred.remaining_free_m2_high
+        band = "" if lo is None else f" (90 % interval {lo:.0f} to {'unbounded' if hi is None else f'{hi:.0f}'} m2)"
+        out.append(f"  left: ~{pred.remaining_free_m2:.0f} m2 of free area{band} of an estimated "
+                   f"{pred.estimated_total_free_m2:.0f} m2 ({pred.known_free_m2:.0f} m2 known free)")
+    return out

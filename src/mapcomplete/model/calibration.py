@@ -16,9 +16,12 @@ Both fit to Platt's smoothed targets — ``(N₊ + 1) / (N₊ + 2)`` for an expl
 validation split the model happens to separate perfectly (small, or easy) gives a finite
 temperature and probabilities short of 0 and 1 rather than a step from 0 to 1.
 
-* ``auto`` — the one with the lower *cross-validated* log-loss (folds by environment, else by
+* ``auto`` — the one with the lowest *cross-validated* log-loss (folds by environment, else by
   run; probabilities clipped to [1e-4, 1 − 1e-4] when scored), so isotonic regression's
-  in-sample fit does not win by overfitting.
+  in-sample fit does not win by overfitting; ``identity`` (the raw p, no fit) competes too,
+  with its plain log-loss: when neither fit helps on buildings it was not fitted on, the raw
+  p is kept (ties go to the simpler: identity, then temperature). Without two groups to
+  cross-validate on, ``auto`` takes temperature scaling.
 
 **ECE** (expected calibration error), as reported by ``mapcomplete calibrate`` and
 ``mapcomplete evaluate``: the probabilities of the *explored* class are put in 15 equal-width
@@ -34,13 +37,17 @@ the remaining free area.
 
 ``calibration.json`` (format ``mapcomplete-calibration/1``) holds the chosen method and its
 parameters, every candidate's ECE / log-loss (in-sample and cross-validated), the explored base
-rate, the Â error bins and where the fit came from (data set, split, model, counts).
-:func:`load_calibration` raises :class:`~mapcomplete.errors.ModelError` naming the file for a
-file that is not valid JSON or not such a record.
+rate, the Â error bins, where the fit came from (data set, split, model, counts) and the
+SHA-256 of the model files it was fitted for (``model_sha256``). :func:`load_calibration` raises
+:class:`~mapcomplete.errors.ModelError` naming the file for a file that is not valid JSON or not
+such a record; :func:`fingerprint_mismatch` says when a model file beside it has changed since
+(a retrained model: the estimator then ignores the calibration, with a warning, until
+``mapcomplete calibrate`` is run again).
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import os
@@ -76,6 +83,8 @@ __all__ = [
     "load_calibration",
     "save_calibration",
     "calibration_path_for",
+    "model_fingerprint",
+    "fingerprint_mismatch",
 ]
 
 CALIBRATION_FORMAT = "mapcomplete-calibration/1"
@@ -396,6 +405,41 @@ class Calibration:
                    fit=fit)
 
 
+#: The model files a calibration is tied to.
+_MODEL_FILES = ("model.onnx", "model.pt")
+
+
+def _model_files(model: str | os.PathLike[str]) -> list[Path]:
+    root = Path(model)
+    folder = root if root.is_dir() else root.parent
+    return [folder / name for name in _MODEL_FILES if (folder / name).is_file()]
+
+
+def model_fingerprint(model: str | os.PathLike[str]) -> dict[str, str]:
+    """SHA-256 of ``model.onnx`` / ``model.pt`` in a model directory (or beside a model file)."""
+    out = {}
+    for f in _model_files(model):
+        h = hashlib.sha256()
+        with f.open("rb") as fh:
+            for block in iter(lambda: fh.read(1 << 20), b""):
+                h.update(block)
+        out[f.name] = h.hexdigest()
+    return out
+
+
+def fingerprint_mismatch(cal: Calibration, model: str | os.PathLike[str]) -> str | None:
+    """Why ``cal`` does not belong to ``model`` (a recorded model file that changed), or None."""
+    recorded = cal.fit.get("model_sha256") if isinstance(cal.fit, dict) else None
+    if not isinstance(recorded, dict) or not recorded:
+        return None
+    now = model_fingerprint(model)
+    changed = sorted(k for k, v in recorded.items() if k in now and now[k] != v)
+    if changed:
+        return (f"{cal.path or 'calibration'}: fitted for another {', '.join(changed)} (SHA-256 differs); "
+                "the model was replaced since: rerun 'mapcomplete calibrate' for it")
+    return None
+
+
 def calibration_path_for(model: str | os.PathLike[str]) -> Path:
     """Where a model's ``calibration.json`` lives: inside a model directory, or beside a model file."""
     root = Path(model)
@@ -469,14 +513,20 @@ def fit_calibration(
             "ece_cv": None if q_cv is None else expected_calibration_error(q_cv, ya, n_bins=n_bins),
             "log_loss_cv": None if q_cv is None else log_loss(q_cv, ya),
         }
+    raw_ll = log_loss(pa, ya)
+    candidates["identity"] = {"ece_in_sample": raw_ece, "log_loss_in_sample": raw_ll,
+                              "ece_cv": raw_ece if folds is not None else None,
+                              "log_loss_cv": raw_ll if folds is not None else None}
+    fitted["identity"] = {}
     if method == "auto":
         cv = {m: c["log_loss_cv"] for m, c in candidates.items()}
         if any(v is None for v in cv.values()):
             chosen = "temperature"  # no folds to compare on: the one-parameter fit overfits least
             why = "fewer than 2 groups to cross-validate on: temperature (one parameter) taken"
         else:
-            chosen = min(("temperature", "isotonic"), key=lambda m: (cv[m], m != "temperature"))
-            why = "lower cross-validated log-loss"
+            order = ("identity", "temperature", "isotonic")
+            chosen = min(order, key=lambda m: (round(cv[m], 12), order.index(m)))
+            why = "lowest cross-validated log-loss (identity: the raw p, no fit)"
     else:
         chosen, why = method, "asked for"
     q_chosen = _apply(chosen, fitted[chosen], pa)

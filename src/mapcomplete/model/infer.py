@@ -27,6 +27,7 @@ and the remaining area has no interval.
 
 from __future__ import annotations
 
+import logging
 import math
 import os
 import threading
@@ -43,7 +44,12 @@ from mapcomplete._validation import check_fraction, check_int_at_least
 from mapcomplete.errors import GridError, ModelError
 from mapcomplete.grid import Cell, OccupancyGrid, as_cells
 from mapcomplete.grid.image import RESIZE_RULES, map_to_model_image
-from mapcomplete.model.calibration import Calibration, calibration_path_for, load_calibration
+from mapcomplete.model.calibration import (
+    Calibration,
+    calibration_path_for,
+    fingerprint_mismatch,
+    load_calibration,
+)
 from mapcomplete.model.remaining import estimate_remaining, known_free_m2
 
 __all__ = [
@@ -151,13 +157,23 @@ def _check_min_known_m2(value: Any) -> float:
 
 def _find_calibration(root: Path, calibration: Any) -> Calibration | None:
     """The calibration to use: ``True`` the ``calibration.json`` beside the model if there is one,
-    ``False``/``None`` none, else the path of one (which must exist)."""
+    ``False``/``None`` none, else the path of one (which must exist). One fitted for another
+    model file (a retrained model: :func:`~mapcomplete.model.calibration.fingerprint_mismatch`)
+    is ignored with a warning."""
     if calibration is None or calibration is False:
         return None
     if calibration is True:
         path = calibration_path_for(root)
-        return load_calibration(path) if path.is_file() else None
-    return load_calibration(Path(calibration))
+        if not path.is_file():
+            return None
+        cal = load_calibration(path)
+    else:
+        cal = load_calibration(Path(calibration))
+    why = fingerprint_mismatch(cal, root)
+    if why is not None:
+        logging.getLogger(__name__).warning("%s; calibration ignored", why)
+        return None
+    return cal
 
 
 class CompletenessEstimator:

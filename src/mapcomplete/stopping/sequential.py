@@ -39,13 +39,38 @@ the (calibrated) model is and forgives one doubtful map in a confident streak.
 from __future__ import annotations
 
 import math
+import weakref
 from typing import Any
+
+import numpy as np
 
 from mapcomplete._validation import check_positive_finite
 from mapcomplete.errors import ConfigError
+from mapcomplete.grid import OccupancyGrid
 from mapcomplete.stopping.base import CRITERIA, Criterion, CriterionInput
 
 __all__ = ["SprtCriterion", "map_evidence"]
+
+
+#: Known area (m²) per live map object, shared by every sprt instance: an evaluation runs dozens of
+#: sprt settings over the same maps. Maps are taken as immutable (a new map is a new object).
+_KNOWN_M2: dict[int, tuple[weakref.ref[OccupancyGrid], float]] = {}
+
+
+def _known_m2(grid: OccupancyGrid) -> float:
+    key = id(grid)
+    hit = _KNOWN_M2.get(key)
+    if hit is not None and hit[0]() is grid:
+        return hit[1]
+    value = float(np.count_nonzero(grid.cells)) * grid.cell_area_m2  # UNKNOWN is 0
+
+    def drop(ref: weakref.ref[OccupancyGrid], key: int = key) -> None:
+        entry = _KNOWN_M2.get(key)
+        if entry is not None and entry[0] is ref:
+            del _KNOWN_M2[key]
+
+    _KNOWN_M2[key] = (weakref.ref(grid, drop), value)
+    return value
 
 
 def _logit(p: float) -> float:
@@ -116,7 +141,7 @@ class SprtCriterion(Criterion):
         """(weight of this map, decay of the evidence so far); records the map as the previous one."""
         dt = obs.time_s - (0.0 if self._prev_t is None else self._prev_t)
         weight = min(max(dt, 0.0), self.corr_s) / self.corr_s
-        known = float(obs.grid.known_mask.sum()) * obs.grid.cell_area_m2
+        known = _known_m2(obs.grid)
         decay = 1.0
         if self.decay_growth is not None and self._prev_known is not None and self._prev_known > 0.0:
             growth = max(0.0, known - self._prev_known) / self._prev_known

@@ -1,0 +1,133 @@
+"""Choose the default online stopping criterion by the written rule, on validation runs only.
+
+Sweeps the candidates of :func:`mapcomplete.evaluation.selection.candidate_specs` (the per-map
+rule ``cnn`` θ, the hold rule ``cnn-conservative`` θ × ``hold_s``, the sequential test ``sprt``
+threshold × p0 × decay_growth) on the ``--select-split`` runs (default ``val``) of an online data
+set (built with ``--protocol online --idle-snapshots``), picks by the rule of
+:func:`~mapcomplete.evaluation.selection.select_by_rule` (the most time saved with a mean area
+missed <= 0.5 % and no run over 3 %), then evaluates the pick -- and, for comparison, the best
+of each family on the selection runs, the current default, the per-map θ = 0.5 rule,
+explore_lite's own stop and the oracle -- once on the ``--report-split`` runs (default
+``test``). Every map is predicted once per split; the model's ``calibration.json`` (if any)
+gives the calibrated p that ``sprt`` uses.
+
+Usage (the whole selection, one command)::
+
+    python benchmarks/bench_criteria.py --data DATA_ONLINE --model MODEL [--select-split val]
+        [--report-split test] [--max-mean-missed 0.005] [--max-worst-missed 0.03] [--out pick.json]
+
+Prints one JSON object (``pick``: the chosen spec, ``default_line``: the line to put in
+``src/mapcomplete/stopping/defaults.py``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import emit  # noqa: E402
+from mapcomplete._io import atomic_write_json  # noqa: E402
+from mapcomplete.evaluation import estimator_predictor, evaluate_dataset  # noqa: E402
+from mapcomplete.evaluation.metrics import summarize_stops  # noqa: E402
+from mapcomplete.evaluation.selection import (  # noqa: E402
+    MAX_MEAN_MISSED,
+    MAX_WORST_MISSED,
+    candidate_specs,
+    family_of,
+    select_by_rule,
+)
+from mapcomplete.model.infer import CompletenessEstimator  # noqa: E402
+from mapcomplete.stopping import DEFAULT_ONLINE_CRITERION, parse_criterion_spec  # noqa: E402
+
+REFERENCES = ("cnn", "frontiers", "oracle")
+
+
+def overall(result: Any) -> dict[str, dict[str, Any]]:
+    return {label: summarize_stops(stops).as_dict() for label, stops in result.stops.items()}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--data", required=True, help="online data set (built with --protocol online --idle-snapshots)")
+    ap.add_argument("--model", default=None, help="model directory or file (default: the shipped model)")
+    ap.add_argument("--select-split", default="val",
+                    help="split the rule is applied on (default val; several: comma-separated, e.g. train,val for "
+                         "an evaluation set no model was trained on)")
+    ap.add_argument("--report-split", default="test", help="split the pick is reported on once (default test)")
+    ap.add_argument("--max-mean-missed", type=float, default=MAX_MEAN_MISSED)
+    ap.add_argument("--max-worst-missed", type=float, default=MAX_WORST_MISSED)
+    ap.add_argument("--out", default=None, help="also write the JSON here")
+    args = ap.parse_args()
+
+    t0 = time.perf_counter()
+    est = CompletenessEstimator.load(args.model)
+    predictor = estimator_predictor(est, batch_size=32)
+    specs = candidate_specs()
+    labels = {parse_criterion_spec(s).label: s for s in specs}
+    sel_split: Any = tuple(args.select_split.split(",")) if "," in args.select_split else args.select_split
+    sel_res = evaluate_dataset(args.data, predictor, protocol="online", split=sel_split,
+                               criteria=[*specs, "frontiers", "oracle"])
+    sel_fig = overall(sel_res)
+    selection = select_by_rule({k: sel_fig[k] for k in labels}, list(labels),
+                               max_mean_missed=args.max_mean_missed, max_worst_missed=args.max_worst_missed)
+    pick_label = selection.pick
+    pick = None if pick_label is None else labels[pick_label]
+
+    # the best of each family on the selection runs, by the same rule within the family
+    family_best: dict[str, str | None] = {}
+    for fam in ("cnn", "cnn-conservative", "sprt"):
+        fam_labels = [k for k in labels if family_of(k) == fam]
+        s = select_by_rule({k: sel_fig[k] for k in fam_labels}, fam_labels,
+                           max_mean_missed=args.max_mean_missed, max_worst_missed=args.max_worst_missed)
+        family_best[fam] = None if s.pick is None else labels[s.pick]
+
+    report_specs: list[str] = []
+    for s in [pick, *family_best.values(), DEFAULT_ONLINE_CRITERION, *REFERENCES]:
+        if s is not None and parse_criterion_spec(s).label not in {parse_criterion_spec(x).label for x in report_specs}:
+            report_specs.append(s)
+    rep_res = evaluate_dataset(args.data, predictor, protocol="online", split=args.report_split,
+                               criteria=report_specs)
+    rep_fig = overall(rep_res)
+
+    def row(fig: dict[str, Any]) -> dict[str, Any]:
+        return {k: fig[k] for k in ("delta_t_hat", "area_missed", "area_missed_max", "n_early", "n_never_fired",
+                                    "delta_t_bar", "n_runs")}
+
+    by_spec_sel = {labels.get(k, k): row(v) for k, v in sel_fig.items()}
+    by_spec_rep = {s: row(rep_fig[parse_criterion_spec(s).label]) for s in report_specs}
+    cal = est.calibration
+    figures = {
+        "data": str(Path(args.data)),
+        "model": est.model_name,
+        "calibration": None if cal is None else {"method": cal.method, "file": str(cal.path),
+                                                 "fit_source": cal.fit.get("source")},
+        "command": " ".join(["python", *sys.argv]),
+        "rule": selection.rule,
+        "select_split": args.select_split,
+        "report_split": args.report_split,
+        "n_candidates": len(specs),
+        "select_counts": {"n_runs": sel_res.n_runs, "n_maps": len(sel_res.maps), "envs": sel_res.envs},
+        "report_counts": {"n_runs": rep_res.n_runs, "n_maps": len(rep_res.maps), "envs": rep_res.envs},
+        "pick": pick,
+        "pick_label": pick_label,
+        "default_line": None if pick is None else f'DEFAULT_ONLINE_CRITERION = "{pick}"',
+        "n_admissible": len(selection.admissible),
+        "family_best_on_select": family_best,
+        "select": {"pick": None if pick is None else by_spec_sel[pick],
+                   "family_best": {f: None if s is None else by_spec_sel[s] for f, s in family_best.items()},
+                   "references": {s: by_spec_sel[parse_criterion_spec(s).label] for s in ("frontiers", "oracle")},
+                   "candidates": by_spec_sel},
+        "report": by_spec_rep,
+        "wall_s": time.perf_counter() - t0,
+    }
+    if args.out:
+        atomic_write_json(args.out, figures)
+    emit("criteria", figures)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,40 @@
+"""The written rule that picks the default criterion, on figures written out by hand."""
+
+from __future__ import annotations
+
+import pytest
+
+from mapcomplete.errors import EvaluationError
+from mapcomplete.evaluation.selection import candidate_specs, family_of, select_by_rule
+from mapcomplete.stopping import parse_criterion_spec
+
+
+def fig(saved: float, missed: float, worst: float) -> dict[str, float]:
+    return {"delta_t_hat": saved, "area_missed": missed, "area_missed_max": worst}
+
+
+def test_the_rule() -> None:
+    figures = {
+        "cnn": fig(0.60, 0.020, 0.10),  # saves most, misses too much
+        "hold": fig(0.50, 0.004, 0.031),  # worst run over 3 %
+        "sprt_a": fig(0.45, 0.005, 0.030),  # admissible, at both limits
+        "sprt_b": fig(0.45, 0.003, 0.020),  # admissible, same time saved, misses less: the pick
+        "slow": fig(0.10, 0.001, 0.005),
+    }
+    sel = select_by_rule(figures)
+    assert sel.pick == "sprt_b"
+    assert sel.admissible == ["sprt_a", "sprt_b", "slow"]
+    assert [r["admissible"] for r in sel.table] == [False, False, True, True, True]
+    assert select_by_rule(figures, ["sprt_a", "slow"]).pick == "sprt_a"
+    assert select_by_rule(figures, ["cnn", "hold"]).pick is None  # none admissible: no pick
+    assert select_by_rule(figures, ["cnn", "hold"], max_mean_missed=0.03, max_worst_missed=0.2).pick == "cnn"
+    with pytest.raises(EvaluationError, match="no figures for nope"):
+        select_by_rule(figures, ["nope"])
+
+
+def test_candidates_parse_and_are_unique() -> None:
+    specs = candidate_specs()
+    labels = [parse_criterion_spec(s).label for s in specs]
+    assert len(specs) == 86 and len(set(labels)) == len(labels)
+    assert [family_of(s) for s in specs[:1]] == ["cnn"] and family_of(labels[-1]) == "sprt"
+    assert "cnn-conservative:theta=0.8:hold_s=30" in specs and "sprt:threshold=3:p0=0.5" in specs
