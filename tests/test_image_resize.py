@@ -9,7 +9,7 @@ import pytest
 
 from mapcomplete.errors import ConfigError, GridError
 from mapcomplete.grid import OccupancyGrid, Pose2D
-from mapcomplete.grid.image import frontier_cells, map_to_model_image
+from mapcomplete.grid.image import map_to_model_image
 
 U, F, O = 0, 1, 2
 
@@ -25,29 +25,6 @@ def room_behind_door() -> OccupancyGrid:
     c[51:, 1:99] = U
     c[99, :] = O
     return OccupancyGrid(c, 0.05, Pose2D(0.0, 0.0, 0.0))
-
-
-def test_frontier_cells_small_literal() -> None:
-    cells = np.array([[O, O, O, O, O],
-                      [O, F, F, F, O],
-                      [O, F, U, F, O],
-                      [O, F, F, F, U],
-                      [O, O, O, O, O]], np.uint8)
-    # every unknown region counts: the speck in the middle and the cell on the right edge
-    assert frontier_cells(cells).astype(int).tolist() == [[0, 0, 0, 0, 0],
-                                                          [0, 0, 1, 0, 0],
-                                                          [0, 1, 0, 1, 0],
-                                                          [0, 0, 1, 1, 0],
-                                                          [0, 0, 0, 0, 0]]
-    # regions of at least 2 cells: the speck (1 cell) is ignored; the edge cell joins the
-    # outside of the array, which always counts
-    assert frontier_cells(cells, min_region_cells=2).astype(int).tolist() == [[0, 0, 0, 0, 0],
-                                                                              [0, 0, 0, 0, 0],
-                                                                              [0, 0, 0, 0, 0],
-                                                                              [0, 0, 0, 1, 0],
-                                                                              [0, 0, 0, 0, 0]]
-    cells[3, 4] = F  # a free cell on the array's edge borders the outside
-    assert frontier_cells(cells, min_region_cells=2)[3, 4]
 
 
 def test_open_frontier_keeps_the_door_open() -> None:
@@ -71,10 +48,11 @@ def test_speck_does_not_open_a_wall() -> None:
     c[51:99, 1:99] = F  # the far room known too ...
     c[50, 41:59] = O  # ... behind a closed wall, with an unknown speck of 2 cells beside it
     c[49, 10:12] = U
+    c[48, 40:60] = U  # a speck beside the wall
     g2 = OccupancyGrid(c, 0.05, Pose2D(0.0, 0.0, 0.0))
     a, _ = map_to_model_image(g2, size=8)
     b, _ = map_to_model_image(g2, size=8, resize="open-frontier")
-    assert np.array_equal(a, b)  # 2 cells = 0.005 m2 < 1 m2: not a frontier
+    assert np.array_equal(a, b)  # the pixels around the speck are known: no opening
 
 
 def test_resize_rule_checked() -> None:
@@ -113,3 +91,29 @@ def test_estimator_preprocesses_with_the_models_rule(tmp_path: Path) -> None:
         est = CompletenessEstimator.load(tmp_path, backend=backend)
         assert est.resize == "open-frontier"
         assert np.array_equal(est.preprocess(g), want)
+
+
+def test_small_literal_open_frontier() -> None:
+    """8 x 8 cells on 4 x 4 pixels (2 x 2 cells each), written out."""
+    c = np.array([[F, F, F, F, F, F, F, F],
+                  [F, F, F, F, F, F, F, F],
+                  [O, O, F, O, O, O, O, O],  # a wall with a gap (column 2) ...
+                  [U, U, U, U, O, O, O, O],  # ... into an unknown region (rows 3-7, columns 0-3)
+                  [U, U, U, U, O, F, F, O],
+                  [U, U, U, U, O, F, U, O],  # an unknown speck in a closed room
+                  [U, U, U, U, O, F, F, O],
+                  [U, U, U, U, O, O, O, O]], np.uint8)
+    plain, _ = map_to_model_image(c, size=4)
+    kept, _ = map_to_model_image(c, size=4, resize="open-frontier")
+    assert (plain * 2).astype(int).tolist() == [[2, 2, 2, 2],
+                                                [0, 0, 0, 0],
+                                                [1, 1, 0, 0],
+                                                [1, 1, 0, 0]]
+    # pixel (1, 1) holds the gap's frontier cell (2, 2) and has the unknown pixel (2, 1) below:
+    # open. Pixel (1, 0) holds frontier cell (2, 0)? No: (2, 0) is a wall; its free cells (rows
+    # 0-1) are known above and beside. Pixel (2, 3) holds the speck's frontier cells but every
+    # pixel around it is known: closed.
+    assert (kept * 2).astype(int).tolist() == [[2, 2, 2, 2],
+                                               [0, 2, 0, 0],
+                                               [1, 1, 0, 0],
+                                               [1, 1, 0, 0]]

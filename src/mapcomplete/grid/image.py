@@ -12,9 +12,11 @@ as unknown, otherwise unknown. When enlarging, each pixel takes its nearest cell
 That rule (``resize="obstacle"``, the reference's look) closes doorways once a pixel is
 larger than a door: a 70 m building on 128 pixels has 0.55 m pixels, and the jambs of a
 0.9 m door fall into the door's pixels, so a room still unexplored behind an open door
-looks sealed. ``resize="open-frontier"`` keeps such openings: a pixel holding a frontier
-cell (a free cell next to an unknown region of at least ``min_frontier_region_m2``, so
-single unknown specks of a SLAM map do not count) is free, whatever else it holds.
+looks sealed. ``resize="open-frontier"`` keeps such openings: a pixel that holds a frontier
+cell is drawn free, whatever else it holds. A frontier cell here is a free cell whose unknown
+4-neighbour lies in an unknown *region* at the pixel's scale: at least a quarter of the window of
+one pixel around it is unknown, so an unknown speck inside a mapped room (a SLAM map's) opens
+nothing. Computed in the same pass over the cells as the plain rule, with a summed-area table.
 
 The same function serves training, evaluation and inference; the
 :class:`ImageTransform` it returns maps pixels back to grid cells (saliency).
@@ -28,21 +30,20 @@ from typing import Any
 import numba
 import numpy as np
 from numpy.typing import NDArray
-from scipy import ndimage as ndi
 
 from mapcomplete._validation import check_int_at_least
 from mapcomplete.errors import GridError
 from mapcomplete.grid.cells import Cell
 from mapcomplete.grid.occupancy import OccupancyGrid, as_cells
 
-__all__ = ["ImageTransform", "RESIZE_RULES", "map_to_model_image", "image_to_grid_cells", "rotate_cells",
-           "frontier_cells"]
+__all__ = ["ImageTransform", "RESIZE_RULES", "map_to_model_image", "image_to_grid_cells", "rotate_cells"]
 
 #: how a block of cells becomes one pixel when shrinking (module docstring)
 RESIZE_RULES = ("obstacle", "open-frontier")
 
 _FREE = int(Cell.FREE)
 _OCC = int(Cell.OCCUPIED)
+_UNK = int(Cell.UNKNOWN)
 
 
 @dataclass(frozen=True)
@@ -65,8 +66,16 @@ class ImageTransform:
 
 
 @numba.njit(cache=True, nogil=True)
-def _resize_counts(square: np.ndarray, size: int, opening: np.ndarray) -> np.ndarray:  # pragma: no cover
-    # ``opening``: [side, side] bool, cells that make their pixel free (all False: the plain rule)
+def _unknown_around(known_sum: np.ndarray, r: int, c: int, h: int) -> int:  # pragma: no cover
+    """Unknown cells in the (2h+1)^2 window at (r, c); cells outside the square count as unknown."""
+    n = known_sum.shape[0] - 1
+    r0, r1, c0, c1 = max(r - h, 0), min(r + h + 1, n), max(c - h, 0), min(c + h + 1, n)
+    known = known_sum[r1, c1] - known_sum[r0, c1] - known_sum[r1, c0] + known_sum[r0, c0]
+    return (2 * h + 1) * (2 * h + 1) - known
+
+
+@numba.njit(cache=True, nogil=True)
+def _resize_counts(square: np.ndarray, size: int, open_frontier: bool) -> np.ndarray:  # pragma: no cover
     side = square.shape[0]
     out = np.full((size, size), 0.5, np.float32)
     if side <= size:
@@ -83,23 +92,41 @@ def _resize_counts(square: np.ndarray, size: int, opening: np.ndarray) -> np.nda
     n_occ = np.zeros((size, size), np.int32)
     n_free = np.zeros((size, size), np.int32)
     n_unk = np.zeros((size, size), np.int32)
-    n_open = np.zeros((size, size), np.int32)
+    n_front = np.zeros((size, size), np.int32)
+    h = max(1, side // size // 2)  # half a pixel, in cells
+    need = (2 * h + 1) * (2 * h + 1) // 4  # a quarter of the window unknown: a region, not a speck
+    known_sum = np.zeros((side + 1, side + 1), np.int32)
+    if open_frontier:
+        for r in range(side):
+            acc = 0
+            for c in range(side):
+                if square[r, c] != _UNK:
+                    acc += 1
+                known_sum[r + 1, c + 1] = known_sum[r, c + 1] + acc
     for r in range(side):
         i = (r * size) // side
         for c in range(side):
             j = (c * size) // side
             v = square[r, c]
-            if opening[r, c]:
-                n_open[i, j] += 1
             if v == _OCC:
                 n_occ[i, j] += 1
             elif v == _FREE:
                 n_free[i, j] += 1
+                if open_frontier:
+                    # a frontier cell whose unknown 4-neighbour lies in an unknown region at the
+                    # pixel's scale (not a speck); the square's outside counts as unknown
+                    for dr, dc in ((-1, 0), (1, 0), (0, -1), (0, 1)):
+                        rr, cc = r + dr, c + dc
+                        outside = rr < 0 or cc < 0 or rr >= side or cc >= side
+                        if outside or square[rr, cc] == _UNK:
+                            if outside or _unknown_around(known_sum, rr, cc, h) >= need:
+                                n_front[i, j] += 1
+                                break
             else:
                 n_unk[i, j] += 1
     for i in range(size):
         for j in range(size):
-            if n_open[i, j] > 0:
+            if n_front[i, j] > 0:
                 out[i, j] = 1.0
             elif n_occ[i, j] > 0:
                 out[i, j] = 0.0
@@ -108,29 +135,13 @@ def _resize_counts(square: np.ndarray, size: int, opening: np.ndarray) -> np.nda
     return out
 
 
-def frontier_cells(cells: NDArray[np.uint8], *, min_region_cells: int = 1) -> NDArray[np.bool_]:
-    """FREE cells [rows, cols] with a 4-neighbour in an UNKNOWN region (4-connected) of at least
-    ``min_region_cells`` cells; cells outside the array count as one unknown region of any size."""
-    m = check_int_at_least("min_region_cells", min_region_cells, 1)
-    unknown = np.pad(cells == int(Cell.UNKNOWN), 1, constant_values=True)
-    if m > 1:
-        labels, _ = ndi.label(unknown)
-        sizes = np.bincount(labels.ravel())
-        sizes[0] = 0
-        sizes[labels[0, 0]] = m  # the outside (the padding ring is one region)
-        unknown = sizes[labels] >= m
-    near = unknown[:-2, 1:-1] | unknown[2:, 1:-1] | unknown[1:-1, :-2] | unknown[1:-1, 2:]
-    return np.asarray(near & (cells == int(Cell.FREE)))
-
-
 def map_to_model_image(
-    grid: OccupancyGrid | Any, *, size: int, resize: str = "obstacle", min_frontier_region_m2: float = 1.0,
+    grid: OccupancyGrid | Any, *, size: int, resize: str = "obstacle",
 ) -> tuple[NDArray[np.float32], ImageTransform]:
     """Model image ([size, size] float32 in {0, 0.5, 1}) of ``grid`` and its :class:`ImageTransform`.
 
     ``grid`` is an :class:`OccupancyGrid` or a 2-D array of :class:`Cell` values; ``resize`` is
-    one of :data:`RESIZE_RULES` (module docstring; ``min_frontier_region_m2`` needs the grid's
-    resolution, so a plain array counts every unknown region).
+    one of :data:`RESIZE_RULES` (module docstring).
     Raises :class:`GridError` if no cell is known (there is nothing to centre on).
     """
     s = check_int_at_least("size", size, 1)
@@ -148,13 +159,7 @@ def map_to_model_image(
     pad_top, pad_left = (side - h) // 2, (side - w) // 2
     square = np.zeros((side, side), np.uint8)  # Cell.UNKNOWN == 0
     square[pad_top : pad_top + h, pad_left : pad_left + w] = cells[r0:r1, c0:c1]
-    opening = np.zeros((side, side), np.bool_)
-    if resize == "open-frontier" and side > s:
-        min_cells = 1
-        if isinstance(grid, OccupancyGrid):
-            min_cells = max(1, int(np.ceil(min_frontier_region_m2 / grid.resolution_m**2)))
-        opening = frontier_cells(square, min_region_cells=min_cells)
-    image = _resize_counts(square, s, opening)
+    image = _resize_counts(square, s, resize == "open-frontier")
     return image, ImageTransform(row0=r0 - pad_top, col0=c0 - pad_left, side_cells=side, size=s)
 
 
