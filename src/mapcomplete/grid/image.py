@@ -71,7 +71,7 @@ def _unknown_around(known_sum: np.ndarray, r: int, c: int, h: int) -> int:  # pr
     n = known_sum.shape[0] - 1
     r0, r1, c0, c1 = max(r - h, 0), min(r + h + 1, n), max(c - h, 0), min(c + h + 1, n)
     known = known_sum[r1, c1] - known_sum[r0, c1] - known_sum[r1, c0] + known_sum[r0, c0]
-    return (2 * h + 1) * (2 * h + 1) - known
+    return int((2 * h + 1) * (2 * h + 1) - known)
 
 
 @numba.njit(cache=True, nogil=True)
