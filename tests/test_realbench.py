@@ -18,6 +18,7 @@ from mapcomplete.envs import Environment
 from mapcomplete.envs.realmaps import RealMap
 from mapcomplete.errors import DatasetError, EvaluationError, RegistryError
 from mapcomplete.evaluation.realbench import (
+    BENCH_CRITERIA,
     DEFAULT_SETUPS,
     SETUPS,
     RobotSetup,
@@ -33,6 +34,7 @@ from mapcomplete.evaluation.realbench import (
 from mapcomplete.evaluation.realcases import CaseOptions, build_case_set, complete_map
 from mapcomplete.grid import Cell, OccupancyGrid, Pose2D
 from mapcomplete.mapio import save_ros_map
+from mapcomplete.stopping import DEFAULT_ONLINE_CRITERION, parse_criterion_spec
 
 ROOT = Path(__file__).resolve().parents[1]
 REALMAPS = ROOT.parent / "shared" / "realmaps"
@@ -247,8 +249,9 @@ def test_run_real_benchmark_end_to_end(realmaps: Path, tmp_path: Path) -> None:
         f = res["by_group"][g]
         assert f["n_envs"] == 1 and f["n_runs"] == 2 and f["n_maps"] > 2
         assert set(f["classification"]) == {"0.5", "0.8"} and 0 <= f["err_A"] <= 1
-        assert set(f["stopping"]) == {"cnn(theta=0.5)", "oracle", "frontiers(max_frontiers=0, min_frontier_cells=3)",
-                                      "cnn-conservative(theta=0.8, k=2, area_threshold=None, combine=and, hold_s=30)"}
+        assert set(f["stopping"]) == {parse_criterion_spec(c).label for c in BENCH_CRITERIA}
+        assert {"cnn(theta=0.5)", "oracle", parse_criterion_spec(DEFAULT_ONLINE_CRITERION).label,
+                parse_criterion_spec("cnn-conservative:theta=0.8:hold_s=30").label} <= set(f["stopping"])
         assert f["batch_view"]["n_maps"] <= f["n_maps"]
     assert res["overall"]["n_runs"] == 4
     # the case set comes from the XML plan only (school); every kind is labelled by the rule

@@ -71,6 +71,7 @@ from mapcomplete.evaluation.runner import (
     evaluate_dataset,
 )
 from mapcomplete.grid import CELL_DTYPE, Cell, OccupancyGrid, Pose2D
+from mapcomplete.stopping import DEFAULT_ONLINE_CRITERION, parse_criterion_spec
 
 __all__ = [
     "GROUPS",
@@ -80,6 +81,7 @@ __all__ = [
     "DEFAULT_SETUPS",
     "BENCH_CRITERIA",
     "ONLINE_SETTING",
+    "HOLD_SETTING",
     "get_setups",
     "env_name",
     "coarsen_cells",
@@ -104,11 +106,23 @@ RESULTS_FILE = "results.json"
 GROUPS = ("school", "office", "kth", "slam")
 _SLAM_SOURCES = ("radish_slam", "strands", "domestic")
 
-#: the README's recommended online setting (chosen on held-out runs: θ = 0.8, held 30 s)
-ONLINE_SETTING = "cnn-conservative:theta=0.8:hold_s=30"
-#: criteria of the benchmark: the per-map rule, the recommended online setting, explore_lite's
-#: own stop and the oracle (the ideal stop, for Δt̄)
-BENCH_CRITERIA: tuple[str, ...] = ("cnn", ONLINE_SETTING, "frontiers", "oracle")
+#: the recommended online setting: the project's default online criterion
+#: (:data:`mapcomplete.stopping.DEFAULT_ONLINE_CRITERION`)
+ONLINE_SETTING: str = DEFAULT_ONLINE_CRITERION
+#: the previous recommendation, the hold rule (θ = 0.8 held for 30 s), kept for comparison
+HOLD_SETTING = "cnn-conservative:theta=0.8:hold_s=30"
+
+
+def _unique(specs: Sequence[str]) -> tuple[str, ...]:
+    out: dict[str, str] = {}
+    for spec in specs:
+        out.setdefault(parse_criterion_spec(spec).label, spec)
+    return tuple(out.values())
+
+
+#: criteria of the benchmark: the per-map rule, the recommended online setting, the hold rule,
+#: explore_lite's own stop and the oracle (the ideal stop, for Δt̄)
+BENCH_CRITERIA: tuple[str, ...] = _unique(("cnn", ONLINE_SETTING, HOLD_SETTING, "frontiers", "oracle"))
 _BATCH_EVERY_S = 600.0
 
 
@@ -175,8 +189,8 @@ for _s in (
     RobotSetup("coarse-utility", "360°, 15 m, 0.1 m cells, information gain / distance frontiers",
                resolution_m=0.1, strategy="utility"),
     RobotSetup("long-range-270", "a long-range 270° lidar (Hokuyo UTM-30LX class: 30 m, 1080 beams), "
-               "0.1 m cells, information gain / distance frontiers",
-               resolution_m=0.1, max_range_m=30.0, fov_deg=270.0, n_beams=1080, strategy="utility"),
+               "0.1 m cells, nearest frontier",
+               resolution_m=0.1, max_range_m=30.0, fov_deg=270.0, n_beams=1080),
 ):
     SETUPS.add(_s.name, _s)
 
@@ -646,7 +660,7 @@ def _sequence_monotonicity(paths: Sequence[Path], predictor: BatchPredictor) -> 
         try:
             maps = list(read_occupancy_grids(path)) if path.is_file() else read_map_sequence(path)
             grids = [m.grid for m in maps]
-            _, est = predictor(grids)
+            est = predictor(grids)[1]
             t = np.array([m.stamp_s for m in maps], np.float64)
             rho = None if est is None else _spearman(t, np.asarray(est, np.float64))
             out.append({"path": str(path), "n_maps": len(grids), "spearman": rho})
@@ -724,7 +738,8 @@ def _run_cases(data: RealData, stores: dict[str, DatasetStore], predictor: Batch
                                 env_cells=env.grid.cells[r0:r1, c0:c1])
             for k, v in cs.skipped.items():
                 skipped[k] = skipped.get(k, 0) + v
-            p, est = predictor([c.grid for c in cs.cases])
+            out = predictor([c.grid for c in cs.cases])
+            p, est = out[0], out[1]
             for i, c in enumerate(cs.cases):
                 row = {"setup": s.name, "env": name, "group": group_of(m.source), "run": rec.run,
                        **c.row(), "p_explored": float(p[i]),
@@ -931,12 +946,15 @@ def _pct(v: Any, digits: int = 1) -> str:
     return "–" if v is None else f"{100.0 * float(v):.{digits}f} %"
 
 
-def _row(name: str, f: dict[str, Any] | None, online_label: str) -> list[str]:
+def _stop_cell(st: dict[str, Any] | None) -> str:
+    st = st or {}
+    return f"{_pct(st.get('delta_t_hat'))} / {_pct(st.get('area_missed'), 2)} / {st.get('n_early', '–')}"
+
+
+def _row(name: str, f: dict[str, Any] | None, labels: Sequence[str]) -> list[str]:
     if not f:
-        return [name] + ["–"] * 11
+        return [name] + ["–"] * (9 + len(labels))
     c = f["classification"].get("0.5") or {}
-    cnn = f["stopping"].get("cnn(theta=0.5)") or {}
-    onl = f["stopping"].get(online_label) or {}
     mono = f.get("monotonicity") or {}
     bv = f.get("batch_view") or {}
     bvc = (bv.get("classification") or {}).get("0.5") or {}
@@ -945,8 +963,7 @@ def _row(name: str, f: dict[str, Any] | None, online_label: str) -> list[str]:
     return [
         name, f"{f['n_envs']} / {f['n_runs']} / {f['n_maps']}", _pct(c.get("accuracy")),
         "–" if c.get("fe_pct") is None else f"{c['fe_pct']:.1f} %", f"{prec} / {rec}", _pct(f.get("err_A")),
-        f"{_pct(cnn.get('delta_t_hat'))} / {_pct(cnn.get('area_missed'), 2)} / {cnn.get('n_early', '–')}",
-        f"{_pct(onl.get('delta_t_hat'))} / {_pct(onl.get('area_missed'), 2)} / {onl.get('n_early', '–')}",
+        *[_stop_cell(f["stopping"].get(lab)) for lab in labels],
         _pct((f["stopping"].get("oracle") or {}).get("delta_t_hat")),
         "–" if mono.get("mean") is None else f"{mono['mean']:.2f}",
         f"{_pct(bvc.get('accuracy'))} / " + ("–" if bvc.get("fe_pct") is None else f"{bvc['fe_pct']:.1f} %"),
@@ -955,12 +972,11 @@ def _row(name: str, f: dict[str, Any] | None, online_label: str) -> list[str]:
 
 def render_realbench_markdown(result: dict[str, Any]) -> str:
     """``report.md`` of the benchmark: per-source and per-set-up tables, the case set, Â monotonicity."""
-    from mapcomplete.stopping import parse_criterion_spec
-
-    online_label = parse_criterion_spec(ONLINE_SETTING).label
     cfg = result["config"]
+    specs = [s for s in _unique(("cnn", ONLINE_SETTING, HOLD_SETTING)) if s in cfg["criteria"]]
+    labels = [parse_criterion_spec(s).label for s in specs]
     head = ["", "envs / runs / maps", "accuracy θ=0.5", "FE", "precision / recall", "err_A",
-            "cnn θ=0.5: saved / missed / early", f"{ONLINE_SETTING}: saved / missed / early", "ideal saved",
+            *[f"`{s}`: saved / missed / early" for s in specs], "ideal saved",
             "Spearman Â~t", "batch view: acc. / FE"]
 
     def table(rows: list[list[str]]) -> str:
@@ -979,12 +995,12 @@ def render_realbench_markdown(result: dict[str, Any]) -> str:
         "",
         "## Per source (all set-ups pooled)",
         "",
-        table([_row(g, result["by_group"].get(g), online_label) for g in result["groups"]]
-              + [_row("**overall**", result["overall"], online_label)]),
+        table([_row(g, result["by_group"].get(g), labels) for g in result["groups"]]
+              + [_row("**overall**", result["overall"], labels)]),
         "",
         "## Per set-up (all sources)",
         "",
-        table([_row(name, e.get("overall"), online_label) for name, e in result["setups"].items()]),
+        table([_row(name, e.get("overall"), labels) for name, e in result["setups"].items()]),
         "",
         "Set-ups:",
         "",
