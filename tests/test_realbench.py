@@ -253,6 +253,8 @@ def test_run_real_benchmark_end_to_end(realmaps: Path, tmp_path: Path) -> None:
         assert {"cnn(theta=0.5)", "oracle", parse_criterion_spec(DEFAULT_ONLINE_CRITERION).label,
                 parse_criterion_spec("cnn-conservative:theta=0.8:hold_s=30").label} <= set(f["stopping"])
         assert f["batch_view"]["n_maps"] <= f["n_maps"]
+        assert f["runs_reaching_explored"]["n_runs"] <= f["n_runs"]
+        assert f["stopping"]["cnn(theta=0.5)"]["n_stop_first_map"] <= 2
     assert res["overall"]["n_runs"] == 4
     # the case set comes from the XML plan only (school); every kind is labelled by the rule
     assert set(res["cases"]["by_group"]) == {"school"}

@@ -472,6 +472,7 @@ class _Pool:
     batch: NDArray[np.bool_]
     stops: dict[str, list[tuple[str, str, RunStop]]]  # label -> (key, group, stop)
     T_s: dict[tuple[str, int], float]
+    t_bar_known: dict[tuple[str, int], bool]  # the run has a map labelled explored
 
     def where(self, groups: Sequence[str] | None) -> NDArray[np.bool_]:
         if groups is None:
@@ -506,6 +507,7 @@ def _pool(results: dict[str, EvaluationResult], groups: dict[str, str], every_s:
     has_est = True
     stops: dict[str, list[tuple[str, str, RunStop]]] = {}
     T_s: dict[tuple[str, int], float] = {}
+    t_bar_known: dict[tuple[str, int], bool] = {}
     for setup, res in results.items():
         m = res.maps
         keys = [f"{setup}/{e}" for e in m.env]
@@ -533,11 +535,13 @@ def _pool(results: dict[str, EvaluationResult], groups: dict[str, str], every_s:
                 k = f"{setup}/{s.env}"
                 lst.append((k, groups.get(s.env, "other"), s))
                 T_s[(k, s.run)] = s.T_s
+                t_bar_known[(k, s.run)] = s.t_bar_known
     def cat(xs: Sequence[NDArray[Any]], dt: Any) -> NDArray[Any]:
         return np.concatenate(xs).astype(dt) if xs else np.zeros(0, dt)
 
     return _Pool(key, grp, cat(run, np.int64), cat(t, np.float64), cat(a, np.float64), cat(ex, np.bool_),
-                 cat(p, np.float64), cat(est, np.float64) if has_est else None, cat(batch, np.bool_), stops, T_s)
+                 cat(p, np.float64), cat(est, np.float64) if has_est else None, cat(batch, np.bool_), stops, T_s,
+                 t_bar_known)
 
 
 def _classification(explored: NDArray[np.bool_], p: NDArray[np.float64], theta: float) -> dict[str, Any] | None:
@@ -553,8 +557,12 @@ def _stop_summary(stops: Sequence[RunStop]) -> dict[str, Any] | None:
     if not stops:
         return None
     s = summarize_stops(stops).as_dict()
-    return {k: s[k] for k in ("n_runs", "delta_t_hat", "delta_t_bar", "err_t", "area_missed", "area_missed_max",
-                              "n_early", "n_never_fired", "n_no_t_bar", "t_hat_s")}
+    out = {k: s[k] for k in ("n_runs", "delta_t_hat", "delta_t_bar", "err_t", "area_missed", "area_missed_max",
+                             "n_early", "n_never_fired", "n_no_t_bar", "t_hat_s")}
+    out["n_stop_first_map"] = sum(1 for x in stops if x.stop_index == 0)
+    early = [x.area_missed for x in stops if x.early]
+    out["area_missed_early_mean"] = float(np.mean(early)) if early else None
+    return out
 
 
 def _spearman(t: NDArray[np.float64], v: NDArray[np.float64]) -> float | None:
@@ -608,6 +616,15 @@ def _figures(pool: _Pool, groups: Sequence[str] | None, thetas: Sequence[float])
         out["err_A"] = float(err.mean())
         out["err_A_median"] = float(np.median(err))
         out["monotonicity"] = run_monotonicity(run_ids, pool.t_s[sel], pool.est[sel])
+    # the same on the runs that reach a map labelled explored (a run whose robot left a strip of
+    # more than beta unseen, e.g. seen only at a grazing angle, has every map not-explored)
+    reach = np.array([pool.t_bar_known.get((k, int(r)), False) for k, r in zip(keys.tolist(), runs.tolist())],
+                     np.bool_)
+    out["runs_reaching_explored"] = {
+        "n_runs": len({rid for rid, ok in zip(run_ids, reach.tolist()) if ok}),
+        "n_maps": int(reach.sum()),
+        "classification": {f"{th:g}": _classification(ex[reach], p[reach], th) for th in thetas},
+    }
     for label, lst in pool.stops.items():
         out["stopping"][label] = _stop_summary([s for _, g, s in lst if gset is None or g in gset])
     # batch view: the 600 s snapshots of the same runs, and the cnn θ = 0.5 stop on them
@@ -970,6 +987,18 @@ def _row(name: str, f: dict[str, Any] | None, labels: Sequence[str]) -> list[str
     ]
 
 
+def _diag_row(name: str, f: dict[str, Any] | None) -> str:
+    if not f:
+        return f"| {name} | – | – | – | – |"
+    r = f.get("runs_reaching_explored") or {}
+    c = (r.get("classification") or {}).get("0.5") or {}
+    cnn = f["stopping"].get("cnn(theta=0.5)") or {}
+    fe = "–" if c.get("fe_pct") is None else f"{c['fe_pct']:.1f} %"
+    return (f"| {name} | {r.get('n_runs', '–')} of {f['n_runs']} | {_pct(c.get('accuracy'))} / {fe} | "
+            f"{cnn.get('n_stop_first_map', '–')} of {cnn.get('n_runs', '–')} | "
+            f"{_pct(cnn.get('area_missed_early_mean'))} ({cnn.get('n_early', '–')} runs) |")
+
+
 def render_realbench_markdown(result: dict[str, Any]) -> str:
     """``report.md`` of the benchmark: per-source and per-set-up tables, the case set, Â monotonicity."""
     cfg = result["config"]
@@ -997,6 +1026,15 @@ def render_realbench_markdown(result: dict[str, Any]) -> str:
         "",
         table([_row(g, result["by_group"].get(g), labels) for g in result["groups"]]
               + [_row("**overall**", result["overall"], labels)]),
+        "",
+        "Diagnostics: runs that reach a map labelled explored (the others end with more than β unseen, "
+        "every map not-explored), the classification on those runs only, and how `cnn` θ = 0.5 stops.",
+        "",
+        "| | runs reaching explored | accuracy / FE on them | `cnn` stops at the first map | area missed by its "
+        "early stops |",
+        "|---|---|---|---|---|",
+        *[_diag_row(g, result["by_group"].get(g)) for g in result["groups"]],
+        _diag_row("**overall**", result["overall"]),
         "",
         "## Per set-up (all sources)",
         "",
