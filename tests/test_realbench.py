@@ -256,6 +256,7 @@ def test_run_real_benchmark_end_to_end(realmaps: Path, tmp_path: Path) -> None:
         assert f["runs_reaching_explored"]["n_runs"] <= f["n_runs"]
         assert f["stopping"]["cnn(theta=0.5)"]["n_stop_first_map"] <= 2
     assert res["overall"]["n_runs"] == 4
+    assert set(res["by_split"]) == {"test"} and res["by_split"]["test"]["overall"] == res["overall"]
     # the case set comes from the XML plan only (school); every kind is labelled by the rule
     assert set(res["cases"]["by_group"]) == {"school"}
     assert res["cases"]["overall"]["base_called_explored"]["n"] == 1

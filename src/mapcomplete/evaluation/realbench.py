@@ -473,11 +473,15 @@ class _Pool:
     stops: dict[str, list[tuple[str, str, RunStop]]]  # label -> (key, group, stop)
     T_s: dict[tuple[str, int], float]
     t_bar_known: dict[tuple[str, int], bool]  # the run has a map labelled explored
+    key_split: dict[str, str]  # "SETUP/ENV" -> the map's real-building split
 
-    def where(self, groups: Sequence[str] | None) -> NDArray[np.bool_]:
-        if groups is None:
-            return np.ones(len(self.key), np.bool_)
-        return np.isin(np.asarray(self.group, dtype=object), list(groups))
+    def where(self, groups: Sequence[str] | None, split: str | None = None) -> NDArray[np.bool_]:
+        sel = np.ones(len(self.key), np.bool_)
+        if groups is not None:
+            sel &= np.isin(np.asarray(self.group, dtype=object), list(groups))
+        if split is not None:
+            sel &= np.array([self.key_split.get(k) == split for k in self.key], np.bool_)
+        return sel
 
 
 def _batch_view(times: NDArray[np.float64], every_s: float) -> NDArray[np.bool_]:
@@ -494,7 +498,8 @@ def _batch_view(times: NDArray[np.float64], every_s: float) -> NDArray[np.bool_]
     return keep
 
 
-def _pool(results: dict[str, EvaluationResult], groups: dict[str, str], every_s: float | None) -> _Pool:
+def _pool(results: dict[str, EvaluationResult], groups: dict[str, str], every_s: float | None,
+          splits: dict[str, str] | None = None) -> _Pool:
     key: list[str] = []
     grp: list[str] = []
     run: list[NDArray[np.int64]] = []
@@ -508,10 +513,13 @@ def _pool(results: dict[str, EvaluationResult], groups: dict[str, str], every_s:
     stops: dict[str, list[tuple[str, str, RunStop]]] = {}
     T_s: dict[tuple[str, int], float] = {}
     t_bar_known: dict[tuple[str, int], bool] = {}
+    key_split: dict[str, str] = {}
     for setup, res in results.items():
         m = res.maps
         keys = [f"{setup}/{e}" for e in m.env]
         key.extend(keys)
+        for e in set(m.env):
+            key_split[f"{setup}/{e}"] = (splits or {}).get(e, "")
         grp.extend(groups.get(e, "other") for e in m.env)
         run.append(m.run)
         t.append(m.t_s)
@@ -541,7 +549,7 @@ def _pool(results: dict[str, EvaluationResult], groups: dict[str, str], every_s:
 
     return _Pool(key, grp, cat(run, np.int64), cat(t, np.float64), cat(a, np.float64), cat(ex, np.bool_),
                  cat(p, np.float64), cat(est, np.float64) if has_est else None, cat(batch, np.bool_), stops, T_s,
-                 t_bar_known)
+                 t_bar_known, key_split)
 
 
 def _classification(explored: NDArray[np.bool_], p: NDArray[np.float64], theta: float) -> dict[str, Any] | None:
@@ -594,8 +602,9 @@ def run_monotonicity(run_ids: Sequence[Any], t_s: NDArray[np.float64], area_esti
             "frac_at_least_0.9": float(np.mean(arr >= 0.9)) if rhos else None}
 
 
-def _figures(pool: _Pool, groups: Sequence[str] | None, thetas: Sequence[float]) -> dict[str, Any]:
-    sel = pool.where(groups)
+def _figures(pool: _Pool, groups: Sequence[str] | None, thetas: Sequence[float],
+             split: str | None = None) -> dict[str, Any]:
+    sel = pool.where(groups, split)
     ex, p = pool.explored[sel], pool.p[sel]
     keys = np.asarray(pool.key, dtype=object)[sel]
     runs = pool.run[sel]
@@ -626,7 +635,8 @@ def _figures(pool: _Pool, groups: Sequence[str] | None, thetas: Sequence[float])
         "classification": {f"{th:g}": _classification(ex[reach], p[reach], th) for th in thetas},
     }
     for label, lst in pool.stops.items():
-        out["stopping"][label] = _stop_summary([s for _, g, s in lst if gset is None or g in gset])
+        out["stopping"][label] = _stop_summary([s for k, g, s in lst if (gset is None or g in gset)
+                                                and (split is None or pool.key_split.get(k) == split)])
     # batch view: the 600 s snapshots of the same runs, and the cnn θ = 0.5 stop on them
     bsel = sel & pool.batch
     if bsel.any():
@@ -900,11 +910,12 @@ def run_real_benchmark(
         entry: dict[str, Any] = {"setup": s.to_dict(), "build": data.builds.get(s.name),
                                  "data": str(data.data_dirs[s.name]), "report": str(out / "reports" / s.name)}
         if s.name in results:
-            pool = _pool({s.name: results[s.name]}, groups, every_s)
+            pool = _pool({s.name: results[s.name]}, groups, every_s, {env_name(m): m.split for m in chosen})
             entry["overall"] = _figures(pool, None, thetas)
             entry["by_group"] = {g: _figures(pool, [g], thetas) for g in present}
         per_setup[s.name] = entry
-    pooled = _pool(results, groups, every_s)
+    map_splits = {env_name(m): m.split for m in chosen}
+    pooled = _pool(results, groups, every_s, map_splits)
     stage("building and predicting the room-missing / corners case set")
     t_cases = time.perf_counter()
     case_rows, case_skipped = _run_cases(data, stores, predictor, seed, opts, rule)
@@ -926,6 +937,12 @@ def run_real_benchmark(
                             "saved maps under sequences/): Â monotonicity is measured on the simulated runs only")
     overall = _figures(pooled, None, thetas) if len(pooled.key) else None
     by_group = {g: _figures(pooled, [g], thetas) for g in present} if len(pooled.key) else {}
+    by_split: dict[str, Any] = {}
+    for sp in dict.fromkeys(m.split for m in chosen):
+        if len(pooled.key) and pooled.where(None, sp).any():
+            by_split[sp] = {"overall": _figures(pooled, None, thetas, sp),
+                            "by_group": {g: _figures(pooled, [g], thetas, sp) for g in present
+                                         if pooled.where([g], sp).any()}}
     build_cpu = sum(float(b.get("cpu_time_s", 0.0)) for b in data.builds.values() if b)
     result: dict[str, Any] = {
         "format": RESULTS_FORMAT,
@@ -933,6 +950,7 @@ def run_real_benchmark(
         "groups": present,
         "by_group": by_group,
         "overall": overall,
+        "by_split": by_split,
         "setups": per_setup,
         "cases": cases,
         "monotonicity": {
@@ -1035,6 +1053,11 @@ def render_realbench_markdown(result: dict[str, Any]) -> str:
         "|---|---|---|---|---|",
         *[_diag_row(g, result["by_group"].get(g)) for g in result["groups"]],
         _diag_row("**overall**", result["overall"]),
+        "",
+        "## Per split (all set-ups pooled)",
+        "",
+        table([_row(f"{sp}: {g}", f, labels) for sp, d in result.get("by_split", {}).items()
+               for g, f in [*d["by_group"].items(), ("**all**", d["overall"])]]),
         "",
         "## Per set-up (all sources)",
         "",
