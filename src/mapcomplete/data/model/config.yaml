@@ -10,7 +10,7 @@ lr_schedule: cosine
 lr_min_fraction: 0.02
 weight_decay: 0.0
 batch_size: 32
-epochs: 30
+epochs: 20
 patience: 0
 monitor: val_loss
 area_loss_weight: 1.0
@@ -18,9 +18,10 @@ explored_weight: 4.0
 augment: true
 zoom_max: 1.3
 rotate_prob: 0.0
+resize: open-frontier
 threshold: 0.5
 seed: 0
-num_threads: 2
+num_threads: 1
 num_workers: 0
 cache_images: true
 train_split: train

@@ -1,0 +1,78 @@
+"""Compare models on the same labelled data sets (e.g. real-building validation runs): one JSON object.
+
+Each ``--data`` set is evaluated on ``--split`` with every model, criteria included; the figures
+are pooled over the data sets (maps and runs summed), so several robot set-ups count together.
+
+    python benchmarks/bench_model_choice.py --split val \\
+        --data REALBENCH_OUT/data/reference REALBENCH_OUT/data/front-180 \\
+        --model shipped=src/mapcomplete/data/model A=runs/model-a B=runs/model-b
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from _common import machine_info
+from mapcomplete.evaluation.metrics import confusion
+from mapcomplete.evaluation.runner import estimator_predictor, evaluate_dataset
+from mapcomplete.model.infer import CompletenessEstimator
+
+CRITERIA = ("cnn:theta=0.5", "cnn-conservative:theta=0.8:hold_s=30", "oracle")
+
+
+def pooled(results: list) -> dict:
+    explored = np.concatenate([r.maps.explored for r in results])
+    p = np.concatenate([r.maps.p_explored for r in results])
+    out: dict = {"n_maps": int(len(p)), "n_runs": int(sum(r.n_runs for r in results))}
+    for th in (0.5, 0.8):
+        c = confusion(explored, p, theta=th)
+        out[f"theta_{th}"] = {"accuracy": c.accuracy, "fe_pct": c.pct(c.fe), "precision": c.precision,
+                              "recall": c.recall}
+    if all(r.maps.area_estimate is not None for r in results):
+        a = np.concatenate([r.maps.area_fraction for r in results])
+        est = np.concatenate([r.maps.area_estimate for r in results])
+        out["err_A_mean"] = float(np.mean(np.abs(a - est)))
+    crit = {}
+    for label in results[0].stops:
+        stops = [s for r in results for s in r.stops[label]]
+        crit[label] = {"time_saved_mean": float(np.mean([s.delta_t_hat for s in stops])),
+                       "area_missed_mean": float(np.mean([s.area_missed for s in stops])),
+                       "area_missed_max": float(np.max([s.area_missed for s in stops])),
+                       "early_runs": int(sum(s.early for s in stops)), "runs": len(stops)}
+    out["criteria"] = crit
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--data", nargs="+", required=True, help="data set folders")
+    ap.add_argument("--model", nargs="+", required=True, metavar="NAME=PATH")
+    ap.add_argument("--split", default="val")
+    ap.add_argument("--protocol", default="online", choices=("online", "batch"))
+    args = ap.parse_args(argv)
+    report: dict = {"benchmark": "model_choice", "machine": machine_info(), "split": args.split,
+                    "protocol": args.protocol, "data": args.data, "criteria": list(CRITERIA), "models": {}}
+    for spec in args.model:
+        name, _, path = spec.partition("=")
+        t0 = time.perf_counter()
+        est = CompletenessEstimator.load(path or None, backend="onnx" if Path(path, "model.onnx").is_file() else "auto",
+                                         calibration=False)
+        pred = estimator_predictor(est, batch_size=32)
+        results = [evaluate_dataset(d, pred, protocol=args.protocol, split=args.split, criteria=CRITERIA)
+                   for d in args.data]
+        per_set = {Path(d).name: pooled([r]) for d, r in zip(args.data, results)}
+        report["models"][name] = {"path": path, "pooled": pooled(results), "per_data_set": per_set,
+                                  "resize": est.resize, "wall_s": time.perf_counter() - t0}
+        print(f"{name}: done in {time.perf_counter() - t0:.0f} s", file=sys.stderr)
+    print(json.dumps(report, indent=2, default=float))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
