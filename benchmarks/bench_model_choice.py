@@ -22,8 +22,9 @@ from _common import machine_info
 from mapcomplete.evaluation.metrics import confusion
 from mapcomplete.evaluation.runner import estimator_predictor, evaluate_dataset
 from mapcomplete.model.infer import CompletenessEstimator
+from mapcomplete.stopping import DEFAULT_ONLINE_CRITERION
 
-CRITERIA = ("cnn:theta=0.5", "cnn-conservative:theta=0.8:hold_s=30", "oracle")
+CRITERIA = ("cnn:theta=0.5", "cnn-conservative:theta=0.8:hold_s=30", DEFAULT_ONLINE_CRITERION, "oracle")
 
 
 def pooled(results: list) -> dict:
@@ -61,8 +62,8 @@ def main(argv: list[str] | None = None) -> int:
     for spec in args.model:
         name, _, path = spec.partition("=")
         t0 = time.perf_counter()
-        est = CompletenessEstimator.load(path or None, backend="onnx" if Path(path, "model.onnx").is_file() else "auto",
-                                         calibration=False)
+        # the model's calibration.json (when there is one) feeds the criteria that read p_calibrated
+        est = CompletenessEstimator.load(path or None, backend="onnx" if Path(path, "model.onnx").is_file() else "auto")
         pred = estimator_predictor(est, batch_size=32)
         results = [evaluate_dataset(d, pred, protocol=args.protocol, split=args.split, criteria=CRITERIA)
                    for d in args.data]
