@@ -294,6 +294,11 @@ def test_cli_errors(tmp_path: Path, realmaps: Path, capsys: pytest.CaptureFixtur
     assert err.startswith("error: unknown robot set-up 'bogus'; valid names: coarse,") and err.count("\n") == 1
     assert main(["realbench", "--out", str(tmp_path / "o")]) == 2
     assert "give --realmaps DIR" in capsys.readouterr().err
+    blocker = tmp_path / "file.txt"
+    blocker.write_text("x")
+    assert main(["realbench", "--realmaps", str(tmp_path / "nope"), "--out", str(blocker / "sub")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: {blocker / 'sub'}:") and err.count("\n") == 1
     assert main(["realbench", "--list-setups"]) == 0
     listed = capsys.readouterr().out
     assert all(name in listed for name in DEFAULT_SETUPS)

@@ -12,7 +12,7 @@ import argparse
 import sys
 from typing import Any
 
-from mapcomplete.cli.common import print_json, progress_enabled
+from mapcomplete.cli.common import ensure_output_dir, print_json, progress_enabled
 from mapcomplete.errors import ConfigError
 
 ORDER = 65
@@ -88,6 +88,7 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError("realbench: give --realmaps DIR (the real-map folder, e.g. ../shared/realmaps)")
     if args.out is None:
         raise ConfigError("realbench: give --out DIR")
+    ensure_output_dir(args.out)  # an unwritable output is the one error, before any work
     splits = [s.strip() for s in args.split.split(",") if s.strip()]
     setups = get_setups(args.setups)  # unknown names fail before anything is loaded
     if args.runs_per_env < 1:
