@@ -890,7 +890,8 @@ def run_real_benchmark(
     t_eval = time.perf_counter()
     for s in sets:
         stage(f"evaluating set-up {s.name}")
-        store = DatasetStore(data.data_dirs[s.name])
+        # each run is read once per stage: a small cache keeps six set-ups from holding GiBs
+        store = DatasetStore(data.data_dirs[s.name], cache_runs=2, cache_bytes=128 << 20)
         if not store.rows(None):
             notes.append(f"set-up {s.name}: every run was rejected (A_T < 0.98 in all attempts); no figures")
             continue
