@@ -36,13 +36,15 @@ from scipy import ndimage as ndi
 
 from mapcomplete.errors import FloorPlanError
 from mapcomplete.grid import CELL_DTYPE, Cell, OccupancyGrid, Pose2D
+from mapcomplete.mapio._limits import MAX_CELLS as _LOADER_MAX_CELLS
 
 __all__ = ["Room", "RasterPlan", "XmlPlan", "parse_xml_plan", "load_xml_plan", "room_mask", "XML_SUFFIXES"]
 
 XML_SUFFIXES = (".xml",)
 
-#: largest plan accepted, cells (same order as the image loader's limit)
-MAX_CELLS = 200_000_000
+#: largest plan accepted, cells: half the map loaders' limit, since rasterising holds about six
+#: full-size boolean layers (fill, wall lines, walls, door cuts, outside, outline) at once
+MAX_CELLS = _LOADER_MAX_CELLS // 2
 
 
 @dataclass(frozen=True)
