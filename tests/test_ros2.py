@@ -13,6 +13,7 @@ import pytest
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
+from blocked_imports import run_without
 from mapcomplete.errors import ConfigError, GridError
 from mapcomplete.grid import Cell, OccupancyGrid, Pose2D
 from mapcomplete.mapio.rosbag import TimedMap, write_occupancy_grid_bag
@@ -53,6 +54,18 @@ def test_missing_rclpy_is_a_clear_error() -> None:
     assert proc.stderr.strip().startswith("error: rclpy not found: source your ROS 2 setup.bash")
 
 
+def test_missing_rclpy_is_a_clear_error_with_rclpy_blocked() -> None:
+    """The same where rclpy is installed (CI): made unimportable in a subprocess."""
+    code = ("import sys\n"
+            "from mapcomplete.ros2 import CompletenessNode, Ros2UnavailableError\n"
+            "try:\n    CompletenessNode()\nexcept Ros2UnavailableError as exc:\n    print('raised:', exc)\n"
+            "from mapcomplete.ros2.node import main\nsys.exit(main([]))\n")
+    proc = run_without(("rclpy",), code, timeout_s=60)
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stdout.startswith("raised: rclpy not found: source your ROS 2 setup.bash")
+    assert proc.stderr.strip().startswith("error: rclpy not found: source your ROS 2 setup.bash")
+
+
 def test_importing_the_package_needs_neither_rclpy_nor_torch() -> None:
     code = ("import sys, mapcomplete.ros2; "
             "print(sorted(m for m in ('rclpy', 'torch') if m in sys.modules))")
@@ -68,6 +81,9 @@ def test_node_settings_defaults_and_errors() -> None:
                                                                                 DEFAULT_ONLINE_CRITERION)
     assert (s.occupied_pct, s.free_pct, s.saliency, s.saliency_encoding) == (65, 25, True, "rgb8")
     assert NodeSettings({"threshold": 0.8, "rate_hz": 0.2}).threshold == 0.8
+    # map_server / slam_toolbox latch /map; explore_lite is not told anything unless asked
+    assert (s.map_durability, s.publish_resume, s.resume_topic) == ("transient_local", False, "explore/resume")
+    assert NodeSettings({"publish_resume": True, "resume_topic": "/robot1/explore/resume"}).publish_resume
     for bad, msg in (
         ({"threshold": 0.0}, "threshold"),
         ({"rate_hz": 0}, "rate_hz"),
@@ -79,6 +95,9 @@ def test_node_settings_defaults_and_errors() -> None:
         ({"rate": 1.0}, "unknown node parameter"),
         ({"rate_hz": "fast"}, "parameter rate_hz: expected a number"),
         ({"occupied_pct": 65.5}, "parameter occupied_pct: expected an integer"),
+        ({"publish_resume": "yes"}, "parameter publish_resume: expected true or false"),
+        ({"saliency": 1}, "parameter saliency: expected true or false"),
+        ({"resume_topic": " "}, "parameter resume_topic: expected a topic name"),
     ):
         with pytest.raises(ConfigError, match=msg):
             NodeSettings(bad)

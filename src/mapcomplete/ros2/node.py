@@ -12,22 +12,27 @@ Parameters (``--ros-args -p NAME:=VALUE``):
 ``threshold``          ``0.5``     theta: ``explored`` is ``p_explored >= threshold``
 ``rate_hz``            ``1.0``     evaluations per second at most (the newest map each time)
 ``map_topic``          ``/map``    ``nav_msgs/OccupancyGrid`` input
-``map_durability``     volatile    ``volatile`` or ``transient_local`` (latched map servers)
+``map_durability``     t. local    ``transient_local`` (map_server, slam_toolbox: latched maps)
+                                   or ``volatile`` (publishers that offer only volatile)
 ``criterion``          (default)   stopping criterion spec (default: ``DEFAULT_ONLINE_CRITERION``
                                    of :mod:`mapcomplete.stopping`), e.g. ``cnn``
 ``occupied_pct``       ``65``      map values >= this are obstacles
 ``free_pct``           ``25``      map values 0..this are free
 ``saliency``           ``true``    publish the saliency image (only while someone listens)
 ``saliency_encoding``  ``rgb8``    ``rgb8`` (heat over the map) or ``mono8`` (heat only)
+``publish_resume``     ``false``   publish ``false`` on ``resume_topic`` when the criterion fires
+``resume_topic``       see right   ``explore/resume`` (m-explore-ros2's pause / resume topic)
 =====================  ==========  ==========================================================
 
 Published topics (relative to the node, default ``/mapcomplete/...``):
-``~/p_explored`` and ``~/area_fraction`` (``std_msgs/Float32``), ``~/explored``
-and ``~/stop`` (``std_msgs/Bool``; ``stop`` latches once the criterion says
-stop), ``~/completeness`` (``std_msgs/String``, one JSON object with every
-figure: p_explored, p_calibrated, Â, how much is left -- ``estimated_total_free_m2``,
-``remaining_free_m2`` and its interval, ``coverage_rate_m2_s``, ``eta_s`` -- and the stop)
-and ``~/saliency`` (``sensor_msgs/Image``).
+``~/p_explored``, ``~/completeness`` (Â) and ``~/area_fraction`` (the same Â, replay's
+name) (``std_msgs/Float32``), ``~/explored`` and ``~/stop`` (``std_msgs/Bool``; ``stop``
+latches once the criterion says stop), ``~/status`` (``std_msgs/String``, one JSON object
+with every figure: p_explored, p_calibrated, Â, how much is left -- ``estimated_total_free_m2``,
+``remaining_free_m2`` and its interval, ``coverage_rate_m2_s``, ``eta_s`` -- and the stop),
+``~/saliency`` (``sensor_msgs/Image``) and, with ``publish_resume``, ``false`` on
+``resume_topic`` (``std_msgs/Bool``) once, when the criterion first says stop: explore_lite
+(m-explore-ros2) then stops sending goals.
 """
 
 from __future__ import annotations
@@ -60,19 +65,31 @@ DEFAULT_PARAMETERS: dict[str, Any] = {
     "threshold": 0.5,
     "rate_hz": 1.0,
     "map_topic": "/map",
-    "map_durability": "volatile",
+    "map_durability": "transient_local",
     "criterion": DEFAULT_ONLINE_CRITERION,
     "occupied_pct": 65,
     "free_pct": 25,
     "saliency": True,
     "saliency_encoding": "rgb8",
+    "publish_resume": False,
+    "resume_topic": "explore/resume",
 }
+
+
+#: Parameters every rclpy node has (not typos of ours).
+_ROS_OWN_PARAMETERS = frozenset({"use_sim_time", "start_type_description_service", "start_parameter_services"})
 
 
 def _number(name: str, value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
         raise ConfigError(f"parameter {name}: expected a number, got {value!r}")
     return float(value)
+
+
+def _boolean(name: str, value: Any) -> bool:
+    if not isinstance(value, bool):
+        raise ConfigError(f"parameter {name}: expected true or false, got {value!r}")
+    return value
 
 
 def _integer(name: str, value: Any) -> int:
@@ -114,17 +131,21 @@ class NodeSettings:
                 f"parameters free_pct/occupied_pct: need 0 <= free_pct < occupied_pct <= 100, "
                 f"got {self.free_pct}, {self.occupied_pct}"
             )
-        self.saliency = bool(v["saliency"])
+        self.saliency = _boolean("saliency", v["saliency"])
         self.saliency_encoding = str(v["saliency_encoding"])
         if self.saliency_encoding not in IMAGE_ENCODINGS:
             raise ConfigError(
                 f"parameter saliency_encoding: expected one of {', '.join(IMAGE_ENCODINGS)}, "
                 f"got {self.saliency_encoding!r}"
             )
+        self.publish_resume = _boolean("publish_resume", v["publish_resume"])
+        self.resume_topic = str(v["resume_topic"]).strip()
+        if not self.resume_topic:
+            raise ConfigError("parameter resume_topic: expected a topic name, got an empty string")
 
 
 def completeness_json(sample: CompletenessSample, *, stop: bool, criterion: str) -> str:
-    """The ``~/completeness`` message text: every figure of ``sample`` plus the stop flag."""
+    """The ``~/status`` message text: every figure of ``sample`` plus the stop flag."""
     return json.dumps({**sample.to_dict(), "stop": bool(stop), "criterion": criterion}, sort_keys=True)
 
 
@@ -150,39 +171,65 @@ class CompletenessNode:
         self._sensor = require_rclpy("sensor_msgs.msg")
         nav = require_rclpy("nav_msgs.msg")
         self.node: Any = rclpy.create_node(node_name)
-        base = {**DEFAULT_PARAMETERS, **(parameters or {})}
-        for name, default in base.items():
-            self.node.declare_parameter(name, default)
-        self.settings = NodeSettings({k: self.node.get_parameter(k).value for k in base})
-        s = self.settings
-        if estimator is None:
-            from mapcomplete.model.infer import CompletenessEstimator
+        try:
+            self.settings = self._declare(parameters or {})
+            s = self.settings
+            if estimator is None:
+                from mapcomplete.model.infer import CompletenessEstimator
 
-            estimator = CompletenessEstimator.load(s.model_path or None, threshold=s.threshold)
+                estimator = CompletenessEstimator.load(s.model_path or None, threshold=s.threshold)
+        except BaseException:
+            self.node.destroy_node()
+            raise
         self.estimator: EstimatorLike = estimator
+        self._saliency_failed = False
         self.monitor = StopMonitor(make_criterion(s.criterion, threshold=s.threshold))
         durability = (
             qos.DurabilityPolicy.TRANSIENT_LOCAL if s.map_durability == "transient_local"
             else qos.DurabilityPolicy.VOLATILE
         )
+        # map_server and slam_toolbox publish /map reliable + transient local (latched): depth 1
+        # keeps only the newest map; a transient-local subscription also gets the last map
+        # published before the node started
         map_qos = qos.QoSProfile(depth=1, reliability=qos.ReliabilityPolicy.RELIABLE, durability=durability)
         latched = qos.QoSProfile(depth=1, reliability=qos.ReliabilityPolicy.RELIABLE,
                                  durability=qos.DurabilityPolicy.TRANSIENT_LOCAL)
         self.pub_p = self.node.create_publisher(self._std.Float32, "~/p_explored", 10)
+        self.pub_completeness = self.node.create_publisher(self._std.Float32, "~/completeness", 10)
         self.pub_area = self.node.create_publisher(self._std.Float32, "~/area_fraction", 10)
         self.pub_explored = self.node.create_publisher(self._std.Bool, "~/explored", 10)
         self.pub_stop = self.node.create_publisher(self._std.Bool, "~/stop", latched)
-        self.pub_json = self.node.create_publisher(self._std.String, "~/completeness", 10)
+        self.pub_status = self.node.create_publisher(self._std.String, "~/status", 10)
         self.pub_saliency = self.node.create_publisher(self._sensor.Image, "~/saliency", 1)
+        # explore_lite (m-explore-ros2) subscribes to explore/resume (reliable, volatile, depth 10);
+        # a transient-local publisher matches it and also serves late transient-local listeners
+        self.pub_resume = (self.node.create_publisher(self._std.Bool, s.resume_topic, latched)
+                           if s.publish_resume else None)
+        self.resume_sent = False
         self._latest: Any = None
         self._fresh = False
         self.last_sample: CompletenessSample | None = None
         self.node.create_subscription(nav.OccupancyGrid, s.map_topic, self._on_map, map_qos)
         self.node.create_timer(1.0 / s.rate_hz, self._on_timer)
+        resume = (f"; on stop: false on {self.pub_resume.topic_name}" if self.pub_resume is not None else "")
         self.node.get_logger().info(
-            f"mapcomplete: listening on {s.map_topic}, evaluating at most {s.rate_hz:g} Hz, "
-            f"criterion {self.monitor.criterion.label}"
+            f"mapcomplete: listening on {s.map_topic} ({s.map_durability}), evaluating at most "
+            f"{s.rate_hz:g} Hz, criterion {self.monitor.criterion.label}{resume}"
         )
+
+    def _declare(self, parameters: dict[str, Any]) -> NodeSettings:
+        """Declare the parameters (any type: :class:`NodeSettings` checks them) and read them back."""
+        from rcl_interfaces.msg import ParameterDescriptor
+
+        base = {**DEFAULT_PARAMETERS, **parameters}
+        for name, default in base.items():
+            self.node.declare_parameter(name, default, ParameterDescriptor(dynamic_typing=True))
+        given = set(getattr(self.node, "_parameter_overrides", {}) or {})  # --ros-args -p NAME:=...
+        unknown = sorted(n for n in given - set(base) if n not in _ROS_OWN_PARAMETERS and "." not in n)
+        if unknown:
+            self.node.get_logger().warning(
+                f"mapcomplete: unknown parameter(s) {', '.join(unknown)} ignored; valid: {', '.join(base)}")
+        return NodeSettings({k: self.node.get_parameter(k).value for k in base})
 
     # ------------------------------------------------------------ callbacks
     def _on_map(self, msg: Any) -> None:
@@ -211,11 +258,19 @@ class CompletenessNode:
             stop = self.monitor.observe(sample, grid)
         sample = self.monitor.last_sample or sample  # with the coverage rate and the time to completion
         self.pub_p.publish(self._std.Float32(data=sample.p_explored))
-        self.pub_area.publish(self._std.Float32(data=sample.area_fraction))
+        if sample.area_fraction is not None:  # a model without an area head publishes no Â
+            self.pub_completeness.publish(self._std.Float32(data=sample.area_fraction))
+            self.pub_area.publish(self._std.Float32(data=sample.area_fraction))
         self.pub_explored.publish(self._std.Bool(data=sample.explored))
         self.pub_stop.publish(self._std.Bool(data=bool(stop)))
-        self.pub_json.publish(self._std.String(
+        self.pub_status.publish(self._std.String(
             data=completeness_json(sample, stop=stop, criterion=self.monitor.criterion.label)))
+        if stop and self.pub_resume is not None and not self.resume_sent:
+            self.pub_resume.publish(self._std.Bool(data=False))  # explore_lite: pause exploring
+            self.resume_sent = True
+            self.node.get_logger().info(
+                f"mapcomplete: the criterion says stop (p_explored {sample.p_explored:.3f}); "
+                f"published false on {self.pub_resume.topic_name}")
         if s.saliency and self.pub_saliency.get_subscription_count() > 0:
             self._publish_saliency(msg, grid)
         self.last_sample = sample
@@ -224,10 +279,16 @@ class CompletenessNode:
     def _publish_saliency(self, msg: Any, grid: OccupancyGrid) -> None:
         from mapcomplete.model.saliency import saliency_heat
 
+        if self._saliency_failed:
+            return
         try:
             heat = saliency_heat(self.estimator, grid)[0]
         except GridError as exc:  # e.g. a map with no known cell yet
             self.node.get_logger().debug(f"mapcomplete: no saliency: {exc}")
+            return
+        except MapCompleteError as exc:  # the model cannot give one (no CAM output and no torch)
+            self._saliency_failed = True
+            self.node.get_logger().warning(f"mapcomplete: ~/saliency disabled: {exc}")
             return
         pixels = saliency_image(grid, heat, encoding=self.settings.saliency_encoding)
         fields = image_fields(pixels, encoding=self.settings.saliency_encoding)
@@ -242,15 +303,25 @@ class CompletenessNode:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m mapcomplete.ros2 [--ros-args ...]``: run the node until Ctrl-C. Exit 2 on a user error."""
+    """``python -m mapcomplete.ros2 [--ros-args ...]``: run the node until SIGINT / SIGTERM.
+
+    Exit 0 after Ctrl-C (SIGINT) or SIGTERM (the node's normal end: ``ros2 launch`` reports it
+    as finished cleanly), 2 on a user error (one ``error:`` line: no rclpy, a bad parameter,
+    no model).
+    """
     import sys
 
     try:
         rclpy = require_rclpy("rclpy")
+        executors = require_rclpy("rclpy.executors")
     except MapCompleteError as exc:
         sys.stderr.write(f"error: {exc}\n")
         return 2
-    rclpy.init(args=argv if argv is not None else sys.argv)
+    try:
+        rclpy.init(args=argv if argv is not None else sys.argv)
+    except Exception as exc:  # rclpy's own errors, e.g. malformed --ros-args
+        sys.stderr.write(f"error: cannot start ROS 2: {str(exc).splitlines()[0] if str(exc) else exc!r}\n")
+        return 2
     node: CompletenessNode | None = None
     try:
         node = CompletenessNode()
@@ -258,8 +329,8 @@ def main(argv: list[str] | None = None) -> int:
     except MapCompleteError as exc:
         sys.stderr.write(f"error: {exc}\n")
         return 2
-    except KeyboardInterrupt:
-        pass
+    except (KeyboardInterrupt, executors.ExternalShutdownException):
+        pass  # Ctrl-C / SIGTERM: rclpy's signal handler shut the context down
     finally:
         if node is not None:
             node.destroy()
