@@ -11,15 +11,25 @@ measured snapshots/s (the simulation dominates; labels and writing are included)
 ``--envs-dir`` builds over existing environments instead (e.g. the shipped model's test
 buildings), ``--idle-snapshots`` keeps the maps of the idle wait (``dataset build
 --idle-snapshots``; they cost no simulation, so the projection with them is optimistic).
+
+``--memory`` measures instead the peak memory of one worker: one run (``build_run`` of one
+``RunTask``, what a worker process does) of the largest generated building of the issue-18
+measurements (``generate_environments(1, seed=2028, size="large")``: 13,734 m², 2,244 x 3,222
+cells; ``--memory-env-seed``), each snapshot period of ``--memory-every`` in a fresh process,
+its peak RSS read with ``resource.getrusage`` at the end::
+
+    python benchmarks/bench_dataset.py --memory [--memory-every 600,120,30] [--seed 2026]
 """
 
 from __future__ import annotations
 
 import argparse
 import inspect
+import multiprocessing
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -53,7 +63,13 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--envs-dir", default=None, help="existing environments (instead of generating --envs)")
     ap.add_argument("--idle-snapshots", action="store_true")
+    ap.add_argument("--memory", action="store_true", help="peak RSS of one run of a large building instead")
+    ap.add_argument("--memory-every", default="120", help="snapshot periods, s, comma-separated (--memory)")
+    ap.add_argument("--memory-env-seed", type=int, default=2028, help="generator seed of the building (--memory)")
     args = ap.parse_args()
+    if args.memory:
+        memory_main(args)
+        return
     with tempfile.TemporaryDirectory() as tmp:
         if args.envs_dir:
             envs_dir = Path(args.envs_dir)
@@ -154,6 +170,52 @@ def _project(per_class: dict[str, dict[str, float]], mix: dict[str, float], *, w
     maps = sum(w / total * per_class[k]["maps_per_run"] for k, w in mix.items())
     cpu = sum(w / total * per_class[k]["cpu_s"] / per_class[k]["runs"] for k, w in mix.items())
     return 20000 * cpu / maps / (workers * efficiency) / 3600 if maps else None
+
+
+# ------------------------------------------------------------------------- memory
+def _one_run_peak(task: Any) -> dict[str, Any]:
+    """In a fresh process: build one run; its peak RSS (MiB) and CPU seconds."""
+    import resource
+
+    from mapcomplete.dataset.build import build_run
+
+    rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    outcome = build_run(task)
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    return {"peak_rss_mib": usage.ru_maxrss / 1024, "rss_after_imports_mib": rss0 / 1024,
+            "cpu_s": usage.ru_utime + usage.ru_stime, "maps_kept": outcome.n_snapshots,
+            "sim_time_s": outcome.sim_time_s}
+
+
+def memory_main(args: argparse.Namespace) -> None:
+    from mapcomplete.dataset.build import RunTask
+    from mapcomplete.dataset.labels import LabelRule
+    from mapcomplete.envs import generate_environments, load_environment, save_environment  # type: ignore[attr-defined]
+    from mapcomplete.sim import SimConfig
+
+    periods = [float(v) for v in args.memory_every.split(",")]
+    results = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        env = next(iter(generate_environments(1, seed=args.memory_env_seed, size="large")))
+        save_environment(env, Path(tmp) / "envs")
+        env_path = next((Path(tmp) / "envs").glob("*.yaml"))
+        env = load_environment(env_path)
+        ctx = multiprocessing.get_context("spawn")
+        for every in periods:
+            out = Path(tmp) / f"data_{every:g}"
+            out.mkdir()
+            task = RunTask(out_dir=str(out), env_path=str(env_path), env_name=env.name, run=0, seed=args.seed,
+                           snapshot_every_s=every, sim_config=SimConfig().to_dict(),
+                           label_rule=LabelRule().to_dict())
+            with ctx.Pool(1, maxtasksperchild=1) as pool:
+                results[f"{every:g}"] = pool.apply(_one_run_peak, (task,))
+            files = list(out.rglob("*.npz"))
+            results[f"{every:g}"]["run_file_mib"] = sum(f.stat().st_size for f in files) / 2**20
+    emit("dataset_memory", {
+        "env": f"generate_environments(1, seed={args.memory_env_seed}, size='large')",
+        "free_area_m2": round(env.free_area_m2, 1), "grid_shape": list(env.grid.shape), "seed": args.seed,
+        "target_peak_rss_mib": 2048, "by_snapshot_every_s": results,
+    })
 
 
 if __name__ == "__main__":

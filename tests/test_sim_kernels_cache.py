@@ -18,7 +18,7 @@ from pathlib import Path
 
 from mapcomplete.sim.kernels import _cache
 
-KERNEL_MODULES = ("raycast", "mapping", "frontiers", "planning", "mapdiff")
+KERNEL_MODULES = ("raycast", "mapping", "frontiers", "planning", "mapdiff", "packing")
 ROOT = Path(__file__).resolve().parents[1]
 
 

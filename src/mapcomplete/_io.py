@@ -19,7 +19,8 @@ import os
 import stat
 import tempfile
 import threading
-from collections.abc import Iterator
+import zipfile
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import IO, Any
 
@@ -31,6 +32,7 @@ __all__ = [
     "atomic_write_text",
     "atomic_write_json",
     "atomic_save_npz",
+    "StreamedArray",
     "current_umask",
 ]
 
@@ -108,10 +110,58 @@ def atomic_write_json(path: str | os.PathLike[str], obj: Any, *, indent: int = 2
     atomic_write_text(path, json.dumps(obj, indent=indent, sort_keys=True, default=_json_default) + "\n")
 
 
+class StreamedArray:
+    """An array for :func:`atomic_save_npz` given by its ``shape``, ``dtype`` and its parts along
+    the first axis (``parts()`` yields arrays of ``shape[1:]`` or ``[k, *shape[1:]]``), written
+    one part at a time: a stack of snapshots is never held whole in memory."""
+
+    def __init__(self, shape: tuple[int, ...], dtype: Any, parts: Callable[[], Iterable[Any]]) -> None:
+        self.shape = tuple(int(v) for v in shape)
+        self.dtype = np.dtype(dtype)
+        self.parts = parts
+        self.ndim = len(self.shape)
+
+    def __len__(self) -> int:
+        return self.shape[0]
+
+
 def atomic_save_npz(path: str | os.PathLike[str], **arrays: Any) -> None:
-    """``np.savez_compressed`` to ``path`` atomically."""
-    with atomic_open(path, "wb") as fh:
-        np.savez_compressed(fh, **arrays)
+    """``np.savez_compressed`` to ``path`` atomically; a :class:`StreamedArray` value is written
+    part by part (the file is the same as for the whole array)."""
+    if not any(isinstance(v, StreamedArray) for v in arrays.values()):
+        with atomic_open(path, "wb") as fh:
+            np.savez_compressed(fh, **arrays)
+        return
+    # what np.savez_compressed does, member by member
+    with atomic_open(path, "wb") as fh, zipfile.ZipFile(fh, mode="w", compression=zipfile.ZIP_DEFLATED,
+                                                        allowZip64=True) as zf:
+        for name, value in arrays.items():
+            with zf.open(name + ".npy", "w", force_zip64=True) as member:
+                if isinstance(value, StreamedArray):
+                    _write_streamed(member, value, name)
+                else:
+                    np.lib.format.write_array(member, np.asanyarray(value), allow_pickle=False)
+
+
+def _write_streamed(member: IO[bytes], value: StreamedArray, name: str) -> None:
+    header = {"descr": np.lib.format.dtype_to_descr(value.dtype), "fortran_order": False, "shape": value.shape}
+    np.lib.format.write_array_header_1_0(member, header)
+    row = value.shape[1:]
+    n = 0
+    for part in value.parts():
+        arr = np.ascontiguousarray(part, value.dtype)
+        if arr.shape == row:
+            k = 1
+        elif arr.shape[1:] == row and arr.ndim == len(row) + 1:
+            k = arr.shape[0]
+        else:
+            raise ValueError(f"{name}: a part of shape {arr.shape} does not fit an array of shape {value.shape}")
+        n += k
+        if n > value.shape[0]:
+            raise ValueError(f"{name}: more parts than the {value.shape[0]} of its shape {value.shape}")
+        member.write(arr.reshape(-1).view(np.uint8).data)
+    if n != value.shape[0]:
+        raise ValueError(f"{name}: {n} parts written, its shape {value.shape} needs {value.shape[0]}")
 
 
 def _json_default(obj: Any) -> Any:

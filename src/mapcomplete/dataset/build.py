@@ -42,7 +42,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from mapcomplete._io import atomic_write_json
+from mapcomplete._io import StreamedArray, atomic_write_json
 from mapcomplete._validation import check_int_at_least, check_positive_finite
 from mapcomplete._version import __version__
 from mapcomplete.dataset.labels import LabelRule
@@ -184,8 +184,6 @@ def _select_snapshots(
     period are kept too: copies of the final map at every ``m * every_s`` up to ``T`` (the maps a
     robot standing still would save), so criteria that fire there (``frontiers``) are seen firing.
     """
-    import dataclasses
-
     kept: list[int] = []
     next_m = 0
     for i, s in enumerate(snaps):
@@ -206,10 +204,22 @@ def _select_snapshots(
         m = next_m
         while m * every_s < T_s - _TIME_TOL_S:
             if m * every_s > final.time_s + _TIME_TOL_S:
-                out.append(dataclasses.replace(final, time_s=float(m * every_s)))
+                out.append(final.replace(time_s=float(m * every_s)))
             m += 1
-    out.append(dataclasses.replace(snaps[at_T], time_s=float(T_s)))
+    out.append(snaps[at_T].replace(time_s=float(T_s)))
     return out
+
+
+def _window_frames(snaps: Sequence[Any], box: tuple[int, int, int, int]) -> Callable[[], Iterator[Any]]:
+    """The cells of ``snaps`` in the window ``box``, one snapshot at a time (for :class:`StreamedArray`)."""
+    r0, r1, c0, c1 = box
+
+    def frames() -> Iterator[Any]:
+        buf = np.empty((r1 - r0, c1 - c0), np.uint8)
+        for s in snaps:
+            yield s.cells_window(r0, r1, c0, c1, out=buf)
+
+    return frames
 
 
 # ------------------------------------------------------------------------ per run
@@ -302,7 +312,12 @@ def build_run(task: RunTask) -> RunOutcome:
     # The run stops where the baseline fires, so its last snapshot is the exact map at T and
     # the simulator only has to snapshot at the protocol's period (nothing after T is kept).
     every_s = float(task.snapshot_every_s)
+    # every ground-truth free cell lies in the crop window (free cells are known cells), so the
+    # labels of the window are those of the whole map
+    truth_w = np.ascontiguousarray(truth[r0:r1, c0:c1])
+    buf = np.empty((r1 - r0, c1 - c0), np.uint8)
     for attempt in range(task.max_attempts):
+        record = None  # a replaced attempt's snapshots are not kept while the next one runs
         seed = run_seed(task.seed, task.env_name, task.run, attempt)
         run = run_exploration(env, config, seed=seed, snapshot_every_s=every_s, strategy=task.strategy,
                               stop_at_baseline=True)
@@ -315,18 +330,17 @@ def build_run(task: RunTask) -> RunOutcome:
         fired = t_baseline is not None
         T_s = t_baseline if fired else sim_time_s
         snaps = _select_snapshots(run.snapshots, every_s=every_s, T_s=T_s, idle=task.idle_snapshots)
-        cells = np.empty((len(snaps), r1 - r0, c1 - c0), np.uint8)
+        del run
         a_t = np.empty(len(snaps), np.float64)
         cluster = np.empty(len(snaps), np.float64)
         explored = np.empty(len(snaps), np.bool_)
         for i, s in enumerate(snaps):
-            if s.grid.shape != env.grid.shape:
+            if s.shape != env.grid.shape:
                 raise DatasetError(
-                    f"environment {task.env_name}: snapshot grid shape {s.grid.shape} differs from the "
+                    f"environment {task.env_name}: snapshot grid shape {s.shape} differs from the "
                     f"environment map {env.grid.shape}; the simulator must map in the environment's frame"
                 )
-            lab = rule.label(s.grid.cells, truth, resolution_m=res)
-            cells[i] = s.grid.cells[r0:r1, c0:c1]
+            lab = rule.label(s.cells_window(r0, r1, c0, c1, out=buf), truth_w, resolution_m=res)
             a_t[i] = lab.area_fraction
             cluster[i] = lab.largest_cluster_m2
             explored[i] = lab.explored
@@ -351,7 +365,8 @@ def build_run(task: RunTask) -> RunOutcome:
             seed=seed,
             resolution_m=res,
             origin=crop_origin,
-            cells=cells,
+            # written snapshot by snapshot from the packed snapshots (write_run)
+            cells=StreamedArray((len(snaps), r1 - r0, c1 - c0), np.uint8, _window_frames(snaps, (r0, r1, c0, c1))),
             times_s=np.array([s.time_s for s in snaps], np.float64),
             poses=np.array([s.pose.as_tuple() for s in snaps], np.float64).reshape(len(snaps), 3),
             distance_m=np.array([s.distance_m for s in snaps], np.float64),

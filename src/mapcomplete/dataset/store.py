@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from mapcomplete._io import atomic_save_npz, atomic_write_json, atomic_write_text
+from mapcomplete._io import StreamedArray, atomic_save_npz, atomic_write_json, atomic_write_text
 from mapcomplete.errors import DatasetError
 from mapcomplete.grid import OccupancyGrid, Pose2D, as_cells
 
@@ -71,7 +71,9 @@ class RunRecord:
     seed: int
     resolution_m: float
     origin: Pose2D
-    cells: NDArray[np.uint8]  # [n, rows, cols]
+    #: [n, rows, cols]; a :class:`~mapcomplete._io.StreamedArray` is written snapshot by snapshot
+    #: (the data set build: a large building's run never holds the stack whole)
+    cells: NDArray[np.uint8] | StreamedArray
     times_s: NDArray[np.float64]
     poses: NDArray[np.float64]  # [n, 3] x, y, yaw
     distance_m: NDArray[np.float64]
@@ -84,10 +86,10 @@ class RunRecord:
     extra: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        cells = np.asarray(self.cells)
-        if cells.ndim != 3:
-            raise DatasetError(f"run {self.env}/{self.run}: cells must be [n, rows, cols], got shape {cells.shape}")
-        n = cells.shape[0]
+        shape = self.cells.shape if isinstance(self.cells, StreamedArray) else np.asarray(self.cells).shape
+        if len(shape) != 3:
+            raise DatasetError(f"run {self.env}/{self.run}: cells must be [n, rows, cols], got shape {shape}")
+        n = shape[0]
         for name in ("times_s", "distance_m", "n_frontiers", "area_fraction", "largest_cluster_m2", "explored"):
             if np.asarray(getattr(self, name)).shape != (n,):
                 raise DatasetError(f"run {self.env}/{self.run}: {name} must have {n} values")
@@ -100,6 +102,8 @@ class RunRecord:
 
     def grid(self, index: int) -> OccupancyGrid:
         """Snapshot ``index`` as an :class:`OccupancyGrid` (in the run's crop window)."""
+        if isinstance(self.cells, StreamedArray):
+            raise DatasetError(f"run {self.env}/{self.run}: a streamed record's snapshots are only written")
         return OccupancyGrid(self.cells[index], self.resolution_m, self.origin)
 
 
@@ -142,7 +146,7 @@ def write_run(data_dir: str | os.PathLike[str], record: RunRecord) -> Path:
         seed=np.int64(record.seed),
         resolution_m=np.float64(record.resolution_m),
         origin=np.array(record.origin.as_tuple(), np.float64),
-        cells=np.ascontiguousarray(record.cells, np.uint8),
+        cells=record.cells if isinstance(record.cells, StreamedArray) else np.ascontiguousarray(record.cells, np.uint8),
         times_s=np.asarray(record.times_s, np.float64),
         poses=np.asarray(record.poses, np.float64),
         distance_m=np.asarray(record.distance_m, np.float64),

@@ -53,6 +53,7 @@ from mapcomplete.sim.kernels.planning import (
 )
 from mapcomplete.sim.observation import Observation
 from mapcomplete.sim.planning import disc_offsets
+from mapcomplete.sim.snapshot import PackedCells
 from mapcomplete.sim.strategies import Strategy, make_strategy
 
 __all__ = ["Observation", "ExplorationSim"]
@@ -271,6 +272,11 @@ class ExplorationSim:
         """A snapshot of the partial map as an :class:`OccupancyGrid` (a copy)."""
         # the simulator's cells are valid Cell values by construction: copy without re-checking
         return OccupancyGrid._trusted(self._cells, self._res, self.env.grid.origin)
+
+    def packed_cells(self) -> PackedCells:
+        """A snapshot of the partial map's known box, two bits a cell (see
+        :mod:`mapcomplete.sim.snapshot`): at most a quarter of :meth:`grid`'s bytes."""
+        return PackedCells(self._cells, self.known_box() or (0, 0, 0, 0))
 
     def observation(self) -> Observation:
         return Observation(grid=self.grid(), pose=self.pose, time_s=self._time_s, distance_m=self._distance_m,

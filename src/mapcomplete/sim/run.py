@@ -29,7 +29,7 @@ import os
 import time
 import zipfile
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -37,14 +37,15 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from mapcomplete._io import atomic_save_npz, atomic_write_json
+from mapcomplete._io import StreamedArray, atomic_save_npz, atomic_write_json
 from mapcomplete._version import __version__
 from mapcomplete.envs import Environment
 from mapcomplete.errors import SimulationError
-from mapcomplete.grid import OccupancyGrid, Pose2D, as_cells
+from mapcomplete.grid import Pose2D, as_cells
 from mapcomplete.sim.config import SIM_VERSION, BaselineConfig, SimConfig
 from mapcomplete.sim.explorer import ExplorationSim
 from mapcomplete.sim.kernels.mapdiff import boxed_difference_counts, image_difference_counts
+from mapcomplete.sim.snapshot import PackedCells, Snapshot
 from mapcomplete.sim.strategies import Strategy
 
 __all__ = [
@@ -59,18 +60,6 @@ __all__ = [
 ]
 
 RUN_FORMAT_VERSION = 1
-
-
-@dataclass(frozen=True, eq=False)
-class Snapshot:
-    """The state of a run at one moment (``grid`` in the frame of ``env.grid``)."""
-
-    time_s: float
-    grid: OccupancyGrid
-    pose: Pose2D
-    distance_m: float
-    n_frontiers: int
-    area_fraction: float
 
 
 @dataclass(eq=False)
@@ -225,9 +214,14 @@ def run_exploration(
     snapshots: list[Snapshot] = []
     traj: list[tuple[float, float, float]] = []
 
+    origin = env.grid.origin
+    res = env.grid.resolution_m
+
     def take() -> bool:
-        snap = Snapshot(time_s=sim.time_s, grid=sim.grid(), pose=sim.pose, distance_m=sim.distance_m,
-                        n_frontiers=sim.n_frontiers, area_fraction=sim.area_fraction)
+        # the known box only, two bits a cell: a run of a large building keeps hundreds of these
+        snap = Snapshot.from_packed(time_s=sim.time_s, cells=sim.packed_cells(), resolution_m=res, origin=origin,
+                                    pose=sim.pose, distance_m=sim.distance_m, n_frontiers=sim.n_frontiers,
+                                    area_fraction=sim.area_fraction)
         snapshots.append(snap)
         return bool(observer(snap)) if observer is not None else False
 
@@ -301,10 +295,11 @@ def run_exploration(
 
 
 # ---------------------------------------------------------------------- files
-def _crop_box(grid: OccupancyGrid) -> tuple[int, int, int, int]:
-    box = grid.known_bbox()
+def _crop_box(snap: Snapshot) -> tuple[int, int, int, int]:
+    box = snap.known_box
     if box is None:
-        return (0, grid.height, 0, grid.width)
+        rows, cols = snap.shape
+        return (0, rows, 0, cols)
     return box
 
 
@@ -312,26 +307,34 @@ def save_run(run: ExplorationRun, out_dir: str | os.PathLike[str], *, env: Envir
     """Write ``snapshots.npz`` and ``summary.json`` into ``out_dir`` (atomically); returns the folder.
 
     Snapshots are cropped to the known extent of ``env.grid`` when ``env`` is given,
-    else to the union of the snapshots' known extents.
+    else to the union of the snapshots' known extents. They are written one at a time
+    (the stack of cropped maps is never held in memory).
     """
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise SimulationError(f"{out}: exists and is not a directory")
     if not run.snapshots:
         raise SimulationError("save_run: the run has no snapshot")
-    first = run.snapshots[0].grid
+    first = run.snapshots[0]
     if env is not None:
-        r0, r1, c0, c1 = _crop_box(env.grid)
+        box = env.grid.known_bbox()
+        r0, r1, c0, c1 = (0, env.grid.height, 0, env.grid.width) if box is None else box
     else:
-        boxes = np.array([_crop_box(s.grid) for s in run.snapshots])
+        boxes = np.array([_crop_box(s) for s in run.snapshots])
         r0, r1 = int(boxes[:, 0].min()), int(boxes[:, 1].max())
         c0, c1 = int(boxes[:, 2].min()), int(boxes[:, 3].max())
-    cells = np.stack([s.grid.cells[r0:r1, c0:c1] for s in run.snapshots]).astype(np.uint8)
+    snaps = list(run.snapshots)
+
+    def frames() -> Iterator[NDArray[np.uint8]]:
+        buf = np.empty((r1 - r0, c1 - c0), np.uint8)
+        for s in snaps:
+            yield s.cells_window(r0, r1, c0, c1, out=buf)
+
     out.mkdir(parents=True, exist_ok=True)
     atomic_save_npz(
         out / "snapshots.npz",
         format_version=np.int64(RUN_FORMAT_VERSION),
-        cells=cells,
+        cells=StreamedArray((len(snaps), r1 - r0, c1 - c0), np.uint8, frames),
         crop=np.array([r0, c0], np.int64),
         shape=np.array(first.shape, np.int64),
         resolution_m=np.float64(first.resolution_m),
@@ -375,9 +378,8 @@ def load_run(run_dir: str | os.PathLike[str]) -> ExplorationRun:
         raise SimulationError(f"{npz}: cells of shape {cells.shape} do not fit the map shape {(rows, cols)}")
     snaps = []
     for i in range(cells.shape[0]):
-        full = np.zeros((rows, cols), np.uint8)
-        full[r0 : r0 + cells.shape[1], c0 : c0 + cells.shape[2]] = as_cells(cells[i], name=f"{npz}: cells[{i}]")
-        snaps.append(Snapshot(time_s=float(times[i]), grid=OccupancyGrid(full, res, origin),
-                              pose=Pose2D(*(float(v) for v in poses[i])), distance_m=float(dist[i]),
-                              n_frontiers=int(nf[i]), area_fraction=float(af[i])))
+        packed = PackedCells.from_part(as_cells(cells[i], name=f"{npz}: cells[{i}]"), r0, c0, (rows, cols))
+        snaps.append(Snapshot.from_packed(time_s=float(times[i]), cells=packed, resolution_m=res, origin=origin,
+                                          pose=Pose2D(*(float(v) for v in poses[i])), distance_m=float(dist[i]),
+                                          n_frontiers=int(nf[i]), area_fraction=float(af[i])))
     return ExplorationRun(snapshots=snaps, trajectory=np.asarray(traj, np.float64), summary=summary)
