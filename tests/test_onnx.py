@@ -41,10 +41,10 @@ def test_onnx_matches_pytorch(name: str, size: int, tmp_path: Path) -> None:
     ref = ExportModule(net, net).eval()
     for batch in (1, 5):  # dynamic batch
         x = _images(batch, size, batch)
-        p, a = _run(onnx_path, x)
+        p, a, maps = _run(onnx_path, x)
         with torch.no_grad():
             tp, ta = ref(torch.from_numpy(x))
-        assert p.shape == a.shape == (batch,)
+        assert p.shape == a.shape == (batch,) and maps.shape[:2] == (batch, 2)
         assert np.abs(p - tp.numpy()).max() <= 1e-4
         assert np.abs(a - ta.numpy()).max() <= 1e-4
         assert ((p >= 0) & (p <= 1)).all() and ((a >= 0) & (a <= 1)).all()
@@ -60,18 +60,18 @@ def test_separate_classifier_and_regressor_become_one_graph(tmp_path: Path) -> N
     save_checkpoint(tmp_path / "m" / "regressor" / "model.pt", r)
     out = export_onnx(tmp_path / "m", tmp_path / "both.onnx")
     x = _images(3, 32, 0)
-    p, a = _run(out, x)
+    p, a, _ = _run(out, x)
     with torch.no_grad():
         tx = torch.from_numpy(x)
         np.testing.assert_allclose(p, torch.softmax(c(tx)["logits"], 1)[:, 1].numpy(), atol=1e-4)
         np.testing.assert_allclose(a, r(tx)["area"].clamp(0, 1).numpy(), atol=1e-4)
 
 
-def test_classifier_only_model_has_only_p_explored(tmp_path: Path) -> None:
+def test_classifier_only_model_has_no_area_fraction(tmp_path: Path) -> None:
     save_checkpoint(tmp_path / "model.pt", create_model("tiny", task="classifier", image_size=32).eval())
     out = export_onnx(tmp_path / "model.pt", tmp_path / "c.onnx")
     sess = ort.InferenceSession(str(out), providers=["CPUExecutionProvider"])
-    assert [o.name for o in sess.get_outputs()] == ["p_explored"]
+    assert [o.name for o in sess.get_outputs()] == ["p_explored", "class_maps"]
 
 
 def test_export_errors(tmp_path: Path) -> None:

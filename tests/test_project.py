@@ -79,7 +79,23 @@ def test_locks_cover_pyproject_and_agree() -> None:
     assert {k: v for k, v in test_pins.items() if k in main_pins} == main_pins
     torch_pins = (ROOT / "requirements" / "torch-pins.txt").read_text(encoding="utf-8")
     for name in ("torch", "torchvision"):
-        assert f"{name}=={main_pins[name]}" in torch_pins
+        assert f"{name}=={test_pins[name]}" in torch_pins
+
+
+def test_main_lock_is_the_light_install_and_test_lock_has_train_and_ros2() -> None:
+    """The README's demo install (main.lock) runs the model on onnxruntime: no torch, torchvision,
+    timm or onnx in it (they are the ``train`` extra); CI (test.lock) has train and ros2."""
+    import tomllib
+
+    extras = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["project"]["optional-dependencies"]
+    main_pins, test_pins = _pins("main"), _pins("test")
+    train, ros2 = _requirement_names(extras["train"]), _requirement_names(extras["ros2"])
+    assert {"torch", "torchvision", "timm", "onnx"} <= train
+    assert {"ros-rclpy", "ros-std-msgs", "ros-nav-msgs", "ros-rmw-fastrtps-cpp"} <= ros2
+    assert train | ros2 <= _requirement_names(extras["test"])
+    assert not (train | ros2 | {"triton"}) & set(main_pins), "main.lock must stay light"
+    assert "onnxruntime" in main_pins
+    assert train | ros2 <= set(test_pins)
 
 
 def test_locked_versions_meet_pyproject_lower_bounds() -> None:

@@ -23,6 +23,8 @@ from typing import Any
 import numpy as np
 import pytest
 
+from blocked_imports import prelude
+
 rclpy = pytest.importorskip("rclpy")
 from nav_msgs.msg import OccupancyGrid as OccupancyGridMsg  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
@@ -107,8 +109,14 @@ def ros_env(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Iterator[tuple[R
         ros.close()
 
 
-def _start_node(env: dict[str, str], *params: str) -> subprocess.Popen[str]:
+def _start_node(env: dict[str, str], *params: str, without_torch: bool = False) -> subprocess.Popen[str]:
+    """``python -m mapcomplete.ros2 --ros-args -p ...``; ``without_torch``: with the train extra
+    (torch, timm, onnx) made unimportable, as in the light install."""
     args = [sys.executable, "-m", "mapcomplete.ros2", "--ros-args"]
+    if without_torch:
+        code = prelude(("torch", "torchvision", "timm", "onnx")) + (
+            "import runpy\nrunpy.run_module('mapcomplete.ros2', run_name='__main__', alter_sys=True)\n")
+        args = [sys.executable, "-c", code, "--ros-args"]
     for p in params:
         args += ["-p", p]
     return subprocess.Popen(args, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
@@ -135,7 +143,8 @@ def _publish_map(ros: Ros, msg: Any) -> Any:
 
 def test_node_stops_and_pauses_explore_lite(ros_env: tuple[Ros, dict[str, str]]) -> None:
     """A complete 5 m x 5 m room and ``cnn`` at theta 0.001: the criterion fires on the first map;
-    the node says so on every topic and publishes ``false`` on ``explore/resume`` once."""
+    the node says so on every topic and publishes ``false`` on ``explore/resume`` once. The node
+    runs without torch (the light install): its saliency image is CAM from the ONNX model."""
     ros, env = ros_env
     for topic, kind, qos in (("/mapcomplete/p_explored", Float32, VOLATILE),
                              ("/mapcomplete/completeness", Float32, VOLATILE),
@@ -147,7 +156,8 @@ def test_node_stops_and_pauses_explore_lite(ros_env: tuple[Ros, dict[str, str]])
                              ("/explore/resume", Bool, VOLATILE)):  # as m-explore-ros2 subscribes
         ros.listen(kind, topic, qos)
     _publish_map(ros, _room_msg(100, stamp_s=100.0))  # published before the node starts: latched
-    proc = _start_node(env, "criterion:=cnn", "threshold:=0.001", "rate_hz:=20.0", "publish_resume:=true")
+    proc = _start_node(env, "criterion:=cnn", "threshold:=0.001", "rate_hz:=20.0", "publish_resume:=true",
+                       without_torch=True)
     try:
         got = ros.got
         ok = ros.spin_until(lambda: all(got[t] for t in got), START_TIMEOUT_S, proc)

@@ -24,6 +24,9 @@ def register(sub: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from mapcomplete.cli.common import ensure_output_file
+    from mapcomplete.model.files import require_train_extra
+
+    require_train_extra("mapcomplete export", ("torch", "onnx"))
     from mapcomplete.model.export import export_onnx
 
     src = Path(args.model)

@@ -185,6 +185,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         # one line, whatever the underlying library put in the message
         sys.stderr.write("error: " + " ".join(str(exc).split()) + "\n")
         return EXIT_USAGE
+    except ModuleNotFoundError as exc:
+        # a light install (no torch, timm, onnx) and a path that needs the train extra
+        from mapcomplete.model.files import TRAIN_EXTRA_MODULES, train_extra_message
+
+        missing = (exc.name or "").split(".")[0]
+        if missing not in TRAIN_EXTRA_MODULES:
+            raise
+        sys.stderr.write("error: " + train_extra_message(f"mapcomplete {args.command}", missing) + "\n")
+        return EXIT_USAGE
     except KeyboardInterrupt:
         sys.stderr.write("error: interrupted\n")
         return EXIT_INTERRUPTED

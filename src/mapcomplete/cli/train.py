@@ -32,6 +32,9 @@ def register(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from mapcomplete.model.files import require_train_extra
+
+    require_train_extra("mapcomplete train", ("torch", "timm"))
     from mapcomplete.model.train import load_config, train
 
     ensure_output_dir(args.out)

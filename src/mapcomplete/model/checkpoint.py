@@ -21,6 +21,7 @@ import torch
 
 from mapcomplete._io import atomic_open
 from mapcomplete.errors import ModelError
+from mapcomplete.model.files import resolve_checkpoints
 from mapcomplete.model.nets import CompletenessNet, ModelConfig, model_from_config
 
 __all__ = [
@@ -118,27 +119,6 @@ class Networks:
         if self.regressor is not None:
             out["regressor"] = self.regressor.config.to_dict()
         return out
-
-
-def resolve_checkpoints(path: str | os.PathLike[str]) -> list[Path]:
-    """The checkpoint file(s) of a model file or directory (see the module docstring)."""
-    p = Path(path)
-    if p.is_file():
-        return [p]
-    if not p.is_dir():
-        raise ModelError(f"{p}: model file or directory not found")
-    if (p / "model.pt").is_file():
-        return [p / "model.pt"]
-    subs = [p / sub / "model.pt" for sub in ("classifier", "regressor", "two-head")]
-    found = [s for s in subs if s.is_file()]
-    if found:
-        return found
-    if (p / "best.pt").is_file():
-        return [p / "best.pt"]
-    raise ModelError(
-        f"{p}: no model.pt (nor classifier/model.pt, regressor/model.pt, best.pt); "
-        f"train one with 'mapcomplete train --config CONFIG --data DATA --out {p}'"
-    )
 
 
 def load_networks(path: str | os.PathLike[str]) -> Networks:

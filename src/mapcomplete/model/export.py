@@ -1,8 +1,12 @@
 """Export a trained model to ONNX for CPU inference through onnxruntime.
 
 The ONNX graph takes ``image`` ``[B, 1, S, S]`` float32 (the model image, dynamic batch) and
-returns ``p_explored`` ``[B]`` (softmax probability of the explored class) and, when the model
-has a regressor, ``area_fraction`` ``[B]`` (clamped to [0, 1]). A model directory with separate
+returns ``p_explored`` ``[B]`` (softmax probability of the explored class), when the model
+has a regressor ``area_fraction`` ``[B]`` (clamped to [0, 1]), and ``class_maps`` ``[B, 2, h, w]``:
+the classifier head's weights applied at every cell of the backbone's last feature map
+(``M_c = sum_k w_ck A_k``, no bias; their spatial mean plus the bias is the two logits), from
+which :mod:`mapcomplete.model.saliency` computes CAM -- equal to Grad-CAM for this
+global-pool + linear head -- without torch. A model directory with separate
 ``classifier/`` and ``regressor/`` networks becomes one graph with both outputs. The graph's
 metadata (``metadata_props``) records the image size, the networks and the format version, so
 a lone ``.onnx`` file is enough for :class:`~mapcomplete.model.infer.CompletenessEstimator`.
@@ -33,20 +37,29 @@ DEFAULT_OPSET = 17
 class ExportModule(nn.Module):
     """``image -> (p_explored, area_fraction)``: the graph that is exported (and parity-tested)."""
 
-    def __init__(self, classifier: CompletenessNet, regressor: CompletenessNet | None) -> None:
+    def __init__(self, classifier: CompletenessNet, regressor: CompletenessNet | None, *,
+                 class_maps: bool = False) -> None:
         super().__init__()
         self.classifier = classifier
         self.shared = regressor is classifier
         self.regressor = None if self.shared else regressor
         self.has_area = regressor is not None
+        self.class_maps = class_maps
 
     def forward(self, image: torch.Tensor) -> tuple[torch.Tensor, ...]:
-        out = self.classifier(image)
+        feats = self.classifier.features(image)
+        out = self.classifier.head(feats)
         p = torch.softmax(out["logits"], dim=1)[:, EXPLORED_INDEX]
-        if not self.has_area:
-            return (p,)
-        area = out["area"] if self.shared else self.regressor(image)["area"]  # type: ignore[misc]
-        return p, area.clamp(0.0, 1.0)
+        outs: list[torch.Tensor] = [p]
+        if self.has_area:
+            area = out["area"] if self.shared else self.regressor(image)["area"]  # type: ignore[misc]
+            outs.append(area.clamp(0.0, 1.0))
+        if self.class_maps:
+            head = self.classifier.cls_head
+            if head is None:  # pragma: no cover - load_networks refuses a model without one
+                raise ModelError("model has no classifier head")
+            outs.append(torch.nn.functional.conv2d(feats, head.weight[:, :, None, None]))
+        return tuple(outs)
 
 
 def export_onnx(
@@ -60,9 +73,10 @@ def export_onnx(
 
     nets = load_networks(model_dir_or_checkpoint)
     module = _export_module(nets)
+    module.class_maps = True
     size = nets.image_size
     dummy = torch.full((2, 1, size, size), 0.5)
-    names = ["p_explored"] + (["area_fraction"] if module.has_area else [])
+    names = ["p_explored"] + (["area_fraction"] if module.has_area else []) + ["class_maps"]
     tmp = Path(out_path).with_name(f".{Path(out_path).name}.export.tmp")
     tmp.parent.mkdir(parents=True, exist_ok=True)
     try:

@@ -50,6 +50,7 @@ from mapcomplete.model.calibration import (
     fingerprint_mismatch,
     load_calibration,
 )
+from mapcomplete.model.files import require_train_extra
 from mapcomplete.model.remaining import estimate_remaining, known_free_m2
 
 __all__ = [
@@ -207,6 +208,9 @@ class CompletenessEstimator:
         self._module: Any = None
         self._networks: Any = None
         self.calibration: Calibration | None = None
+        #: Whether the ONNX model has the ``class_maps`` output (CAM saliency without torch).
+        self.has_class_maps = False
+        self._predict_outputs: list[str] = ["p_explored"]
 
     # ------------------------------------------------------------------ loading
     @classmethod
@@ -254,6 +258,9 @@ class CompletenessEstimator:
                              f"{root / 'model.onnx' if root.is_dir() else root.with_suffix('.onnx')}'")
         if backend == "torch" and ckpt is None:
             raise ModelError(f"{root}: no PyTorch checkpoint (model.pt) for the torch backend; {_HOW_TO_TRAIN}")
+        if backend == "torch":
+            require_train_extra(f"{root}: the torch backend (no model.onnx)" if onnx_path is None
+                                else "the torch backend")
         est = cls(backend=backend, image_size=0, threshold=thr, source=root, onnx_path=onnx_path,
                   checkpoint_path=ckpt, num_threads=threads, has_area=False, min_known_m2=min_known)
         if backend == "onnx":
@@ -278,7 +285,7 @@ class CompletenessEstimator:
     @staticmethod
     def _locate(root: Path) -> tuple[Path | None, Path | None]:
         """(ONNX file, checkpoint file or directory) available at ``root``."""
-        from mapcomplete.model.checkpoint import resolve_checkpoints
+        from mapcomplete.model.files import resolve_checkpoints
 
         if root.is_file():
             if root.suffix.lower() == ".onnx":
@@ -319,7 +326,9 @@ class CompletenessEstimator:
             raise ModelError(f"{self.onnx_path}: unknown resize rule {self.resize[:40]!r} in the metadata")
         outputs = [o.name for o in sess.get_outputs()]
         self.has_area = "area_fraction" in outputs
+        self.has_class_maps = "class_maps" in outputs
         self._outputs = outputs
+        self._predict_outputs = ["p_explored"] + (["area_fraction"] if self.has_area else [])
 
     def _open_torch(self) -> None:
         from mapcomplete.model.checkpoint import load_networks
@@ -343,6 +352,7 @@ class CompletenessEstimator:
                 if self.checkpoint_path is None:
                     raise ModelError(f"{self.source}: no model.pt beside the ONNX model; the PyTorch network "
                                      "(needed for saliency) is not available")
+                require_train_extra("the PyTorch network (Grad-CAM saliency)")
                 from mapcomplete.model.checkpoint import load_networks
 
                 self._networks = load_networks(self.checkpoint_path)
@@ -370,7 +380,7 @@ class CompletenessEstimator:
         if x.ndim != 4 or x.shape[1:] != (1, self.image_size, self.image_size):
             raise ModelError(f"images: expected [B, 1, {self.image_size}, {self.image_size}], got {x.shape}")
         if self.backend == "onnx":
-            outs = self._session.run(None, {"image": x})
+            outs = self._session.run(self._predict_outputs, {"image": x})
             p = np.asarray(outs[0], np.float32)
             a = np.asarray(outs[1], np.float32) if self.has_area else None
             return p, a
@@ -381,6 +391,19 @@ class CompletenessEstimator:
         p = res[0].numpy().astype(np.float32)
         a = res[1].numpy().astype(np.float32) if self.has_area else None
         return p, a
+
+    def class_maps(self, image: NDArray[np.float32]) -> tuple[NDArray[np.float32], float]:
+        """``(class_maps [2, h, w], p_explored)`` of one model image ``[S, S]`` from the ONNX model:
+        the classifier head applied at every cell of the last feature map, for CAM saliency
+        (:mod:`mapcomplete.model.saliency`) without torch. Needs :attr:`has_class_maps`."""
+        if self.backend != "onnx" or not self.has_class_maps:
+            raise ModelError(f"{self.model_name}: the model has no class_maps output (an ONNX model exported "
+                             "by this version of 'mapcomplete export' has)")
+        x = np.ascontiguousarray(image, dtype=np.float32)
+        if x.shape != (self.image_size, self.image_size):
+            raise ModelError(f"image: expected [{self.image_size}, {self.image_size}], got {x.shape}")
+        p, maps = self._session.run(["p_explored", "class_maps"], {"image": x[None, None]})
+        return np.asarray(maps[0], np.float32), float(p[0])
 
     def _prediction(self, p: float, a: float | None, latency_ms: float, known_m2: float | None) -> Prediction:
         area = None if a is None else float(min(1.0, max(0.0, a)))

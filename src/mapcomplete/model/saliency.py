@@ -17,7 +17,18 @@ get 0 when ``mask_obstacles`` (default; an obstacle is never a place to explore)
 and the result is scaled again so that its maximum is 1 (an all-zero map stays
 all zero: the model found nothing that speaks for not-explored).
 
-Implementation: a small forward hook on ``net.backbone`` captures the feature
+**CAM without torch.** The networks here end in global average pooling and a linear head
+(:class:`~mapcomplete.model.nets.CompletenessNet`): ``y_c = w_c . mean_ij A[:, i, j] + b_c``. So
+``d y_c / d A_k(i, j) = w_ck / (h w)`` at every cell, the Grad-CAM weights are ``w_ck / (h w)``
+and Grad-CAM is ``ReLU(sum_k w_ck A_k) / (h w)``: the class activation map (CAM, Zhou et al.,
+2016) up to a constant factor, which the scaling to [0, 1] removes. ``mapcomplete export`` adds
+the per-class maps ``M_c = sum_k w_ck A_k`` (``class_maps`` ``[B, 2, h, w]``) to the ONNX graph,
+and :func:`saliency_heat` computes ``ReLU(M_0)`` (``log_odds``: ``ReLU(M_0 - M_1)``) from one
+onnxruntime run (``method="cam"``; ``"auto"``, the default, takes it whenever the estimator's
+ONNX model has that output). ``method="grad-cam"`` (and a bare torch network) runs Grad-CAM in
+PyTorch (the ``train`` extra). ``benchmarks/bench_cam.py`` measures the two against each other.
+
+Implementation of Grad-CAM: a small forward hook on ``net.backbone`` captures the feature
 map during the ordinary forward pass and ``torch.autograd.grad`` takes the
 gradient; nothing is written to ``.grad`` of any parameter. The hook only
 records calls made by the thread that registered it and is removed in a
@@ -61,6 +72,11 @@ __all__ = [
     "NOT_EXPLORED_INDEX",
     "SaliencyTarget",
     "SALIENCY_TARGETS",
+    "SaliencyMethod",
+    "SALIENCY_METHODS",
+    "class_activation_map",
+    "has_class_maps",
+    "upsample_bilinear",
     "SaliencyResult",
     "grad_cam",
     "saliency_heat",
@@ -75,6 +91,10 @@ EXPLORED_INDEX = 1
 
 SaliencyTarget = Literal["class_logit", "log_odds"]
 SALIENCY_TARGETS = ("class_logit", "log_odds")
+#: ``cam``: from the ONNX model's ``class_maps`` (no torch); ``grad-cam``: PyTorch Grad-CAM;
+#: ``auto``: ``cam`` when the model has ``class_maps``, else ``grad-cam``.
+SaliencyMethod = Literal["auto", "cam", "grad-cam"]
+SALIENCY_METHODS = ("auto", "cam", "grad-cam")
 
 
 @dataclass(frozen=True, eq=False)
@@ -119,6 +139,10 @@ class SaliencyResult:
 # ----------------------------------------------------------------- torch side
 def _resolve(model: Any, image_size: int | None) -> tuple[Any, int]:
     """(net, image size) of a ``CompletenessEstimator``-like object or a bare network."""
+    from mapcomplete.model.files import require_train_extra
+
+    require_train_extra("Grad-CAM saliency in PyTorch (method 'grad-cam', or a model without the ONNX "
+                        "class_maps output)")
     import torch
 
     net = getattr(model, "torch_model", model)
@@ -211,14 +235,43 @@ def grad_cam(
     )
 
 
+def class_activation_map(class_maps: Any, *, target: SaliencyTarget = "class_logit") -> NDArray[np.float32]:
+    """CAM of the not-explored class from the per-class maps ``[2, h, w]`` (``M_c = sum_k w_ck A_k``):
+    ``ReLU(M_0)``, or ``ReLU(M_0 - M_1)`` for ``target="log_odds"`` (module docstring)."""
+    if target not in SALIENCY_TARGETS:
+        raise ModelError(f"target: expected one of {list(SALIENCY_TARGETS)}, got {target!r}")
+    m = np.asarray(class_maps, dtype=np.float32)
+    if m.ndim != 3 or m.shape[0] != 2:
+        raise ModelError(f"class_maps: expected [2, h, w], got shape {m.shape}")
+    score = m[NOT_EXPLORED_INDEX] - m[EXPLORED_INDEX] if target == "log_odds" else m[NOT_EXPLORED_INDEX]
+    return np.maximum(score, 0.0).astype(np.float32)
+
+
+def _bilinear_axis(n_in: int, n_out: int) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.float32]]:
+    """Source indices and weights along one axis, as PyTorch's bilinear ``align_corners=False``."""
+    scale = n_in / n_out
+    src = np.maximum((np.arange(n_out, dtype=np.float64) + 0.5) * scale - 0.5, 0.0)
+    i0 = np.minimum(np.floor(src).astype(np.intp), n_in - 1)
+    i1 = np.minimum(i0 + 1, n_in - 1)
+    return i0, i1, (src - i0).astype(np.float32)
+
+
+def upsample_bilinear(image: Any, size: int) -> NDArray[np.float32]:
+    """Bilinear resize of ``image`` [h, w] to [size, size] with pixel centres aligned
+    (``torch.nn.functional.interpolate(..., mode="bilinear", align_corners=False)``), in numpy."""
+    a = np.asarray(image, dtype=np.float32)
+    if a.ndim != 2 or a.size == 0:
+        raise ModelError(f"upsample: expected a non-empty [h, w] array, got shape {a.shape}")
+    r0, r1, wr = _bilinear_axis(a.shape[0], size)
+    c0, c1, wc = _bilinear_axis(a.shape[1], size)
+    rows = a[r0] * (1.0 - wr)[:, None] + a[r1] * wr[:, None]
+    out: NDArray[np.float32] = (rows[:, c0] * (1.0 - wc)[None, :] + rows[:, c1] * wc[None, :]).astype(np.float32)
+    return out
+
+
 def _upsample(cam: NDArray[np.float32], size: int) -> NDArray[np.float32]:
     """Bilinear upsampling (pixel centres aligned) of ``cam`` to [size, size], scaled to [0, 1]."""
-    import torch
-    import torch.nn.functional as F
-
-    t = torch.from_numpy(np.ascontiguousarray(cam, dtype=np.float32))[None, None]
-    raw = F.interpolate(t, size=(size, size), mode="bilinear", align_corners=False)[0, 0].numpy()
-    up: NDArray[np.float32] = np.maximum(raw, 0.0).astype(np.float32)
+    up: NDArray[np.float32] = np.maximum(upsample_bilinear(cam, size), 0.0).astype(np.float32)
     top = float(up.max())
     if top > 0.0 and math.isfinite(top):
         up /= top
@@ -254,24 +307,44 @@ def saliency_heat(
     image_size: int | None = None,
     target: SaliencyTarget = "class_logit",
     mask_obstacles: bool = True,
+    method: SaliencyMethod = "auto",
 ) -> tuple[NDArray[np.float32], NDArray[np.float32], ImageTransform, float]:
     """Only the heat maps: ``(heat [rows, cols], image_heat [S, S], transform, p_explored)``.
 
     The fast path for callers that need no regions or frontiers (the guided explorer).
+    ``method``: :data:`SALIENCY_METHODS` (module docstring).
     """
     g = _check_grid(grid)
-    net, size = _resolve(model, image_size)
-    cfg = getattr(net, "config", None)
-    resize = getattr(model, "resize", None) or getattr(cfg, "resize", "obstacle")
-    image, transform = map_to_model_image(g, size=size, resize=resize)
-    x = _input_tensor(net, image)
-    cam, logits = grad_cam(net, x, target=target)
+    if target not in SALIENCY_TARGETS:
+        raise ModelError(f"target: expected one of {list(SALIENCY_TARGETS)}, got {target!r}")
+    if method not in SALIENCY_METHODS:
+        raise ModelError(f"method: expected one of {list(SALIENCY_METHODS)}, got {method!r}")
+    if method == "cam" or (method == "auto" and has_class_maps(model)):
+        if not has_class_maps(model):
+            raise ModelError("saliency method 'cam' needs a CompletenessEstimator whose model.onnx has the "
+                             "class_maps output; re-export the model with 'mapcomplete export'")
+        size = int(model.image_size)
+        image, transform = map_to_model_image(g, size=size, resize=model.resize)
+        maps, p_explored = model.class_maps(image)
+        cam = class_activation_map(maps, target=target)
+    else:
+        net, size = _resolve(model, image_size)
+        cfg = getattr(net, "config", None)
+        resize = getattr(model, "resize", None) or getattr(cfg, "resize", "obstacle")
+        image, transform = map_to_model_image(g, size=size, resize=resize)
+        x = _input_tensor(net, image)
+        cam, logits = grad_cam(net, x, target=target)
+        z = logits.astype(np.float64)
+        z = z - z.max()
+        p_explored = float((np.exp(z) / np.exp(z).sum())[EXPLORED_INDEX])
     image_heat = _upsample(cam, size)
     heat = _to_grid(image_heat, transform, g, mask_obstacles=bool(mask_obstacles))
-    z = logits.astype(np.float64)
-    z = z - z.max()
-    p = np.exp(z) / np.exp(z).sum()
-    return heat, image_heat, transform, float(p[EXPLORED_INDEX])
+    return heat, image_heat, transform, float(p_explored)
+
+
+def has_class_maps(model: Any) -> bool:
+    """Whether ``model`` is an estimator that gives CAM without torch (ONNX ``class_maps`` output)."""
+    return bool(getattr(model, "has_class_maps", False)) and callable(getattr(model, "class_maps", None))
 
 
 def compute_saliency(
@@ -286,12 +359,15 @@ def compute_saliency(
     frontiers: Sequence[FrontierLike] | None = None,
     frontier_radius_m: float = 1.0,
     frontier_min_size_m: float | None = None,
+    method: SaliencyMethod = "auto",
 ) -> SaliencyResult:
     """Grad-CAM saliency of the not-explored class for ``grid``, with regions and ranked frontiers.
 
     ``model`` is a ``CompletenessEstimator`` (its ``torch_model`` and ``image_size``
     are used) or a bare network in eval mode with ``backbone`` and ``cls_head``
     (then pass ``image_size`` unless the network has that attribute).
+    ``method``: ``auto`` (CAM from the ONNX ``class_maps`` when the estimator has them, else
+    Grad-CAM in PyTorch), ``cam`` or ``grad-cam``; ``settings["method"]`` says which ran.
     ``region_threshold`` (fraction of the maximum heat) and ``min_region_m2`` (m²)
     go to :func:`extract_regions`; ``frontiers`` (default: the grid's frontiers
     found by ``mapcomplete.sim.find_frontiers``, at least ``frontier_min_size_m``
@@ -299,8 +375,9 @@ def compute_saliency(
     ``frontier_radius_m`` (m).
     """
     g = _check_grid(grid)
+    used = "cam" if method == "cam" or (method == "auto" and has_class_maps(model)) else "grad-cam"
     heat, image_heat, transform, p_explored = saliency_heat(
-        model, g, image_size=image_size, target=target, mask_obstacles=mask_obstacles
+        model, g, image_size=image_size, target=target, mask_obstacles=mask_obstacles, method=method
     )
     regions = extract_regions(heat, g, threshold=region_threshold, min_area_m2=min_region_m2)
     if frontiers is None:
@@ -333,6 +410,7 @@ def compute_saliency(
             "region_threshold": float(region_threshold),
             "min_region_m2": float(min_region_m2),
             "frontier_radius_m": float(frontier_radius_m),
+            "method": used,
         },
     )
 
