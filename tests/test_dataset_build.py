@@ -254,6 +254,43 @@ def test_process_pool_build_equals_serial_build(reference: Path, envs_dir: Path,
     _same_run_files(tmp_path / "pool", reference)
 
 
+def test_a_killed_worker_ends_the_build_with_an_error_naming_its_run(
+    reference: Path, envs_dir: Path, tmp_path: Path
+) -> None:
+    """A worker process killed in a run (the OOM killer's SIGKILL; here the run kills its own
+    process) used to leave multiprocessing.Pool waiting forever. Now the build stops at once with
+    one error line naming the run, keeps every finished run, and a rerun resumes from them."""
+    from mapcomplete.dataset.runs import KILL_RUN_ENV
+
+    out = tmp_path / "oom"
+    sim_config_file = tmp_path / "sim.json"
+    sim_config_file.write_text(json.dumps(SIM_CONFIG))
+    cmd = [sys.executable, "-m", "mapcomplete", "-q", "dataset", "build", "--envs", str(envs_dir),
+           "--runs-per-env", str(RUNS), "--out", str(out), "--protocol", "online", "--snapshot-every",
+           str(EVERY_S), "--workers", "2", "--seed", "5", "--max-time", str(MAX_TIME_S),
+           "--sim-config", str(sim_config_file)]
+    # env_b is the smallest building: its runs are handed out last, after the others started
+    env = {**os.environ, KILL_RUN_ENV: "env_b/1"}
+    proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=240)  # a hang fails here
+    assert proc.returncode == 2, proc.stderr
+    err = proc.stderr.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: environment env_b run 1: the worker process"), err
+    assert "SIGKILL" in err[0] and "run the build again to resume" in err[0]
+    written = _run_files(out)
+    assert out / "runs" / "env_b" / "run_001.npz" not in written
+    assert 1 <= len(written) < 3 * RUNS
+    assert not (out / "manifest.csv").exists() and not list(out.rglob("*.tmp"))
+    for f in written:  # what was finished is complete and right
+        ra, rb = read_run(f), read_run(reference / f.relative_to(out))
+        np.testing.assert_array_equal(ra.cells, rb.cells)
+        assert ra.extra == rb.extra
+    report = _build(envs_dir, out, workers=2)
+    assert report.n_runs_resumed == len(written) and report.n_runs_built == 3 * RUNS - len(written)
+    assert (out / "manifest.csv").read_bytes() == (reference / "manifest.csv").read_bytes()
+    assert read_metadata(out) == read_metadata(reference)
+    _same_run_files(out, reference)
+
+
 def test_sigterm_stops_the_worker_processes_too(tmp_path: Path) -> None:
     psutil = pytest.importorskip("psutil")
     from mapcomplete.envs import builtin_environment, save_environment
