@@ -23,6 +23,7 @@ from mapcomplete.sim.kernels.planning import (
     frontier_distances_blocks,
     plan_field,
     shortcut_path_usable,
+    targets_unreachable,
 )
 from mapcomplete.sim.kernels.raycast import cast_beams
 from mapcomplete.sim.planning import disc_offsets
@@ -82,6 +83,68 @@ def test_plan_field_and_frontier_distances_equal_the_plain_dijkstra(seed: int) -
         d_fast, a_fast = frontier_distances_blocks(got, bflags, f_rows, f_cols, starts, k)
         d_ref, a_ref = frontier_distances(want, trav, f_rows, f_cols, starts, 0, 0, k)
         assert np.array_equal(d_fast, d_ref) and np.array_equal(a_fast, a_ref)
+
+
+def test_the_targets_side_proof_of_unreachability_agrees_with_the_wavefront() -> None:
+    """targets_unreachable (the explorer's shortcut at the end of an exploration, when only
+    unreachable frontiers are left) says True only where the wavefront reaches no target, for
+    either escape rule; and it does prove some cases (walls cut these grids into pockets)."""
+    n_proven = sum(_proof_case(seed) for seed in range(60))
+    assert n_proven >= 10
+
+
+def _proof_case(seed: int) -> int:
+    rng = np.random.default_rng(500 + seed)
+    nb = (int(rng.integers(10, 45)), int(rng.integers(10, 45)))
+    k = 2
+    bflags = _random_blocks(rng, nb)
+    # walls of non-traversable blocks (escape-only or blocked) cut the grid into pockets
+    for _ in range(int(rng.integers(1, 5))):
+        if rng.random() < 0.5:
+            bflags[int(rng.integers(nb[0])), :] &= ~np.uint8(BF_TRAV)
+        else:
+            bflags[:, int(rng.integers(nb[1]))] &= ~np.uint8(BF_TRAV)
+    start = (int(rng.integers(nb[0])), int(rng.integers(nb[1])))
+    n = int(rng.integers(1, 12))
+    f_rows = rng.integers(0, nb[0] * k, n).astype(np.int64)
+    f_cols = rng.integers(0, nb[1] * k, n).astype(np.int64)
+    starts = np.array([0, n], np.int64)
+    stamp = np.zeros(nb, np.uint8)
+    queue = np.empty(nb[0] * nb[1] + 8, np.int64)
+    n_proven = 0
+    for escape_bit, escape_m in ((BF_ESCAPE, 0.3), (BF_FREE, 1.0), (BF_ESCAPE, 0.0)):
+        radius = int(math.floor(escape_m / 0.1)) + 3
+        proven = targets_unreachable(bflags, f_rows, f_cols, k, start[0], start[1], radius, nb[0] * nb[1],
+                                     stamp, queue)
+        assert not stamp.any()
+        # the wavefront with this escape rule
+        dist = np.full(nb, np.inf)
+        touched = np.empty(bflags.size, np.int64)
+        state = np.zeros(1, np.int64)
+        cap = 1 << 12
+        assert plan_field(bflags, escape_bit, start[0], start[1], 0.1, escape_m, f_rows, f_cols, k, False, 0.0,
+                          dist, touched, state, np.empty((2, cap)), np.empty((2, cap), np.int64))
+        d, _ = frontier_distances_blocks(dist, bflags, f_rows, f_cols, starts, k)
+        if proven:
+            assert not np.isfinite(d).any(), (seed, escape_bit)
+            n_proven += 1
+        # a visit budget too small to finish gives up, never a wrong proof
+        assert not targets_unreachable(bflags, f_rows, f_cols, k, start[0], start[1], radius, 0, stamp, queue) \
+            or not ((bflags[f_rows // k, f_cols // k] & BF_TRAV) != 0).any()
+    return n_proven
+
+
+def test_the_targets_side_proof_finds_pockets() -> None:
+    """A pocket of traversable blocks behind a wall, with the frontier in it: proven at once."""
+    bflags = np.full((20, 30), BF_TRAV | BF_ESCAPE | BF_FREE, np.uint8)
+    bflags[:, 15] = BF_FREE  # a wall of free but non-traversable blocks (too narrow for the robot)
+    f_rows, f_cols = np.array([10 * 2], np.int64), np.array([25 * 2], np.int64)
+    stamp, queue = np.zeros(bflags.shape, np.uint8), np.empty(bflags.size + 8, np.int64)
+    assert targets_unreachable(bflags, f_rows, f_cols, 2, 10, 3, 6, 10_000, stamp, queue)
+    assert not targets_unreachable(bflags, f_rows, f_cols, 2, 10, 13, 6, 10_000, stamp, queue)  # near the wall
+    bflags[10, 15] |= BF_TRAV  # a door
+    assert not targets_unreachable(bflags, f_rows, f_cols, 2, 10, 3, 6, 10_000, stamp, queue)
+    assert not stamp.any()
 
 
 @pytest.mark.parametrize("seed", range(6))

@@ -50,6 +50,7 @@ from mapcomplete.sim.kernels.planning import (
     path_waypoints,
     plan_field,
     shortcut_path_usable,
+    targets_unreachable,
 )
 from mapcomplete.sim.observation import Observation
 from mapcomplete.sim.planning import disc_offsets
@@ -65,6 +66,8 @@ _ESCAPE_CLEARANCE = 0.5
 _COLLISION_CLEARANCE = 0.3
 #: longest straight shortcut tried along a planned path, planner blocks
 _SHORTCUT_LOOKAHEAD = 80
+#: blocks the targets' side search of :func:`targets_unreachable` may visit before giving up
+_PROOF_MAX_VISITS = 250_000
 
 _TRUTH_CLEARANCE: weakref.WeakKeyDictionary[Environment, NDArray[np.float32]] = weakref.WeakKeyDictionary()
 
@@ -319,6 +322,11 @@ class ExplorationSim:
         self._queue_idx = np.empty((2, 1 << 14), np.int64)
         self._touched = np.empty(nb[0] * nb[1], np.int64)
         self._plan_state = np.zeros(1, np.int64)
+        self._proof_stamp = np.zeros(nb, np.uint8)
+        self._proof_queue = np.empty(_PROOF_MAX_VISITS + 8, np.int64)
+        # the latest goal selection reached no frontier: the next one first tries to prove that
+        # cheaply (targets_unreachable) before flooding the robot's whole component
+        self._probe_unreachable = False
         self._stats = np.zeros(N_STATS, np.int64)
         self._stats[ST_R0] = shape[0]
         self._stats[ST_C0] = shape[1]
@@ -616,14 +624,14 @@ class ExplorationSim:
         slack = float(getattr(self.strategy, "tie_tolerance_m", 0.0)) if nearest_only else 0.0
         step_m = self._res * k
         escape_m = mot.robot_radius_m + 2.0 * self._res * k
-        self._plan_field(BF_ESCAPE, sb_r, sb_c, step_m, escape_m, f_rows, f_cols, nearest_only, slack)
-        dists, arg = frontier_distances_blocks(self._dist, self._bflags, f_rows, f_cols, f_starts, k)
+        dists, arg = self._frontier_field(BF_ESCAPE, sb_r, sb_c, step_m, escape_m, fset, nearest_only, slack,
+                                          probe=self._probe_unreachable)
         reachable = np.flatnonzero(np.isfinite(dists))
+        self._probe_unreachable = reachable.size == 0
         if reachable.size == 0:
             # stuck next to an obstacle (or boxed in by map noise): recovery behaviour, then leave
             # through any free block within a metre
-            self._plan_field(BF_FREE, sb_r, sb_c, step_m, 1.0, f_rows, f_cols, nearest_only, slack)
-            dists, arg = frontier_distances_blocks(self._dist, self._bflags, f_rows, f_cols, f_starts, k)
+            dists, arg = self._frontier_field(BF_FREE, sb_r, sb_c, step_m, 1.0, fset, nearest_only, slack, probe=True)
             reachable = np.flatnonzero(np.isfinite(dists))
             if reachable.size == 0:
                 if self.config.frontiers.attempt_unreachable:
@@ -666,6 +674,28 @@ class ExplorationSim:
         self._goal_rc = (int(fset.rows[g[i]]), int(fset.cols[g[i]]))
         self._counters["unreachable_attempts"] += 1
         self._blacklist_goal()
+
+    def _frontier_field(self, escape_bit: int, start_r: int, start_c: int, step_m: float, escape_m: float,
+                        fset: _FrontierSet, nearest_only: bool, slack_m: float, *,
+                        probe: bool) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+        """The wavefront from the start block and every frontier's distance and closest cell.
+
+        With ``probe`` (the latest search reached no frontier), first try to prove from the
+        frontiers' side that none is reachable (:func:`targets_unreachable`): then the field is
+        left empty and every distance is inf, what the wavefront would have found after flooding
+        all the robot can reach (at the end of a large building's exploration, with only
+        unreachable frontiers left, that flood was most of a run's planning time)."""
+        k = self._k
+        if probe:
+            radius = int(math.floor(escape_m / step_m)) + 3
+            if targets_unreachable(self._bflags, fset.rows, fset.cols, k, start_r, start_c, radius,
+                                   _PROOF_MAX_VISITS, self._proof_stamp, self._proof_queue):
+                n = int(self._plan_state[0])
+                self._dist.reshape(-1)[self._touched[:n]] = np.inf
+                self._plan_state[0] = 0
+                return np.full(len(fset), np.inf), fset.starts[:-1].copy()
+        self._plan_field(escape_bit, start_r, start_c, step_m, escape_m, fset.rows, fset.cols, nearest_only, slack_m)
+        return frontier_distances_blocks(self._dist, self._bflags, fset.rows, fset.cols, fset.starts, k)  # type: ignore[no-any-return]
 
     def _plan_field(self, escape_bit: int, start_r: int, start_c: int, step_m: float, escape_m: float,
                     f_rows: NDArray[np.int64], f_cols: NDArray[np.int64], nearest_only: bool, slack_m: float) -> None:

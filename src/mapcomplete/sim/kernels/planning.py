@@ -14,7 +14,7 @@ import numpy as np
 from mapcomplete.sim.kernels._cache import share_source_stamp
 from mapcomplete.sim.kernels.common import BF_ESCAPE, BF_TARGET, BF_TRAV, OCCUPIED
 
-__all__ = ["dijkstra", "plan_field", "frontier_distances_blocks", "descend", "shortcut_path_usable",
+__all__ = ["dijkstra", "plan_field", "targets_unreachable", "frontier_distances_blocks", "descend", "shortcut_path_usable",
            "path_waypoints", "leg_lengths", "nearest_occupied_cells"]
 
 _SQRT2 = math.sqrt(2.0)
@@ -222,6 +222,70 @@ def plan_field(bflags, escape_bit, start_r, start_c, resolution_m, escape_m, f_r
         bflags[r, c] &= ~np.uint8(BF_TARGET)
     state[0] = 0 if overflow else n_touched
     return not overflow
+
+
+@numba.njit(cache=True, nogil=True)
+def targets_unreachable(bflags, f_rows, f_cols, k, start_r, start_c, radius_blocks, max_visits, stamp,
+                        queue):  # pragma: no cover
+    """True when no target of :func:`plan_field` (the traversable blocks of the frontier cells
+    ``f_rows, f_cols``) can be reached from the start block, proven cheaply from the targets' side;
+    False when that proof fails (then run :func:`plan_field`, which decides).
+
+    A breadth-first search from every target through ``BF_TRAV`` blocks (diagonal moves with
+    both side blocks ``BF_TRAV``, as the wavefront's moves away from the start) visits the blocks
+    from which a target can be reached without the escape rule. A path of the wavefront to a
+    target leaves the blocks nearer to the start than ``escape_m`` for the last time at a block
+    ``u``; two moves later it is on such a block, which is within Chebyshev distance
+    ``escape_m / step + 2`` blocks of the start. So when the search exhausts the targets'
+    components without coming within ``radius_blocks`` (at least that) of the start, no target is
+    reachable, whatever the wavefront's escape rule: the wavefront would flood the robot's whole
+    component to find that out, the search only the (usually small) components of the unreachable
+    targets. It gives up (False) after ``max_visits`` blocks. ``stamp`` (uint8, block grid) and
+    ``queue`` (int64, at least ``max_visits + 8``) are scratch; ``stamp`` is left all zero.
+    """
+    nbr, nbc = bflags.shape
+    trav = np.uint8(BF_TRAV)
+    n = 0
+    proven = True
+    for j in range(f_rows.shape[0]):
+        br = f_rows[j] // k
+        bc = f_cols[j] // k
+        if (bflags[br, bc] & trav) and stamp[br, bc] == 0:
+            if n >= max_visits or (abs(br - start_r) <= radius_blocks and abs(bc - start_c) <= radius_blocks):
+                proven = False
+                break
+            stamp[br, bc] = 1
+            queue[n] = br * nbc + bc
+            n += 1
+    head = 0
+    while proven and head < n:
+        idx = queue[head]
+        head += 1
+        r = idx // nbc
+        c = idx - r * nbc
+        for dr in range(-1, 2):
+            rr = r + dr
+            if rr < 0 or rr >= nbr:
+                continue
+            for dc in range(-1, 2):
+                cc = c + dc
+                if cc < 0 or cc >= nbc or stamp[rr, cc] != 0 or not (bflags[rr, cc] & trav):
+                    continue
+                if dr != 0 and dc != 0 and not ((bflags[r + dr, c] & trav) and (bflags[r, c + dc] & trav)):
+                    continue
+                if n >= max_visits or (abs(rr - start_r) <= radius_blocks and abs(cc - start_c) <= radius_blocks):
+                    proven = False
+                    break
+                stamp[rr, cc] = 1
+                queue[n] = rr * nbc + cc
+                n += 1
+            if not proven:
+                break
+    for i in range(n):
+        idx = queue[i]
+        r = idx // nbc
+        stamp[r, idx - r * nbc] = 0
+    return proven
 
 
 @numba.njit(cache=True, nogil=True)
