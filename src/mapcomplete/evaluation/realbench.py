@@ -10,7 +10,8 @@
    cell size, exploration strategy) with the data-set builder
    (:func:`mapcomplete.dataset.build.build_dataset`: the same simulator, labels by the reference
    rule α = 0.7 / DBSCAN β = 1 m², baseline end T, seeds and resume) into ``OUT/data/SETUP/``
-   — :func:`build_real_data` does this step alone, for training data;
+   — :func:`build_real_data` does this step alone, for training data (steps 1 and 2, the robot
+   set-ups and the criteria live in :mod:`.realdata`);
 3. evaluates each set-up with :func:`mapcomplete.evaluation.evaluate_dataset` (every map
    predicted once, every criterion on every run; the evaluation's own report goes to
    ``OUT/reports/SETUP/``) and pools the figures per source group (``school``, ``office``,
@@ -25,9 +26,14 @@
 
 Everything is seeded (run seeds from the builder's derivation of ``seed``; case seeds
 ``SeedSequence([seed, crc32(env), crc32(setup)])``); the resolved configuration is written to
-``OUT/config.json`` before any work, the figures to ``OUT/results.json`` and ``OUT/report.md``.
+``OUT/config.json`` before any work, the figures to ``OUT/results.json`` and ``OUT/report.md``
+(:func:`render_realbench_markdown`, :mod:`.realreport`).
 A rerun into the same ``OUT`` resumes (imports and runs already there are kept); one with
 another selection of maps, seed or runs is refused.
+
+This module pools the figures, measures monotonicity, reads the real sequences, builds the case
+set and runs the whole; it re-exports the names of :mod:`.realdata` and :mod:`.realreport`
+listed in ``__all__``.
 """
 
 from __future__ import annotations
@@ -37,11 +43,10 @@ import io
 import logging
 import math
 import os
-import re
 import time
 import zlib
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -49,13 +54,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mapcomplete._io import atomic_write_json, atomic_write_text
-from mapcomplete._registry import Registry
 from mapcomplete._version import __version__
 from mapcomplete.dataset.labels import LabelRule
 from mapcomplete.dataset.store import DatasetStore
-from mapcomplete.envs import Environment, load_environment, save_environment
-from mapcomplete.envs.realmaps import RealMap, load_realmaps_split, select_real_maps
-from mapcomplete.errors import ConfigError, EvaluationError, FloorPlanError, MapCompleteError
+from mapcomplete.envs import load_environment
+from mapcomplete.envs.realmaps import RealMap
+from mapcomplete.errors import ConfigError, EvaluationError, MapCompleteError
 from mapcomplete.evaluation.metrics import (
     RunStop,
     area_errors,
@@ -64,14 +68,32 @@ from mapcomplete.evaluation.metrics import (
     summarize_stops,
 )
 from mapcomplete.evaluation.realcases import CaseOptions, build_case_set
+from mapcomplete.evaluation.realdata import (
+    BENCH_CRITERIA,
+    DEFAULT_SETUPS,
+    GROUPS,
+    HOLD_SETTING,
+    ONLINE_SETTING,
+    SETUPS,
+    RealData,
+    RobotSetup,
+    _select,
+    build_real_data,
+    coarsen_cells,
+    coarsen_environment,
+    env_name,
+    get_setups,
+    group_of,
+    import_real_environments,
+    import_real_map,
+)
+from mapcomplete.evaluation.realreport import render_realbench_markdown
 from mapcomplete.evaluation.runner import (
     BatchPredictor,
     EvaluationResult,
     estimator_predictor,
     evaluate_dataset,
 )
-from mapcomplete.grid import CELL_DTYPE, Cell, OccupancyGrid, Pose2D
-from mapcomplete.stopping import DEFAULT_ONLINE_CRITERION, parse_criterion_spec
 
 __all__ = [
     "GROUPS",
@@ -102,358 +124,7 @@ RESULTS_FORMAT = "mapcomplete-realbench/1"
 CONFIG_FILE = "config.json"
 RESULTS_FILE = "results.json"
 
-#: report groups, in order: the floor-plan sources and every robot-made (SLAM) map together
-GROUPS = ("school", "office", "kth", "slam")
-_SLAM_SOURCES = ("radish_slam", "strands", "domestic")
-
-#: the recommended online setting: the project's default online criterion
-#: (:data:`mapcomplete.stopping.DEFAULT_ONLINE_CRITERION`)
-ONLINE_SETTING: str = DEFAULT_ONLINE_CRITERION
-#: the previous recommendation, the hold rule (θ = 0.8 held for 30 s), kept for comparison
-HOLD_SETTING = "cnn-conservative:theta=0.8:hold_s=30"
-
-
-def _unique(specs: Sequence[str]) -> tuple[str, ...]:
-    out: dict[str, str] = {}
-    for spec in specs:
-        out.setdefault(parse_criterion_spec(spec).label, spec)
-    return tuple(out.values())
-
-
-#: criteria of the benchmark: the per-map rule, the recommended online setting, the hold rule,
-#: explore_lite's own stop and the oracle (the ideal stop, for Δt̄)
-BENCH_CRITERIA: tuple[str, ...] = _unique(("cnn", ONLINE_SETTING, HOLD_SETTING, "frontiers", "oracle"))
 _BATCH_EVERY_S = 600.0
-
-
-def group_of(source: str) -> str:
-    """The report group of a map source: ``slam`` for robot-made maps, else the source itself."""
-    return "slam" if source in _SLAM_SOURCES else source
-
-
-# ------------------------------------------------------------------------------ set-ups
-@dataclass(frozen=True)
-class RobotSetup:
-    """A robot: its lidar, the cell size of its map and how it chooses frontiers.
-
-    Everything else is the simulator's default (:class:`mapcomplete.sim.SimConfig`: a 0.2 m
-    disc robot at 0.5 m/s on a ROS navigation stack, GMapping's scan schedule).
-    """
-
-    name: str
-    description: str
-    resolution_m: float = 0.05
-    max_range_m: float = 15.0
-    fov_deg: float = 360.0
-    n_beams: int = 360
-    strategy: str = "nearest"
-
-    def __post_init__(self) -> None:
-        from mapcomplete.sim import SimConfig
-        from mapcomplete.sim.strategies import STRATEGIES
-
-        if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_.-]*", self.name):
-            raise ConfigError(f"robot set-up name {self.name!r}: use letters, digits, '_', '.', '-'")
-        if isinstance(self.resolution_m, bool) or not (isinstance(self.resolution_m, (int, float))
-                                                       and math.isfinite(self.resolution_m)
-                                                       and 0 < self.resolution_m <= 1.0):
-            raise ConfigError(f"robot set-up {self.name}: resolution_m must lie in (0, 1] m, got {self.resolution_m!r}")
-        if not (isinstance(self.fov_deg, (int, float)) and 0 < self.fov_deg <= 360):
-            raise ConfigError(f"robot set-up {self.name}: fov_deg must lie in (0, 360], got {self.fov_deg!r}")
-        STRATEGIES.get(self.strategy)  # unknown names list the valid ones
-        if self.strategy == "saliency":
-            raise ConfigError(f"robot set-up {self.name}: the saliency strategy needs a model's score "
-                              "function and cannot run inside the data-set build")
-        SimConfig.from_dict(self.sim_config())  # checks the lidar values
-
-    def sim_config(self) -> dict[str, Any]:
-        """The :class:`~mapcomplete.sim.SimConfig` overrides of this set-up (a plain dict)."""
-        return {"lidar": {"n_beams": int(self.n_beams), "fov_rad": math.radians(float(self.fov_deg)),
-                          "max_range_m": float(self.max_range_m)}}
-
-    def to_dict(self) -> dict[str, Any]:
-        d = asdict(self)
-        d["sim_config"] = self.sim_config()
-        return d
-
-
-SETUPS: Registry[RobotSetup] = Registry("robot set-up")
-for _s in (
-    RobotSetup("reference", "the simulator's default, the shipped model's training set-up: 360° lidar, 15 m, "
-               "0.05 m cells, nearest frontier"),
-    RobotSetup("short-range", "a short-range 360° lidar (5 m), 0.05 m cells, nearest frontier",
-               max_range_m=5.0),
-    RobotSetup("front-180", "a front 180° laser (SICK class, 180 beams), 15 m, 0.05 m cells, nearest frontier",
-               fov_deg=180.0, n_beams=180),
-    RobotSetup("coarse", "the reference lidar (360°, 15 m) on 0.1 m cells, nearest frontier", resolution_m=0.1),
-    RobotSetup("coarse-utility", "360°, 15 m, 0.1 m cells, information gain / distance frontiers",
-               resolution_m=0.1, strategy="utility"),
-    RobotSetup("long-range-270", "a long-range 270° lidar (Hokuyo UTM-30LX class: 30 m, 1080 beams), "
-               "0.1 m cells, nearest frontier",
-               resolution_m=0.1, max_range_m=30.0, fov_deg=270.0, n_beams=1080),
-):
-    SETUPS.add(_s.name, _s)
-
-#: the set-ups run when none are named (every registered one)
-DEFAULT_SETUPS: tuple[str, ...] = ("reference", "short-range", "front-180", "coarse", "coarse-utility",
-                                   "long-range-270")
-
-
-def get_setups(setups: Sequence[str | RobotSetup] | str | None = None) -> list[RobotSetup]:
-    """Set-ups from names (a comma-separated string or a list; ``None``: the defaults) or objects.
-
-    Unknown names raise :class:`~mapcomplete.errors.RegistryError` listing the valid ones.
-    """
-    if setups is None:
-        setups = DEFAULT_SETUPS
-    if isinstance(setups, str):
-        setups = [s.strip() for s in setups.split(",") if s.strip()]
-    out = [s if isinstance(s, RobotSetup) else SETUPS.get(str(s)) for s in setups]
-    if not out:
-        raise ConfigError("set-ups: at least one robot set-up is required; valid names: "
-                          + ", ".join(SETUPS.names()))
-    names = [s.name for s in out]
-    dup = sorted({n for n in names if names.count(n) > 1})
-    if dup:
-        raise ConfigError(f"set-ups: listed twice: {', '.join(dup)}")
-    return out
-
-
-# ------------------------------------------------------------------------------ environments
-def env_name(m: RealMap) -> str:
-    """The environment name of a real map: ``SOURCE-STEM`` with only file-name-safe characters."""
-    stem = re.sub(r"[^A-Za-z0-9_.-]+", "_", Path(m.map).stem).strip("_") or "map"
-    return f"{m.source}-{stem}"
-
-
-def _res_dir_name(resolution_m: float) -> str:
-    return f"res-{resolution_m:g}"
-
-
-def coarsen_cells(cells: NDArray[np.uint8], factor: float) -> NDArray[np.uint8]:
-    """``cells`` on a grid ``factor`` (>= 1, any real) times coarser, sharing its corner.
-
-    A coarse cell gathers the fine cells whose centres fall in it: OCCUPIED if any of them is,
-    else FREE if at least as many are free as unknown (and one is), else UNKNOWN — the rule of
-    ``benchmarks/bench_rotation.py --coarsen`` for integer factors, where it gives the same cells
-    on the whole blocks.
-    """
-    if not (math.isfinite(factor) and factor >= 1.0):
-        raise FloorPlanError(f"coarsen: the factor must be a number >= 1, got {factor!r}")
-    rows, cols = cells.shape
-    out_rows = max(1, int(math.ceil(rows / factor - 1e-9)))
-    out_cols = max(1, int(math.ceil(cols / factor - 1e-9)))
-    ri = np.minimum(((np.arange(rows) + 0.5) / factor).astype(np.int64), out_rows - 1)
-    ci = np.minimum(((np.arange(cols) + 0.5) / factor).astype(np.int64), out_cols - 1)
-    flat = (ri[:, None] * out_cols + ci[None, :]).ravel()
-    n = out_rows * out_cols
-    v = np.asarray(cells).ravel()
-    occ = np.bincount(flat, weights=(v == int(Cell.OCCUPIED)), minlength=n)
-    free = np.bincount(flat, weights=(v == int(Cell.FREE)), minlength=n)
-    unk = np.bincount(flat, weights=(v == int(Cell.UNKNOWN)), minlength=n)
-    out = np.full(n, int(Cell.UNKNOWN), CELL_DTYPE)
-    out[(free >= unk) & (free > 0)] = int(Cell.FREE)
-    out[occ > 0] = int(Cell.OCCUPIED)
-    return out.reshape(out_rows, out_cols)
-
-
-def coarsen_environment(env: Environment, resolution_m: float, *, robot_radius_m: float = 0.2) -> Environment:
-    """``env`` on ``resolution_m`` cells (>= its own), ground truth recomputed for the robot.
-
-    The map is coarsened by :func:`coarsen_cells`; the ground truth becomes the free space a
-    disc of ``robot_radius_m`` reaches from the start on the coarse map (a door narrowed by the
-    coarser walls may cut a room off: its cells become UNKNOWN, as in
-    :func:`mapcomplete.envs.floorplan.import_floor_plan`). A start that is no valid robot centre
-    any more moves to the nearest one. The metadata (rooms included) is kept, with the new
-    resolution, free area and ``coarsened_from_m``.
-    """
-    from scipy import ndimage as ndi
-
-    from mapcomplete.envs.reachability import disc_erode, radius_cells, reachable_free_space
-
-    src = env.resolution_m
-    if resolution_m < src - 1e-12:
-        raise FloorPlanError(f"environment {env.name}: its map has {src:g} m cells; cannot refine them to "
-                             f"{resolution_m:g} m")
-    if abs(resolution_m - src) <= 1e-12:
-        return env
-    cells = coarsen_cells(env.grid.cells, resolution_m / src)
-    grid = OccupancyGrid(cells, float(resolution_m), env.grid.origin)
-    free = cells == int(Cell.FREE)
-    rc = radius_cells(robot_radius_m, resolution_m)
-    valid = disc_erode(free, rc)
-    if not valid.any():
-        raise FloorPlanError(f"environment {env.name}: at {resolution_m:g} m the robot (radius {robot_radius_m} m) "
-                             "fits nowhere in the free space")
-    rr, cc = grid.world_to_cell(env.start.x, env.start.y)
-    r, c = int(rr), int(cc)
-    start = env.start
-    moved = False
-    if not (bool(grid.contains(r, c)) and valid[r, c]):
-        _, (ir, ic) = ndi.distance_transform_edt(~valid, return_indices=True)
-        r0, c0 = min(max(r, 0), cells.shape[0] - 1), min(max(c, 0), cells.shape[1] - 1)
-        r, c = int(ir[r0, c0]), int(ic[r0, c0])
-        x, y = grid.cell_to_world(r, c)
-        start = Pose2D(float(x), float(y), env.start.yaw)
-        moved = True
-    reach = reachable_free_space(free, (r, c), rc, valid_centres=valid)
-    cells[free & ~reach.free] = int(Cell.UNKNOWN)
-    grid = OccupancyGrid(cells, float(resolution_m), env.grid.origin)
-    meta = dict(env.metadata)
-    meta.update({
-        "resolution_m": float(resolution_m),
-        "coarsened_from_m": float(src),
-        "free_area_m2": grid.free_m2,
-        "free_area_before_coarsening_m2": env.free_area_m2,
-        "start": list(start.as_tuple()),
-        "start_moved_by_coarsening": moved,
-    })
-    return Environment(name=env.name, grid=grid, start=start, metadata=meta)
-
-
-def import_real_map(m: RealMap, realmaps_dir: str | os.PathLike[str], *, resolution_m: float,
-                    robot_radius_m: float = 0.2) -> Environment:
-    """One real map as an environment with ``resolution_m`` cells.
-
-    XML plans are rasterised at ``resolution_m``; ROS maps are imported at their own resolution
-    and coarsened (:func:`coarsen_environment`). The metadata gains ``realmap`` (map, source,
-    building, split, group) and ``import`` (the importer's report).
-    """
-    from mapcomplete.envs.floorplan import import_floor_plan
-
-    path = m.path(realmaps_dir)
-    name = env_name(m)
-    if path.suffix.lower() == ".xml":
-        env, report = import_floor_plan(path, resolution_m=resolution_m, robot_radius_m=robot_radius_m, name=name)
-    else:
-        env, report = import_floor_plan(path, robot_radius_m=robot_radius_m, name=name)
-        env = coarsen_environment(env, resolution_m, robot_radius_m=robot_radius_m)
-    meta = dict(env.metadata)
-    meta["realmap"] = {"map": m.map, "source": m.source, "building": m.building, "split": m.split,
-                       "group": group_of(m.source)}
-    meta["import"] = report.as_dict()
-    return Environment(name=env.name, grid=env.grid, start=env.start, metadata=meta)
-
-
-def import_real_environments(maps: Sequence[RealMap], realmaps_dir: str | os.PathLike[str],
-                             out_dir: str | os.PathLike[str], *, resolution_m: float,
-                             robot_radius_m: float = 0.2) -> Path:
-    """Import ``maps`` into ``out_dir`` (one environment each, :func:`env_name`); resumable.
-
-    An environment already there (its ``NAME.json`` is written last) is kept. Returns ``out_dir``.
-    """
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    names = [env_name(m) for m in maps]
-    dup = sorted({n for n in names if names.count(n) > 1})
-    if dup:
-        raise EvaluationError(f"real maps: several maps give the environment name(s) {', '.join(dup)}")
-    for m, name in zip(maps, names):
-        if (out / f"{name}.json").is_file() and (out / f"{name}.yaml").is_file():
-            continue
-        try:
-            env = import_real_map(m, realmaps_dir, resolution_m=resolution_m, robot_radius_m=robot_radius_m)
-        except MapCompleteError as exc:
-            raise EvaluationError(f"{m.path(realmaps_dir)}: cannot import: {exc}") from None
-        save_environment(env, out)
-    return out
-
-
-# ------------------------------------------------------------------------------ data
-@dataclass
-class RealData:
-    """What :func:`build_real_data` built: environments per cell size, a data set per set-up."""
-
-    maps: list[RealMap]
-    setups: list[RobotSetup]
-    envs_dirs: dict[float, Path]
-    data_dirs: dict[str, Path]
-    builds: dict[str, dict[str, Any]] = field(default_factory=dict)
-    timing_s: dict[str, float] = field(default_factory=dict)
-
-
-def _select(realmaps_dir: str | os.PathLike[str], splits: Sequence[str] | str,
-            split_file: str | os.PathLike[str] | None, maps: Sequence[RealMap] | None) -> list[RealMap]:
-    root = Path(realmaps_dir)
-    if maps is not None:
-        if not root.is_dir():
-            raise EvaluationError(f"{root}: real-map folder not found")
-        chosen = list(maps)
-        missing = [m.map for m in chosen if not m.path(root).is_file()]
-        if missing:
-            raise EvaluationError(f"{root}: {len(missing)} of the given maps are missing, e.g. {missing[0]}")
-    else:
-        wanted = [splits] if isinstance(splits, str) else list(splits)
-        if not wanted:
-            raise ConfigError("splits: at least one of train, val, test")
-        load_realmaps_split(split_file)  # a missing or bad split file is named before the folder
-        chosen = []
-        for s in wanted:
-            chosen.extend(select_real_maps(root, s, split_file=split_file))
-    if not chosen:
-        raise EvaluationError(f"{root}: no real map selected")
-    return chosen
-
-
-def build_real_data(
-    realmaps_dir: str | os.PathLike[str],
-    out_dir: str | os.PathLike[str],
-    *,
-    splits: Sequence[str] | str = ("test",),
-    maps: Sequence[RealMap] | None = None,
-    setups: Sequence[str | RobotSetup] | str | None = None,
-    runs_per_env: int = 2,
-    seed: int = 0,
-    workers: int | None = None,
-    protocol: str = "online",
-    idle_snapshots: bool = True,
-    robot_radius_m: float = 0.2,
-    split_file: str | os.PathLike[str] | None = None,
-    progress: bool = False,
-) -> RealData:
-    """Import the real maps and build one labelled data set per robot set-up (no model needed).
-
-    The maps are those of ``splits`` in the split file (or ``maps``); environments go to
-    ``out_dir/envs/res-R/``, data sets to ``out_dir/data/SETUP/`` (the data-set builder's
-    layout, resumable). Each environment keeps its real-building split in the manifest
-    (``env_splits``), so a data set of the ``train`` and ``val`` maps trains a model directly
-    (``mapcomplete train --data out_dir/data/SETUP``).
-    """
-    from mapcomplete.dataset.build import build_dataset
-
-    chosen = _select(realmaps_dir, splits, split_file, maps)
-    sets = get_setups(setups)
-    out = Path(out_dir)
-    envs_dirs: dict[float, Path] = {}
-    data_dirs: dict[str, Path] = {}
-    builds: dict[str, dict[str, Any]] = {}
-    timing: dict[str, float] = {}
-    env_splits = {env_name(m): m.split for m in chosen}
-    t0 = time.perf_counter()
-    for res in sorted({s.resolution_m for s in sets}):
-        envs_dirs[res] = import_real_environments(chosen, realmaps_dir, out / "envs" / _res_dir_name(res),
-                                                  resolution_m=res, robot_radius_m=robot_radius_m)
-    timing["import_s"] = time.perf_counter() - t0
-    for s in sets:
-        cpu = [0.0]
-
-        def count(o: Any, cpu: list[float] = cpu) -> None:
-            cpu[0] += float(getattr(o, "cpu_time_s", 0.0))
-
-        t1 = time.perf_counter()
-        cfg = s.sim_config()
-        cfg["motion"] = {"robot_radius_m": float(robot_radius_m)}
-        report = build_dataset(envs_dirs[s.resolution_m], out / "data" / s.name, runs_per_env=runs_per_env,
-                               protocol=protocol,  # type: ignore[arg-type]
-                               seed=seed, workers=workers, sim_config=cfg, strategy=s.strategy,
-                               idle_snapshots=idle_snapshots, env_splits=env_splits, progress=progress,
-                               on_run_done=count)
-        data_dirs[s.name] = out / "data" / s.name
-        b = report.to_dict()
-        b["cpu_time_s"] = cpu[0]
-        builds[s.name] = b
-        timing[f"build_{s.name}_s"] = time.perf_counter() - t1
-    return RealData(chosen, sets, envs_dirs, data_dirs, builds, timing)
 
 
 # ------------------------------------------------------------------------------ figures
@@ -975,123 +646,3 @@ def _json_default(v: Any) -> Any:
     if isinstance(v, Path):
         return str(v)
     raise TypeError(f"not JSON serialisable: {type(v).__name__}")
-
-
-# ------------------------------------------------------------------------------ markdown
-def _pct(v: Any, digits: int = 1) -> str:
-    return "–" if v is None else f"{100.0 * float(v):.{digits}f} %"
-
-
-def _stop_cell(st: dict[str, Any] | None) -> str:
-    st = st or {}
-    return f"{_pct(st.get('delta_t_hat'))} / {_pct(st.get('area_missed'), 2)} / {st.get('n_early', '–')}"
-
-
-def _row(name: str, f: dict[str, Any] | None, labels: Sequence[str]) -> list[str]:
-    if not f:
-        return [name] + ["–"] * (9 + len(labels))
-    c = f["classification"].get("0.5") or {}
-    mono = f.get("monotonicity") or {}
-    bv = f.get("batch_view") or {}
-    bvc = (bv.get("classification") or {}).get("0.5") or {}
-    prec = "–" if c.get("precision") is None else f"{c['precision']:.2f}"
-    rec = "–" if c.get("recall") is None else f"{c['recall']:.2f}"
-    return [
-        name, f"{f['n_envs']} / {f['n_runs']} / {f['n_maps']}", _pct(c.get("accuracy")),
-        "–" if c.get("fe_pct") is None else f"{c['fe_pct']:.1f} %", f"{prec} / {rec}", _pct(f.get("err_A")),
-        *[_stop_cell(f["stopping"].get(lab)) for lab in labels],
-        _pct((f["stopping"].get("oracle") or {}).get("delta_t_hat")),
-        "–" if mono.get("mean") is None else f"{mono['mean']:.2f}",
-        f"{_pct(bvc.get('accuracy'))} / " + ("–" if bvc.get("fe_pct") is None else f"{bvc['fe_pct']:.1f} %"),
-    ]
-
-
-def _diag_row(name: str, f: dict[str, Any] | None) -> str:
-    if not f:
-        return f"| {name} | – | – | – | – |"
-    r = f.get("runs_reaching_explored") or {}
-    c = (r.get("classification") or {}).get("0.5") or {}
-    cnn = f["stopping"].get("cnn(theta=0.5)") or {}
-    fe = "–" if c.get("fe_pct") is None else f"{c['fe_pct']:.1f} %"
-    return (f"| {name} | {r.get('n_runs', '–')} of {f['n_runs']} | {_pct(c.get('accuracy'))} / {fe} | "
-            f"{cnn.get('n_stop_first_map', '–')} of {cnn.get('n_runs', '–')} | "
-            f"{_pct(cnn.get('area_missed_early_mean'))} ({cnn.get('n_early', '–')} runs) |")
-
-
-def render_realbench_markdown(result: dict[str, Any]) -> str:
-    """``report.md`` of the benchmark: per-source and per-set-up tables, the case set, Â monotonicity."""
-    cfg = result["config"]
-    specs = [s for s in _unique(("cnn", ONLINE_SETTING, HOLD_SETTING)) if s in cfg["criteria"]]
-    labels = [parse_criterion_spec(s).label for s in specs]
-    head = ["", "envs / runs / maps", "accuracy θ=0.5", "FE", "precision / recall", "err_A",
-            *[f"`{s}`: saved / missed / early" for s in specs], "ideal saved",
-            "Spearman Â~t", "batch view: acc. / FE"]
-
-    def table(rows: list[list[str]]) -> str:
-        lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-        lines += ["| " + " | ".join(r) + " |" for r in rows]
-        return "\n".join(lines)
-
-    parts = [
-        "# Real-building benchmark",
-        "",
-        f"Model: `{cfg['model'].get('source')}` ({cfg['model'].get('name')}). Real maps: `{cfg['realmaps']}`, "
-        f"splits {cfg['splits']}, {len(cfg['selection']['maps'])} maps; {cfg['selection']['runs_per_env']} run(s) "
-        f"per map and set-up, seed {cfg['selection']['seed']}, {cfg['selection']['protocol']} protocol "
-        f"(snapshots every {cfg['snapshot_every_s']:g} s, idle snapshots kept); the batch view takes the "
-        f"{cfg['batch_view_every_s']:g} s snapshots of the same runs.",
-        "",
-        "## Per source (all set-ups pooled)",
-        "",
-        table([_row(g, result["by_group"].get(g), labels) for g in result["groups"]]
-              + [_row("**overall**", result["overall"], labels)]),
-        "",
-        "Diagnostics: runs that reach a map labelled explored (the others end with more than β unseen, "
-        "every map not-explored), the classification on those runs only, and how `cnn` θ = 0.5 stops.",
-        "",
-        "| | runs reaching explored | accuracy / FE on them | `cnn` stops at the first map | area missed by its "
-        "early stops |",
-        "|---|---|---|---|---|",
-        *[_diag_row(g, result["by_group"].get(g)) for g in result["groups"]],
-        _diag_row("**overall**", result["overall"]),
-        "",
-        "## Per split (all set-ups pooled)",
-        "",
-        table([_row(f"{sp}: {g}", f, labels) for sp, d in result.get("by_split", {}).items()
-               for g, f in [*d["by_group"].items(), ("**all**", d["overall"])]]),
-        "",
-        "## Per set-up (all sources)",
-        "",
-        table([_row(name, e.get("overall"), labels) for name, e in result["setups"].items()]),
-        "",
-        "Set-ups:",
-        "",
-    ]
-    for name, e in result["setups"].items():
-        s = e["setup"]
-        b = e.get("build") or {}
-        parts.append(f"* `{name}`: {s['description']} ({s['fov_deg']:g}°, {s['n_beams']} beams, "
-                     f"{s['max_range_m']:g} m, {s['resolution_m']:g} m cells, `{s['strategy']}`); "
-                     f"{b.get('n_runs', '–')} runs, {b.get('n_discarded', '–')} discarded and re-run, "
-                     f"{b.get('n_rejected', '–')} rejected")
-    cases = result["cases"]
-    parts += ["", "## One whole room missing vs scattered corners (θ = 0.5)", "",
-              "| | room missing → not-explored | corners → explored | complete map → explored |", "|---|---|---|---|"]
-
-    def cell(d: dict[str, Any]) -> str:
-        return "–" if not d["n"] else f"{_pct(d['fraction'])} ({d['n_right']} of {d['n']})"
-
-    for g, f in list(cases["by_group"].items()) + [("**overall**", cases["overall"])]:
-        parts.append(f"| {g} | {cell(f['room_missing_called_not_explored'])} | {cell(f['corners_called_explored'])} "
-                     f"| {cell(f['base_called_explored'])} |")
-    parts += ["", f"Skipped: {cases['skipped']}.", "", "## Â monotonicity", ""]
-    rs = result["monotonicity"]["real_sequences"]
-    if rs.get("note"):
-        parts.append(rs["note"] + ".")
-    for s in rs["sequences"]:
-        parts.append(f"* `{s['path']}`: {s.get('n_maps', '–')} maps, Spearman {s.get('spearman', s.get('error'))}")
-    if result["notes"]:
-        parts += ["", "## Notes", ""] + [f"* {n}" for n in result["notes"]]
-    t = result["timing_s"]
-    parts += ["", f"Wall time {t['wall_s']:.0f} s (simulation workers' CPU {t['build_worker_cpu_s']:.0f} s).", ""]
-    return "\n".join(parts)
