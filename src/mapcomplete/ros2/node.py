@@ -255,6 +255,7 @@ class CompletenessNode:
         except ConfigError:  # time went backwards (a bag restarted, sim time reset): start over
             self.node.get_logger().warning("mapcomplete: map time went backwards; restarting the criterion")
             self.monitor = StopMonitor(make_criterion(s.criterion, threshold=s.threshold))
+            self.resume_sent = False  # a new run: its stop pauses explore_lite again
             stop = self.monitor.observe(sample, grid)
         sample = self.monitor.last_sample or sample  # with the coverage rate and the time to completion
         self.pub_p.publish(self._std.Float32(data=sample.p_explored))
