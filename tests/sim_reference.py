@@ -49,7 +49,8 @@ def integrate_scan(cells, logodds, truth, infl, infl_near, frontier, ftile, disc
     frow = np.zeros((rows, (cols + FRONTIER_TILE - 1) // FRONTIER_TILE), np.int32)
     bflags = np.zeros((blocks.shape[1], blocks.shape[2]), np.uint8)
     sat = np.zeros((rows, cols), np.bool_)
-    _integrate(cells, logodds, sat, False, truth, infl, infl_near, frontier, ftile, frow, disc, disc_near, stats,
+    fdirty = np.zeros(ftile.shape, np.uint8)
+    _integrate(cells, logodds, sat, False, truth, infl, infl_near, frontier, ftile, frow, fdirty, disc, disc_near, stats,
                blocks, bflags, bk, u0, v0, yaw, offsets, ranges, hits, valid, pass_range, max_range_cells,
                clear_on_no_return, lo_free, lo_occ, lo_min, lo_max, occ_thr)
 

@@ -228,6 +228,43 @@ def test_row_grouping_equals_the_tiled_and_the_plain_grouping(sim: ExplorationSi
     assert groups == plain
 
 
+@pytest.mark.parametrize(("family", "size", "env_seed"), [("office", "medium", 1), ("house", "small", 0)])
+def test_incremental_regrouping_equals_the_whole_grouping_at_every_goal_selection(
+    family: str, size: str, env_seed: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """regroup_frontiers (the explorer's: only around the tiles that changed since the last goal
+    selection) gives the groups of group_frontiers_rows, in the same order, at every goal
+    selection of whole runs, and leaves the mask and its counts as they were."""
+    import mapcomplete.sim.explorer as explorer
+    from mapcomplete.envs.generate import generate_environment
+
+    real = explorer.regroup_frontiers
+    calls = [0]
+
+    def checked(front, ftile, frow, fdirty, r0, r1, c0, c1, *prev):  # type: ignore[no-untyped-def]
+        copies = front.copy(), ftile.copy(), frow.copy()
+        want = group_frontiers_rows(front, ftile, frow, r0, r1, c0, c1)
+        got = real(front, ftile, frow, fdirty, r0, r1, c0, c1, *prev)
+        for a, b in zip(got[:3], want):
+            assert np.array_equal(a, b), calls[0]
+        assert not fdirty.any()
+        assert all(np.array_equal(x, y) for x, y in zip((front, ftile, frow), copies))
+        for g in range(len(got[2]) - 1):  # the boxes bound their groups
+            a, b = got[2][g], got[2][g + 1]
+            assert tuple(got[3][g]) == (got[0][a:b].min(), got[0][a:b].max() + 1, got[1][a:b].min(),
+                                        got[1][a:b].max() + 1)
+        calls[0] += 1
+        return got
+
+    monkeypatch.setattr(explorer, "regroup_frontiers", checked)
+    env = generate_environment(family=family, size=size, rng=np.random.default_rng(env_seed))
+    sim = ExplorationSim(env)
+    sim.reset(seed=3)
+    while not sim.terminated and sim.time_s < 1500.0:
+        sim.advance()
+    assert calls[0] > 10
+
+
 @pytest.mark.parametrize("skip_saturated", [False, True])
 def test_scan_update_equals_the_plain_map_update(skip_saturated: bool) -> None:
     """scan_update (cast, noise, update with the extra book-keeping and the saturated-cell skip)
@@ -257,6 +294,7 @@ def test_scan_update_equals_the_plain_map_update(skip_saturated: bool) -> None:
     fast, ref = fresh(), fresh()
     sat = np.zeros(shape, np.bool_)
     frow = np.zeros((shape[0], ntile[1]), np.int32)
+    fdirty = np.zeros(ntile, np.uint8)
     bflags = np.zeros(nb, np.uint8)
     n = 180
     offsets = np.arange(n) * (2 * math.pi / n)
@@ -268,7 +306,7 @@ def test_scan_update_equals_the_plain_map_update(skip_saturated: bool) -> None:
         noise = rng.normal(0.0, 0.2, n)
         eu, ev, eyaw = u + rng.normal(0, 0.1), v + rng.normal(0, 0.1), yaw + rng.normal(0, 0.01)
         KM.scan_update(truth, fast["cells"], fast["logodds"], sat, skip_saturated, fast["infl"], fast["infl_near"],
-                       fast["front"], fast["ftile"], frow, disc, disc_near, fast["stats"], fast["blocks"], bflags,
+                       fast["front"], fast["ftile"], frow, fdirty, disc, disc_near, fast["stats"], fast["blocks"], bflags,
                        k, u, v, yaw, eu, ev, eyaw, offsets, 30.0, passes, noise, valid, True, *args)
         # the reference: the same cast, noise and pass-through ranges, then the plain update
         ranges, hits = np.empty(n), np.empty(n, np.bool_)

@@ -31,7 +31,7 @@ from mapcomplete.grid import Cell, OccupancyGrid, Pose2D
 from mapcomplete.sim.config import SimConfig
 from mapcomplete.sim.frontiers import Frontier
 from mapcomplete.sim.kernels.common import BF_ESCAPE, BF_FREE, FRONTIER_TILE
-from mapcomplete.sim.kernels.frontiers import group_frontiers_rows, select_groups
+from mapcomplete.sim.kernels.frontiers import regroup_frontiers, select_groups
 from mapcomplete.sim.kernels.mapping import (
     N_STATS,
     ST_C0,
@@ -314,6 +314,11 @@ class ExplorationSim:
         tile = FRONTIER_TILE
         self._ftile = np.zeros(((shape[0] + tile - 1) // tile, (shape[1] + tile - 1) // tile), np.int32)
         self._frow = np.zeros((shape[0], self._ftile.shape[1]), np.int32)
+        # tiles where a frontier flag changed since the latest grouping, and that grouping's
+        # groups with their bounding boxes: regroup_frontiers regroups only around the changes
+        self._fdirty = np.zeros(self._ftile.shape, np.uint8)
+        self._groups = (np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(1, np.int64),
+                        np.zeros((0, 4), np.int64))
         # planner: flat views of the block counts, the distance field (inf where not reached by
         # the latest search) and the search's scratch arrays, all over the whole block grid
         self._bflags = np.zeros(nb, np.uint8)  # BF_* bits of every block, kept with the counts
@@ -543,7 +548,7 @@ class ExplorationSim:
         ex, ey, eyaw = self._err
         scan_update(
             self._truth, self._cells, self._logodds, self._sat, self._skip_saturated, self._infl, self._infl_near,
-            self._front, self._ftile, self._frow, self._disc, self._disc_near, self._stats, self._blocks, self._bflags, self._k,
+            self._front, self._ftile, self._frow, self._fdirty, self._disc, self._disc_near, self._stats, self._blocks, self._bflags, self._k,
             u0, v0, self._yaw, u0 + ex / self._res, v0 + ey / self._res, self._yaw + eyaw, self._offsets,
             self._max_range_cells, passes, noise, valid, lid.clear_on_no_return, mp.logodds_free,
             mp.logodds_occupied, mp.logodds_min, mp.logodds_max, mp.occupied_threshold,
@@ -606,7 +611,9 @@ class ExplorationSim:
         c0 = (max(0, int(st[ST_C0]) - 1) // k) * k
         r1, c1 = min(rows, int(st[ST_R1]) + 1), min(cols, int(st[ST_C1]) + 1)
         t0 = time.perf_counter()
-        g_rows, g_cols, g_starts = group_frontiers_rows(self._front, self._ftile, self._frow, r0, r1, c0, c1)
+        g_rows, g_cols, g_starts, g_box = regroup_frontiers(self._front, self._ftile, self._frow, self._fdirty,
+                                                            r0, r1, c0, c1, *self._groups)
+        self._groups = (g_rows, g_cols, g_starts, g_box)
         f_rows, f_cols, f_starts, f_goals = select_groups(g_rows, g_cols, g_starts, self._min_cells,
                                                             self._bl_mask)
         fset = _FrontierSet(f_rows, f_cols, f_starts, f_goals, self._res)

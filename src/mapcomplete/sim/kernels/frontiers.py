@@ -9,7 +9,8 @@ import numpy as np
 from mapcomplete.sim.kernels._cache import share_source_stamp
 from mapcomplete.sim.kernels.common import FREE, FRONTIER_TILE, UNKNOWN
 
-__all__ = ["frontier_mask", "group_frontiers", "group_frontiers_rows", "select_groups", "group_goals"]
+__all__ = ["frontier_mask", "group_frontiers", "group_frontiers_rows", "regroup_frontiers", "select_groups",
+           "group_goals"]
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
@@ -29,30 +30,32 @@ def _is_frontier(cells, r, c):  # pragma: no cover
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _set_frontier(cells, frontier, ftile, frow, r, c):  # pragma: no cover
+def _set_frontier(cells, frontier, ftile, frow, fdirty, r, c):  # pragma: no cover
     v = _is_frontier(cells, r, c)
     if v != frontier[r, c]:
         frontier[r, c] = v
         d = 1 if v else -1
         ftile[r // FRONTIER_TILE, c // FRONTIER_TILE] += d
         frow[r, c // FRONTIER_TILE] += d
+        fdirty[r // FRONTIER_TILE, c // FRONTIER_TILE] = 1
 
 
 @numba.njit(cache=True, nogil=True)
-def _refresh_frontier(cells, frontier, ftile, frow, r, c):  # pragma: no cover
+def _refresh_frontier(cells, frontier, ftile, frow, fdirty, r, c):  # pragma: no cover
     """Recompute the frontier flag of (r, c) and its 4-neighbours; ``ftile`` counts the
     frontier cells of every ``FRONTIER_TILE`` square tile, ``frow[r, t]`` those of row ``r``
-    within tile column ``t``."""
+    within tile column ``t``; ``fdirty`` (per tile) is set where a flag changed (for
+    :func:`regroup_frontiers`, which clears it)."""
     rows, cols = cells.shape
-    _set_frontier(cells, frontier, ftile, frow, r, c)
+    _set_frontier(cells, frontier, ftile, frow, fdirty, r, c)
     if r > 0:
-        _set_frontier(cells, frontier, ftile, frow, r - 1, c)
+        _set_frontier(cells, frontier, ftile, frow, fdirty, r - 1, c)
     if r + 1 < rows:
-        _set_frontier(cells, frontier, ftile, frow, r + 1, c)
+        _set_frontier(cells, frontier, ftile, frow, fdirty, r + 1, c)
     if c > 0:
-        _set_frontier(cells, frontier, ftile, frow, r, c - 1)
+        _set_frontier(cells, frontier, ftile, frow, fdirty, r, c - 1)
     if c + 1 < cols:
-        _set_frontier(cells, frontier, ftile, frow, r, c + 1)
+        _set_frontier(cells, frontier, ftile, frow, fdirty, r, c + 1)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -194,6 +197,226 @@ def group_frontiers_rows(frontier, ftile, frow, r0, r1, c0, c1):  # pragma: no c
         ftile[r // tile, c // tile] += 1
     starts[g] = k
     return out_r[:k], out_c[:k], starts[: g + 1]
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _scan_key(r, c, ntc):  # pragma: no cover
+    """Position of cell (r, c) in the order :func:`group_frontiers_rows` scans cells: tiles in
+    raster order, then rows and columns within a tile."""
+    t = FRONTIER_TILE
+    return ((r // t) * ntc + c // t) * (t * t) + (r % t) * t + (c % t)
+
+
+@numba.njit(cache=True, nogil=True)
+def _take_group(frontier, ftile, frow, r0, r1, c0, c1, out_r, out_c, k, r, c):  # pragma: no cover
+    """The breadth-first growth of :func:`group_frontiers_rows` from the frontier cell (r, c):
+    appends the group to ``out_r``/``out_c`` from index ``k``, clearing its cells in ``frontier``
+    and counting them off ``ftile``/``frow``; returns the new ``k``."""
+    tile = FRONTIER_TILE
+    frontier[r, c] = False
+    frow[r, c // tile] -= 1
+    ftile[r // tile, c // tile] -= 1
+    out_r[k] = r
+    out_c[k] = c
+    head = k
+    k += 1
+    while head < k:
+        cr = out_r[head]
+        cc = out_c[head]
+        head += 1
+        for dr in range(-1, 2):
+            rr = cr + dr
+            if rr < r0 or rr >= r1:
+                continue
+            for dc in range(-1, 2):
+                c2 = cc + dc
+                if c0 <= c2 < c1 and frontier[rr, c2]:
+                    frontier[rr, c2] = False
+                    frow[rr, c2 // tile] -= 1
+                    ftile[rr // tile, c2 // tile] -= 1
+                    out_r[k] = rr
+                    out_c[k] = c2
+                    k += 1
+    return k
+
+
+@numba.njit(cache=True, nogil=True)
+def _put_back(frontier, ftile, frow, rows, cols, a, b):  # pragma: no cover
+    tile = FRONTIER_TILE
+    for i in range(a, b):
+        r = rows[i]
+        c = cols[i]
+        frontier[r, c] = True
+        frow[r, c // tile] += 1
+        ftile[r // tile, c // tile] += 1
+
+
+@numba.njit(cache=True, nogil=True)
+def _regroup_from(frontier, ftile, frow, r0, r1, c0, c1, r, c, tmp_r, tmp_c, new_r, new_c, k, ntc):  # pragma: no cover
+    """The group of (r, c), as :func:`group_frontiers_rows` would list it (grown from its first
+    cell in scan order), appended to ``new_r``/``new_c`` from ``k`` and left cleared; returns
+    ``(new k, key of its first cell)``."""
+    m = _take_group(frontier, ftile, frow, r0, r1, c0, c1, tmp_r, tmp_c, 0, r, c)
+    best = _scan_key(tmp_r[0], tmp_c[0], ntc)
+    bi = 0
+    for i in range(1, m):
+        key = _scan_key(tmp_r[i], tmp_c[i], ntc)
+        if key < best:
+            best = key
+            bi = i
+    _put_back(frontier, ftile, frow, tmp_r, tmp_c, 0, m)
+    k2 = _take_group(frontier, ftile, frow, r0, r1, c0, c1, new_r, new_c, k, tmp_r[bi], tmp_c[bi])
+    return k2, best
+
+
+@numba.njit(cache=True, nogil=True)
+def regroup_frontiers(frontier, ftile, frow, fdirty, r0, r1, c0, c1, p_rows, p_cols, p_starts,
+                      p_box):  # pragma: no cover
+    """:func:`group_frontiers_rows`, incrementally: the same groups in the same order, from the
+    previous call's groups (``p_rows, p_cols, p_starts`` and their bounding boxes ``p_box`` [g, 4]
+    row0, row1, col0, col1 half-open) and ``fdirty``, the tiles where a frontier flag changed
+    since then (set by the map update; cleared here). Returns ``(rows, cols, starts, boxes)``.
+
+    A previous group none of whose cells or 8-neighbours changed is still a whole group (it can
+    only change by losing a cell or by a new frontier cell next to it), with the same first
+    cell in scan order and the same breadth-first order from it: it is kept as it is when no
+    tile its bounding box reaches (one cell around) is dirty. Every other group of the mask
+    has a cell in a dirty tile or in a previous group that was not kept; those cells seed the
+    regrouping: each group found is grown once to find its first cell in scan order, then again
+    from there as :func:`group_frontiers_rows` grows it. Kept and new groups are merged by the
+    scan position of their first cells, the order of :func:`group_frontiers_rows`. Touches the
+    changed groups only, besides copying the kept ones into the result."""
+    tile = FRONTIER_TILE
+    rows, cols = frontier.shape
+    ntc = ftile.shape[1]
+    n_prev = p_starts.shape[0] - 1
+    keep = np.zeros(n_prev, np.bool_)
+    n_kept_cells = 0
+    n_kept = 0
+    for g in range(n_prev):
+        a0 = max(p_box[g, 0] - 1, 0) // tile
+        a1 = min(p_box[g, 1], rows - 1) // tile
+        b0 = max(p_box[g, 2] - 1, 0) // tile
+        b1 = min(p_box[g, 3], cols - 1) // tile
+        ok = True
+        for tr in range(a0, a1 + 1):
+            for tc in range(b0, b1 + 1):
+                if fdirty[tr, tc]:
+                    ok = False
+                    break
+            if not ok:
+                break
+        keep[g] = ok
+        if ok:
+            n_kept += 1
+            n_kept_cells += p_starts[g + 1] - p_starts[g]
+    t0r, t1r = r0 // tile, (r1 - 1) // tile + 1
+    t0c, t1c = c0 // tile, (c1 - 1) // tile + 1
+    n = 0
+    for tr in range(t0r, t1r):
+        for tc in range(t0c, t1c):
+            n += ftile[tr, tc]
+    n_new_max = max(n - n_kept_cells, 0)
+    new_r = np.empty(n_new_max, np.int64)
+    new_c = np.empty(n_new_max, np.int64)
+    tmp_r = np.empty(n_new_max, np.int64)
+    tmp_c = np.empty(n_new_max, np.int64)
+    new_starts = np.empty(n_new_max + 1, np.int64)
+    new_key = np.empty(n_new_max, np.int64)
+    k = 0
+    g = 0
+    # seeds in the dirty tiles (kept groups have no cell there)
+    for tr in range(t0r, t1r):
+        for tc in range(t0c, t1c):
+            if fdirty[tr, tc] == 0 or ftile[tr, tc] == 0:
+                continue
+            for r in range(max(r0, tr * tile), min(r1, (tr + 1) * tile)):
+                if frow[r, tc] == 0:
+                    continue
+                for c in range(max(c0, tc * tile), min(c1, (tc + 1) * tile)):
+                    if frontier[r, c]:
+                        new_starts[g] = k
+                        k, new_key[g] = _regroup_from(frontier, ftile, frow, r0, r1, c0, c1, r, c, tmp_r, tmp_c,
+                                                      new_r, new_c, k, ntc)
+                        g += 1
+                        if frow[r, tc] == 0:
+                            break
+                if ftile[tr, tc] == 0:
+                    break
+    # seeds in the previous groups not kept
+    for gp in range(n_prev):
+        if keep[gp]:
+            continue
+        for j in range(p_starts[gp], p_starts[gp + 1]):
+            r = p_rows[j]
+            c = p_cols[j]
+            if r0 <= r < r1 and c0 <= c < c1 and frontier[r, c]:
+                new_starts[g] = k
+                k, new_key[g] = _regroup_from(frontier, ftile, frow, r0, r1, c0, c1, r, c, tmp_r, tmp_c,
+                                              new_r, new_c, k, ntc)
+                g += 1
+    new_starts[g] = k
+    _put_back(frontier, ftile, frow, new_r, new_c, 0, k)
+    fdirty[:, :] = 0
+    # merge kept (in their order) and new groups (sorted) by the scan position of their first cell
+    order = np.argsort(new_key[:g])
+    n_out = n_kept + g
+    total = n_kept_cells + k
+    out_r = np.empty(total, np.int64)
+    out_c = np.empty(total, np.int64)
+    out_starts = np.empty(n_out + 1, np.int64)
+    out_box = np.empty((n_out, 4), np.int64)
+    m = 0
+    q = 0
+    gp = 0
+    i = 0
+    while q < n_out:
+        while gp < n_prev and not keep[gp]:
+            gp += 1
+        take_prev = False
+        if gp < n_prev:
+            if i >= g:
+                take_prev = True
+            else:
+                a = p_starts[gp]
+                take_prev = _scan_key(p_rows[a], p_cols[a], ntc) < new_key[order[i]]
+        out_starts[q] = m
+        if take_prev:
+            a = p_starts[gp]
+            b = p_starts[gp + 1]
+            for j in range(a, b):
+                out_r[m] = p_rows[j]
+                out_c[m] = p_cols[j]
+                m += 1
+            for t in range(4):
+                out_box[q, t] = p_box[gp, t]
+            gp += 1
+        else:
+            gi = order[i]
+            a = new_starts[gi]
+            b = new_starts[gi + 1]
+            br0 = rows
+            br1 = 0
+            bc0 = cols
+            bc1 = 0
+            for j in range(a, b):
+                rr = new_r[j]
+                cc = new_c[j]
+                out_r[m] = rr
+                out_c[m] = cc
+                m += 1
+                br0 = min(br0, rr)
+                br1 = max(br1, rr + 1)
+                bc0 = min(bc0, cc)
+                bc1 = max(bc1, cc + 1)
+            out_box[q, 0] = br0
+            out_box[q, 1] = br1
+            out_box[q, 2] = bc0
+            out_box[q, 3] = bc1
+            i += 1
+        q += 1
+    out_starts[n_out] = m
+    return out_r, out_c, out_starts, out_box
 
 
 @numba.njit(cache=True, nogil=True)

@@ -61,7 +61,7 @@ def _stamp(cells, infl, r, c, disc, delta, blocks, layer, bflags, k):  # pragma:
 
 
 @numba.njit(cache=True, nogil=True)
-def _on_change(cells, truth, infl, infl_near, frontier, ftile, frow, disc, disc_near, stats, blocks, bflags, k, r,
+def _on_change(cells, truth, infl, infl_near, frontier, ftile, frow, fdirty, disc, disc_near, stats, blocks, bflags, k, r,
                c, new):  # pragma: no cover
     """Book-keeping when cell (r, c) changes state: counters, known box, inflation, planner
     blocks, frontiers.
@@ -107,11 +107,11 @@ def _on_change(cells, truth, infl, infl_near, frontier, ftile, frow, disc, disc_
     elif old == OCCUPIED:
         _stamp(cells, infl, r, c, disc, -1, blocks, 0, bflags, k)
         _stamp(cells, infl_near, r, c, disc_near, -1, blocks, 1, bflags, k)
-    _refresh_frontier(cells, frontier, ftile, frow, r, c)
+    _refresh_frontier(cells, frontier, ftile, frow, fdirty, r, c)
 
 
 @numba.njit(cache=True, nogil=True)
-def _integrate(cells, logodds, sat, skip_saturated, truth, infl, infl_near, frontier, ftile, frow, disc, disc_near,
+def _integrate(cells, logodds, sat, skip_saturated, truth, infl, infl_near, frontier, ftile, frow, fdirty, disc, disc_near,
                stats, blocks, bflags, bk, u0, v0, yaw, offsets, ranges, hits, valid, pass_range, max_range_cells, clear_on_no_return, lo_free,
                lo_occ, lo_min, lo_max, occ_thr):  # pragma: no cover
     """Log-odds update of every valid beam, measured from the (estimated) pose ``u0, v0, yaw``.
@@ -156,7 +156,7 @@ def _integrate(cells, logodds, sat, skip_saturated, truth, infl, infl_near, fron
                     sat[r, c] = lo == lo_min
                     new = OCCUPIED if lo > occ_thr else FREE
                     if new != cells[r, c]:
-                        _on_change(cells, truth, infl, infl_near, frontier, ftile, frow, disc, disc_near, stats, blocks,
+                        _on_change(cells, truth, infl, infl_near, frontier, ftile, frow, fdirty, disc, disc_near, stats, blocks,
                                    bflags, bk, r, c, new)
                 break
             if not (pr >= 0.0 and abs(t - pr) <= 1.5) and not (skip_saturated and sat[r, c]):
@@ -165,7 +165,7 @@ def _integrate(cells, logodds, sat, skip_saturated, truth, infl, infl_near, fron
                 sat[r, c] = lo == lo_min
                 new = OCCUPIED if lo > occ_thr else FREE
                 if new != cells[r, c]:
-                    _on_change(cells, truth, infl, infl_near, frontier, ftile, frow, disc, disc_near, stats, blocks,
+                    _on_change(cells, truth, infl, infl_near, frontier, ftile, frow, fdirty, disc, disc_near, stats, blocks,
                                bflags, bk, r, c, new)
             if t_c < t_r:
                 t = t_c
@@ -178,7 +178,7 @@ def _integrate(cells, logodds, sat, skip_saturated, truth, infl, infl_near, fron
 
 
 @numba.njit(cache=True, nogil=True)
-def scan_update(truth, cells, logodds, sat, skip_saturated, infl, infl_near, frontier, ftile, frow, disc, disc_near,
+def scan_update(truth, cells, logodds, sat, skip_saturated, infl, infl_near, frontier, ftile, frow, fdirty, disc, disc_near,
                 stats, blocks, bflags, bk,
                 u_true, v_true, yaw_true, u_est, v_est, yaw_est, offsets, max_range_cells, passes, noise, valid,
                 clear_on_no_return, lo_free, lo_occ, lo_min, lo_max, occ_thr):  # pragma: no cover
@@ -207,7 +207,7 @@ def scan_update(truth, cells, logodds, sat, skip_saturated, infl, infl_near, fro
         for i in range(n):
             x = ranges[i] + noise[i]
             ranges[i] = x if x >= 0.0 else 0.0  # np.maximum(x, 0.0)
-    _integrate(cells, logodds, sat, skip_saturated, truth, infl, infl_near, frontier, ftile, frow, disc, disc_near,
+    _integrate(cells, logodds, sat, skip_saturated, truth, infl, infl_near, frontier, ftile, frow, fdirty, disc, disc_near,
                stats, blocks, bflags, bk, u_est, v_est, yaw_est, offsets, ranges, hits, valid, pass_range, max_range_cells, clear_on_no_return,
                lo_free, lo_occ, lo_min, lo_max, occ_thr)
 
