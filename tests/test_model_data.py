@@ -9,8 +9,9 @@ import pytest
 import torch
 
 from mapcomplete.dataset.store import DatasetStore
-from mapcomplete.errors import DatasetError, GridError
+from mapcomplete.errors import ConfigError, DatasetError, GridError
 from mapcomplete.grid.image import map_to_model_image
+from mapcomplete.grid.stats import MAP_STATS_NAMES, map_stats_vector
 from mapcomplete.model.data import MapImageDataset, augment_image, flip_rotate, zoom_out
 from test_model_store import make_tiny_store
 
@@ -27,8 +28,9 @@ def test_items_are_model_images_with_class_and_area(store: DatasetStore) -> None
     rows = store.rows("val")
     assert len(ds) == len(rows) == 5
     for i, row in enumerate(rows):
-        x, label, area = ds[i]
+        x, stats, label, area = ds[i]
         assert x.shape == (1, 32, 32) and x.dtype == torch.float32
+        assert stats.shape == (0,)  # an image-only data set has no side input
         assert set(torch.unique(x).tolist()) <= {0.0, 0.5, 1.0}
         expected, _ = map_to_model_image(store.load_grid(row), size=32)
         np.testing.assert_array_equal(x[0].numpy(), expected)
@@ -37,9 +39,23 @@ def test_items_are_model_images_with_class_and_area(store: DatasetStore) -> None
     assert ds.classes.tolist() == [0, 0, 0, 1, 1]
 
 
+def test_map_statistics_side_input_is_the_grids_and_survives_augmentation(store: DatasetStore) -> None:
+    ds = MapImageDataset(store, "train", image_size=32, augment=True, seed=3, stats="map-v1")
+    rows = store.rows("train")
+    for i in (0, len(rows) - 1):
+        _, stats, _, _ = ds[i]
+        expected = map_stats_vector(store.load_grid(rows[i]))
+        assert stats.dtype == torch.float32 and stats.shape == (len(MAP_STATS_NAMES),)
+        np.testing.assert_array_equal(stats.numpy(), expected)
+        ds.set_epoch(4)  # another augmented view of the same map: the same metric statistics
+        np.testing.assert_array_equal(ds[i][1].numpy(), expected)
+    with pytest.raises(ConfigError, match="stats: expected one of none, map-v1"):
+        MapImageDataset(store, "train", image_size=32, augment=False, seed=0, stats="map-v9")
+
+
 def test_three_channels_replicate_the_image(store: DatasetStore) -> None:
     ds = MapImageDataset(store, "test", image_size=24, augment=False, seed=0, in_chans=3, cache=False)
-    x, _, _ = ds[2]
+    x, _, _, _ = ds[2]
     assert x.shape == (3, 24, 24)
     assert torch.equal(x[0], x[1]) and torch.equal(x[1], x[2])
 

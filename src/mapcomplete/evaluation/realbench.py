@@ -16,9 +16,9 @@
    predicted once, every criterion on every run; the evaluation's own report goes to
    ``OUT/reports/SETUP/``) and pools the figures per source group (``school``, ``office``,
    ``kth``, ``slam``), per set-up and overall: accuracy, FE (% of maps), precision / recall,
-   err_A, the stopping figures of ``cnn`` θ = 0.5 and of the recommended online setting
-   ``cnn-conservative:theta=0.8:hold_s=30``; plus a *batch view* (the 600 s snapshots of the
-   same runs);
+   err_A, the stopping figures of every criterion of :data:`BENCH_CRITERIA` (``cnn`` θ = 0.5,
+   the default online criterion :data:`ONLINE_SETTING`, the older hold rule
+   :data:`HOLD_SETTING`); plus a *batch view* (the 600 s snapshots of the same runs);
 4. builds the room-missing / scattered-corners case set of :mod:`.realcases` from the final map
    of each XML plan's first run, and reports how many of each kind the model calls right;
 5. measures the monotonicity of Â over time (Spearman's ρ of Â against t within each run), and

@@ -112,6 +112,12 @@ class Networks:
             raise ModelError("model has no network")
         return net.config.resize
 
+    @property
+    def stats(self) -> str:
+        """The metric side input the networks take (``"none"``: image only)."""
+        used = {n.config.stats for n in (self.classifier, self.regressor) if n is not None} - {"none"}
+        return used.pop() if used else "none"
+
     def describe(self) -> dict[str, Any]:
         out: dict[str, Any] = {}
         if self.classifier is not None:
@@ -137,6 +143,10 @@ def load_networks(path: str | os.PathLike[str]) -> Networks:
     if regressor is not None and regressor.config.resize != classifier.config.resize:
         raise ModelError(f"{path}: the classifier and the regressor were trained with different resize rules "
                          f"({classifier.config.resize} and {regressor.config.resize})")
+    if regressor is not None and "none" not in (regressor.config.stats, classifier.config.stats) \
+            and regressor.config.stats != classifier.config.stats:
+        raise ModelError(f"{path}: the classifier and the regressor take different map statistics "
+                         f"({classifier.config.stats} and {regressor.config.stats})")
     if regressor is not None and regressor.config.image_size != classifier.config.image_size:
         raise ModelError(
             f"{path}: classifier and regressor use different image sizes "

@@ -1,4 +1,4 @@
-"""PyTorch loading of a data set of partial maps: model images, classes and A_t.
+"""PyTorch loading of a data set of partial maps: model images, metric side inputs, classes and A_t.
 
 Every map goes through :func:`mapcomplete.grid.image.map_to_model_image` (crop to the known
 cells, centre, pad with unknown, resize), the same preprocessing as inference.
@@ -31,7 +31,8 @@ from mapcomplete.dataset.store import DatasetStore, ManifestRow
 from mapcomplete.errors import ConfigError, DatasetError, GridError
 from mapcomplete.grid import Cell
 from mapcomplete.grid.image import RESIZE_RULES, map_to_model_image, rotate_cells
-from mapcomplete.model.nets import EXPLORED_INDEX, NOT_EXPLORED_INDEX
+from mapcomplete.grid.stats import map_stats_vector
+from mapcomplete.model.nets import EXPLORED_INDEX, NOT_EXPLORED_INDEX, STATS_INPUTS
 
 __all__ = [
     "UNKNOWN_VALUE",
@@ -152,8 +153,12 @@ def augment_image(
     return zoom_out(out, factor) if factor > 1.0 else out
 
 
-class MapImageDataset(Dataset[tuple[torch.Tensor, int, float]]):
-    """Items ``(image [in_chans, S, S] float32, class index, A_t)`` of one split of a store.
+class MapImageDataset(Dataset[tuple[torch.Tensor, torch.Tensor, int, float]]):
+    """Items ``(image [in_chans, S, S] float32, stats [K] float32, class index, A_t)`` of one split.
+
+    ``stats``: the metric side input of the network (``ModelConfig.stats``; ``"none"`` gives
+    an empty ``[0]`` tensor), computed on the map's own cells (:mod:`mapcomplete.grid.stats`),
+    the same for every augmented view of a map.
 
     Class index 1 = explored, 0 = not-explored. ``augment`` should be True only for the
     training split. ``cache``: keep the preprocessed images in memory (1 byte per pixel),
@@ -176,7 +181,10 @@ class MapImageDataset(Dataset[tuple[torch.Tensor, int, float]]):
         cache: bool = True,
         max_maps: int | None = None,
         resize: str = "obstacle",
+        stats: str = "none",
     ) -> None:
+        if stats not in STATS_INPUTS:
+            raise ConfigError(f"stats: expected one of {', '.join(STATS_INPUTS)}, got {str(stats)[:40]!r}")
         if isinstance(image_size, bool) or not isinstance(image_size, int) or image_size < 1:
             raise ConfigError(f"image_size: expected a positive integer, got {image_size!r}")
         if in_chans not in (1, 3):
@@ -204,8 +212,11 @@ class MapImageDataset(Dataset[tuple[torch.Tensor, int, float]]):
         if resize not in RESIZE_RULES:
             raise ConfigError(f"resize: expected one of {', '.join(RESIZE_RULES)}, got {str(resize)[:40]!r}")
         self.resize = resize
+        self.stats = stats
+        self.n_stats = STATS_INPUTS[stats]
         self.epoch = 0
         self._cache: list[NDArray[np.uint8] | None] | None = [None] * len(rows) if cache else None
+        self._stats: list[NDArray[np.float32] | None] = [None] * len(rows)
         if self._cache is not None:
             self.fill_cache()
 
@@ -218,6 +229,8 @@ class MapImageDataset(Dataset[tuple[torch.Tensor, int, float]]):
         for i in order:
             if self._cache[i] is None:
                 self._cache[i] = _to_codes(self._preprocess(i))
+            if self.n_stats and self._stats[i] is None:
+                self._stats[i] = self._map_stats(i)
 
     def __len__(self) -> int:
         return len(self.rows)
@@ -253,6 +266,23 @@ class MapImageDataset(Dataset[tuple[torch.Tensor, int, float]]):
             raise DatasetError(f"{self.store.path / row.file} snapshot {row.snapshot}: {exc}") from None
         return image
 
+    def _map_stats(self, index: int) -> NDArray[np.float32]:
+        row = self.rows[index]
+        try:
+            return map_stats_vector(self.store.load_grid(row))
+        except GridError as exc:
+            raise DatasetError(f"{self.store.path / row.file} snapshot {row.snapshot}: {exc}") from None
+
+    def map_stats(self, index: int) -> NDArray[np.float32]:
+        """The side input ``[K]`` of item ``index`` (``[0]`` when the data set has none)."""
+        if not self.n_stats:
+            return np.zeros(0, np.float32)
+        vec = self._stats[index]
+        if vec is None:
+            vec = self._map_stats(index)
+            self._stats[index] = vec
+        return vec
+
     def image(self, index: int) -> NDArray[np.float32]:
         """The model image of item ``index`` as the training loop sees it (augmented or not)."""
         img = self.base_image(index)
@@ -261,7 +291,7 @@ class MapImageDataset(Dataset[tuple[torch.Tensor, int, float]]):
             img = augment_image(img, rng, zoom_range=self.zoom_range, rotate_prob=self.rotate_prob)
         return img
 
-    def __getitem__(self, index: int) -> tuple[torch.Tensor, int, float]:
+    def __getitem__(self, index: int) -> tuple[torch.Tensor, torch.Tensor, int, float]:
         if not 0 <= index < len(self.rows):
             raise IndexError(index)
         row = self.rows[index]
@@ -269,7 +299,7 @@ class MapImageDataset(Dataset[tuple[torch.Tensor, int, float]]):
         if self.in_chans == 3:
             x = x.expand(3, -1, -1).contiguous()
         label = EXPLORED_INDEX if row.explored else NOT_EXPLORED_INDEX
-        return x, label, float(row.area_fraction)
+        return x, torch.from_numpy(self.map_stats(index)), label, float(row.area_fraction)
 
     def describe(self) -> dict[str, Any]:
         classes = self.classes

@@ -44,6 +44,7 @@ from mapcomplete._validation import check_fraction, check_int_at_least
 from mapcomplete.errors import GridError, ModelError
 from mapcomplete.grid import Cell, OccupancyGrid, as_cells
 from mapcomplete.grid.image import RESIZE_RULES, map_to_model_image
+from mapcomplete.grid.stats import STATS_INPUTS, side_input
 from mapcomplete.model.calibration import (
     Calibration,
     calibration_path_for,
@@ -197,6 +198,8 @@ class CompletenessEstimator:
         self.min_known_m2 = min_known_m2
         self.image_size = image_size
         self.resize = "obstacle"  # set from the model file when it is opened
+        #: The model's metric side input (``mapcomplete.grid.stats.STATS_INPUTS``; "none": image only).
+        self.stats = "none"
         self.threshold = threshold
         self.source = source
         self.onnx_path = onnx_path
@@ -324,6 +327,10 @@ class CompletenessEstimator:
         self.resize = meta.get("resize", "obstacle")  # exports before the resize rule: the plain rule
         if self.resize not in RESIZE_RULES:
             raise ModelError(f"{self.onnx_path}: unknown resize rule {self.resize[:40]!r} in the metadata")
+        self.stats = meta.get("stats", "none")  # exports before side inputs: image only
+        if self.stats not in STATS_INPUTS:
+            raise ModelError(f"{self.onnx_path}: unknown map statistics {self.stats[:40]!r} in the metadata "
+                             f"(this version knows {', '.join(STATS_INPUTS)})")
         outputs = [o.name for o in sess.get_outputs()]
         self.has_area = "area_fraction" in outputs
         self.has_class_maps = "class_maps" in outputs
@@ -341,6 +348,7 @@ class CompletenessEstimator:
         self._module = ExportModule(nets.classifier, nets.regressor).eval()  # type: ignore[arg-type]
         self.image_size = nets.image_size
         self.resize = nets.resize
+        self.stats = nets.stats
         self.has_area = nets.regressor is not None
 
     # --------------------------------------------------------------- properties
@@ -364,7 +372,7 @@ class CompletenessEstimator:
 
     def describe(self) -> dict[str, Any]:
         return {"backend": self.backend, "model": self.model_name, "image_size": self.image_size, "resize": self.resize,
-                "threshold": self.threshold, "has_area": self.has_area, "num_threads": self.num_threads,
+                "stats": self.stats, "threshold": self.threshold, "has_area": self.has_area, "num_threads": self.num_threads,
                 "min_known_m2": self.min_known_m2}
 
     # -------------------------------------------------------------- prediction
@@ -374,25 +382,57 @@ class CompletenessEstimator:
         image, _ = map_to_model_image(g, size=self.image_size, resize=self.resize)
         return image
 
-    def run_images(self, images: NDArray[np.float32]) -> tuple[NDArray[np.float32], NDArray[np.float32] | None]:
-        """``(p_explored [B], area_fraction [B] or None)`` of a batch of model images ``[B, 1, S, S]``."""
+    @property
+    def n_stats(self) -> int:
+        """Number of side-input values the model takes beside the image (0: image only)."""
+        return STATS_INPUTS[self.stats]
+
+    def side_input(self, grid: OccupancyGrid | NDArray[np.uint8]) -> NDArray[np.float32]:
+        """The model's side input ``[K]`` of ``grid`` (``[0]`` for an image-only model). The map
+        statistics are in metres, so a model that takes them needs an :class:`OccupancyGrid`."""
+        if not self.n_stats:
+            return np.zeros(0, np.float32)
+        if not isinstance(grid, OccupancyGrid):
+            raise ModelError(f"{self.model_name}: the model takes the {self.stats!r} map statistics (metres); "
+                             "pass an OccupancyGrid with its resolution, not a bare cell array")
+        return side_input(grid, self.stats)
+
+    def _check_stats(self, stats: Any, batch: int) -> NDArray[np.float32] | None:
+        if not self.n_stats:
+            return None
+        if stats is None:
+            raise ModelError(f"{self.model_name}: the model takes the {self.stats!r} map statistics; none were given")
+        s = np.ascontiguousarray(stats, dtype=np.float32)
+        if s.shape != (batch, self.n_stats):
+            raise ModelError(f"stats: expected [{batch}, {self.n_stats}], got {s.shape}")
+        return s
+
+    def _feeds(self, x: NDArray[np.float32], stats: NDArray[np.float32] | None) -> dict[str, NDArray[np.float32]]:
+        return {"image": x} if stats is None else {"image": x, "stats": stats}
+
+    def run_images(self, images: NDArray[np.float32], stats: NDArray[np.float32] | None = None
+                   ) -> tuple[NDArray[np.float32], NDArray[np.float32] | None]:
+        """``(p_explored [B], area_fraction [B] or None)`` of a batch of model images ``[B, 1, S, S]``
+        (and, for a model with a side input, its values ``stats [B, K]``, :meth:`side_input`)."""
         x = np.ascontiguousarray(images, dtype=np.float32)
         if x.ndim != 4 or x.shape[1:] != (1, self.image_size, self.image_size):
             raise ModelError(f"images: expected [B, 1, {self.image_size}, {self.image_size}], got {x.shape}")
+        s = self._check_stats(stats, x.shape[0])
         if self.backend == "onnx":
-            outs = self._session.run(self._predict_outputs, {"image": x})
+            outs = self._session.run(self._predict_outputs, self._feeds(x, s))
             p = np.asarray(outs[0], np.float32)
             a = np.asarray(outs[1], np.float32) if self.has_area else None
             return p, a
         import torch
 
         with self._lock, torch.inference_mode():
-            res = self._module(torch.from_numpy(x))
+            res = self._module(torch.from_numpy(x), None if s is None else torch.from_numpy(s))
         p = res[0].numpy().astype(np.float32)
         a = res[1].numpy().astype(np.float32) if self.has_area else None
         return p, a
 
-    def class_maps(self, image: NDArray[np.float32]) -> tuple[NDArray[np.float32], float]:
+    def class_maps(self, image: NDArray[np.float32], stats: NDArray[np.float32] | None = None
+                   ) -> tuple[NDArray[np.float32], float]:
         """``(class_maps [2, h, w], p_explored)`` of one model image ``[S, S]`` from the ONNX model:
         the classifier head applied at every cell of the last feature map, for CAM saliency
         (:mod:`mapcomplete.model.saliency`) without torch. Needs :attr:`has_class_maps`."""
@@ -402,7 +442,8 @@ class CompletenessEstimator:
         x = np.ascontiguousarray(image, dtype=np.float32)
         if x.shape != (self.image_size, self.image_size):
             raise ModelError(f"image: expected [{self.image_size}, {self.image_size}], got {x.shape}")
-        p, maps = self._session.run(["p_explored", "class_maps"], {"image": x[None, None]})
+        s = self._check_stats(None if stats is None else np.asarray(stats, np.float32)[None], 1)
+        p, maps = self._session.run(["p_explored", "class_maps"], self._feeds(x[None, None], s))
         return np.asarray(maps[0], np.float32), float(p[0])
 
     def _prediction(self, p: float, a: float | None, latency_ms: float, known_m2: float | None) -> Prediction:
@@ -430,7 +471,8 @@ class CompletenessEstimator:
         """The estimate for one partial map. Raises :class:`ModelError` when no cell is known."""
         t0 = time.perf_counter()
         image = self.preprocess(grid)
-        p, a = self.run_images(image[None, None])
+        stats = self.side_input(grid)[None] if self.n_stats else None
+        p, a = self.run_images(image[None, None], stats)
         ms = (time.perf_counter() - t0) * 1e3
         pred = self._prediction(float(p[0]), None if a is None else float(a[0]), ms, _known_m2(grid))
         return self._finish(grid, pred)
@@ -448,7 +490,8 @@ class CompletenessEstimator:
             chunk = checked[start : start + bs]
             images = np.stack([map_to_model_image(g, size=self.image_size, resize=self.resize)[0]
                                for g in chunk])[:, None]
-            p, a = self.run_images(images)
+            stats = np.stack([self.side_input(g) for g in chunk]) if self.n_stats else None
+            p, a = self.run_images(images, stats)
             ms = (time.perf_counter() - t0) * 1e3 / len(chunk)
             out.extend(self._prediction(float(p[i]), None if a is None else float(a[i]), ms, _known_m2(g))
                        for i, g in enumerate(chunk))

@@ -36,6 +36,7 @@ from torch import nn
 from mapcomplete._registry import Registry
 from mapcomplete.errors import ConfigError, ModelError
 from mapcomplete.grid.image import RESIZE_RULES
+from mapcomplete.grid.stats import STATS_INPUTS
 
 __all__ = [
     "TASKS",
@@ -43,6 +44,8 @@ __all__ = [
     "NOT_EXPLORED_INDEX",
     "ModelSpec",
     "ModelConfig",
+    "STATS_INPUTS",
+    "stats_size",
     "MODELS",
     "Backbone",
     "TimmBackbone",
@@ -66,6 +69,31 @@ NOT_EXPLORED_INDEX = 0
 EXPLORED_INDEX = 1
 
 _MIN_IMAGE_SIZE = 16
+
+# STATS_INPUTS (grid.stats): the metric side inputs a network can take (``ModelConfig.stats``).
+#: Width of the learned embedding of the side input.
+STATS_EMBED = 32
+
+
+def stats_size(stats: str) -> int:
+    """Number of values of the side input ``stats`` (0 for ``"none"``)."""
+    if stats not in STATS_INPUTS:
+        raise ConfigError(f"stats: expected one of {', '.join(STATS_INPUTS)}, got {str(stats)[:40]!r}")
+    return STATS_INPUTS[stats]
+
+
+class StatsEmbedding(nn.Module):
+    """``stats [B, K] -> [B, STATS_EMBED]``: log1p (the values span 0 to thousands of m²),
+    batch normalisation, a linear layer and a ReLU."""
+
+    def __init__(self, n_stats: int) -> None:
+        super().__init__()
+        self.norm = nn.BatchNorm1d(n_stats)
+        self.linear = nn.Linear(n_stats, STATS_EMBED)
+
+    def forward(self, stats: torch.Tensor) -> torch.Tensor:
+        out: torch.Tensor = torch.relu(self.linear(self.norm(torch.log1p(stats.clamp(min=0.0)))))
+        return out
 
 
 class Backbone(nn.Module):
@@ -201,6 +229,10 @@ class ModelConfig:
     resize: str = "obstacle"
     """How the map is shrunk to the model image (:data:`mapcomplete.grid.image.RESIZE_RULES`);
     checkpoints from before this field was added used ``"obstacle"``."""
+    stats: str = "none"
+    """Metric side input (:data:`STATS_INPUTS`): ``"none"``, or ``"map-v1"`` — the map's
+    frontier and unknown-pocket statistics in metres (:mod:`mapcomplete.grid.stats`) enter the
+    heads beside the image features. Checkpoints from before this field used ``"none"``."""
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -216,6 +248,7 @@ class ModelConfig:
                 freeze_blocks=int(data.get("freeze_blocks", 0)),
                 dropout=float(data.get("dropout", 0.0)),
                 resize=str(data.get("resize", "obstacle")),
+                stats=str(data.get("stats", "none")),
             )
         except (KeyError, TypeError, ValueError) as exc:
             raise ModelError(f"{source}: bad model configuration {data!r}: {exc}") from None
@@ -261,7 +294,13 @@ MODELS.add(
 
 
 class CompletenessNet(nn.Module):
-    """Backbone + global average pooling + classifier head and/or regressor head."""
+    """Backbone + global average pooling + classifier head and/or regressor head.
+
+    With a side input (``config.stats != "none"``) every head adds a bias-free linear term of
+    the embedded statistics to its image term: ``logits = cls_head(pooled) + cls_stats(embed(stats))``,
+    so the classifier stays linear in the pooled image features (CAM saliency, the ONNX
+    ``class_maps`` output) and the statistics shift both class scores by a map-wide amount.
+    """
 
     def __init__(self, backbone: Backbone, config: ModelConfig) -> None:
         super().__init__()
@@ -270,15 +309,29 @@ class CompletenessNet(nn.Module):
         self.pool = nn.AdaptiveAvgPool2d(1)
         self.dropout = nn.Dropout(config.dropout)
         c = backbone.out_channels
+        n_stats = stats_size(config.stats)
+        self.stats_embed: StatsEmbedding | None = StatsEmbedding(n_stats) if n_stats else None
         self.cls_head: nn.Linear | None = (
             nn.Linear(c, 2) if config.task in ("classifier", "two-head") else None
         )
+        self.cls_stats: nn.Linear | None = (
+            nn.Linear(STATS_EMBED, 2, bias=False) if n_stats and self.cls_head is not None else None
+        )
         self.reg_head: nn.Sequential | None = None
+        self.reg_stats: nn.Linear | None = None
         if config.task in ("regressor", "two-head"):
             lin = nn.Linear(c, 1)
             nn.init.constant_(lin.bias, 0.5)  # start inside [0, 1], away from the dead ReLU side
             self.reg_head = nn.Sequential(lin, nn.ReLU())
+            if n_stats:
+                self.reg_stats = nn.Linear(STATS_EMBED, 1, bias=False)
+                nn.init.zeros_(self.reg_stats.weight)
         self._frozen: list[nn.Module] = []
+
+    @property
+    def n_stats(self) -> int:
+        """Number of side-input values the network takes (0: image only)."""
+        return stats_size(self.config.stats)
 
     @property
     def task(self) -> str:
@@ -321,17 +374,37 @@ class CompletenessNet(nn.Module):
         out: torch.Tensor = self.backbone(x * 2.0 - 1.0)
         return out
 
-    def head(self, features: torch.Tensor) -> dict[str, torch.Tensor]:
-        v = self.dropout(torch.flatten(self.pool(features), 1))
-        out: dict[str, torch.Tensor] = {}
-        if self.cls_head is not None:
-            out["logits"] = self.cls_head(v)
-        if self.reg_head is not None:
-            out["area"] = self.reg_head(v).squeeze(1)
+    def stats_term(self, stats: torch.Tensor | None) -> torch.Tensor | None:
+        """The embedded side input ``[B, STATS_EMBED]`` (None for an image-only network)."""
+        if self.stats_embed is None:
+            return None
+        if stats is None:
+            raise ModelError(f"the network takes the {self.config.stats!r} map statistics; none were given")
+        if stats.ndim != 2 or stats.shape[1] != self.n_stats:
+            raise ModelError(f"stats: expected [B, {self.n_stats}], got shape {tuple(stats.shape)}")
+        out: torch.Tensor = self.stats_embed(stats)
         return out
 
-    def forward(self, x: torch.Tensor) -> dict[str, torch.Tensor]:
-        return self.head(self.features(x))
+    def head(self, features: torch.Tensor, stats: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
+        v = self.dropout(torch.flatten(self.pool(features), 1))
+        e = self.stats_term(stats)
+        out: dict[str, torch.Tensor] = {}
+        if self.cls_head is not None:
+            logits = self.cls_head(v)
+            if e is not None and self.cls_stats is not None:
+                logits = logits + self.cls_stats(e)
+            out["logits"] = logits
+        if self.reg_head is not None:
+            lin = self.reg_head[0]
+            z = lin(v)
+            if e is not None and self.reg_stats is not None:
+                z = z + self.reg_stats(e)
+            out["area"] = torch.relu(z).squeeze(1)
+        return out
+
+    def forward(self, x: torch.Tensor, stats: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
+        """``x [B, 1|in_chans, S, S]``, ``stats [B, n_stats]`` (only for a network with a side input)."""
+        return self.head(self.features(x), stats)
 
 
 #: A ``pretrained`` value of this form names an installed weights package instead of a file.
@@ -577,6 +650,7 @@ def create_model(
     freeze_blocks: int = 0,
     dropout: float = 0.0,
     resize: str = "obstacle",
+    stats: str = "none",
 ) -> CompletenessNet:
     """Build a :class:`CompletenessNet` over the registered backbone ``name``.
 
@@ -584,7 +658,8 @@ def create_model(
     model image in pixels; ``in_chans``: 1, or 3 (the 1-channel image is replicated);
     ``pretrained_path``: a local state dict of the same timm architecture, or
     ``"package:NAME"`` of an installed weights package (:data:`WEIGHTS_PACKAGES`);
-    ``freeze_blocks``: freeze the stem and the first N blocks (0: train everything).
+    ``freeze_blocks``: freeze the stem and the first N blocks (0: train everything);
+    ``stats``: the metric side input (:data:`STATS_INPUTS`, ``"none"``: image only).
     """
     spec = MODELS.get(name)
     if task not in TASKS:
@@ -599,12 +674,13 @@ def create_model(
         raise ConfigError(f"dropout: expected a number in [0, 1), got {dropout!r}")
     if resize not in RESIZE_RULES:
         raise ConfigError(f"resize: expected one of {', '.join(RESIZE_RULES)}, got {str(resize)[:40]!r}")
+    stats_size(stats)
     check_pretrained_spec(pretrained_path, name)
     backbone = spec.build(in_chans)
     if pretrained_path is not None:
         load_pretrained_weights(backbone, pretrained_path, in_chans=in_chans)
     config = ModelConfig(name=name, task=task, image_size=image_size, in_chans=in_chans,
-                         freeze_blocks=freeze_blocks, dropout=float(dropout), resize=resize)
+                         freeze_blocks=freeze_blocks, dropout=float(dropout), resize=resize, stats=stats)
     net = CompletenessNet(backbone, config)
     if freeze_blocks:
         net.freeze(freeze_blocks)
@@ -615,4 +691,4 @@ def model_from_config(config: ModelConfig) -> CompletenessNet:
     """An untrained network of ``config`` (weights are loaded by the caller)."""
     return create_model(config.name, task=config.task, image_size=config.image_size,
                         in_chans=config.in_chans, freeze_blocks=config.freeze_blocks,
-                        dropout=config.dropout, resize=config.resize)
+                        dropout=config.dropout, resize=config.resize, stats=config.stats)

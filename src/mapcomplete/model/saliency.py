@@ -57,6 +57,7 @@ from mapcomplete._validation import check_int_at_least
 from mapcomplete.errors import GridError, ModelError
 from mapcomplete.grid import Cell, OccupancyGrid
 from mapcomplete.grid.image import ImageTransform, image_to_grid_cells, map_to_model_image
+from mapcomplete.grid.stats import side_input
 from mapcomplete.model.regions import (
     FrontierLike,
     RankedFrontier,
@@ -192,11 +193,12 @@ def _logits(out: Any) -> torch.Tensor:
 
 
 def grad_cam(
-    net: Any, x: torch.Tensor, *, target: SaliencyTarget = "class_logit"
+    net: Any, x: torch.Tensor, *, target: SaliencyTarget = "class_logit", stats: torch.Tensor | None = None
 ) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
     """Grad-CAM of the not-explored class on ``net.backbone``'s last feature map.
 
-    ``x`` is one input [1, C, S, S]. Returns ``(cam, logits)``: ``cam`` [h, w]
+    ``x`` is one input [1, C, S, S]; ``stats`` [1, K] the side input of a network that takes
+    one (``net.n_stats > 0``). Returns ``(cam, logits)``: ``cam`` [h, w]
     float32 >= 0 (not normalised), ``logits`` [2] float32.
     """
     import torch
@@ -214,7 +216,7 @@ def grad_cam(
     try:
         with torch.inference_mode(False), torch.enable_grad():
             xin = x.detach().clone().requires_grad_(True)  # a graph exists even if weights are frozen
-            logits = _logits(net(xin))
+            logits = _logits(net(xin) if stats is None else net(xin, stats))
             if not captured:
                 raise ModelError("saliency: the network's forward pass did not call its backbone")
             feats = captured[-1]
@@ -325,7 +327,8 @@ def saliency_heat(
                              "class_maps output; re-export the model with 'mapcomplete export'")
         size = int(model.image_size)
         image, transform = map_to_model_image(g, size=size, resize=model.resize)
-        maps, p_explored = model.class_maps(image)
+        vec = model.side_input(g) if getattr(model, "n_stats", 0) else None
+        maps, p_explored = model.class_maps(image, vec)
         cam = class_activation_map(maps, target=target)
     else:
         net, size = _resolve(model, image_size)
@@ -333,7 +336,12 @@ def saliency_heat(
         resize = getattr(model, "resize", None) or getattr(cfg, "resize", "obstacle")
         image, transform = map_to_model_image(g, size=size, resize=resize)
         x = _input_tensor(net, image)
-        cam, logits = grad_cam(net, x, target=target)
+        stats = None
+        if getattr(net, "n_stats", 0):
+            import torch
+
+            stats = torch.from_numpy(side_input(g, net.config.stats)[None]).to(x.device, x.dtype)
+        cam, logits = grad_cam(net, x, target=target, stats=stats)
         z = logits.astype(np.float64)
         z = z - z.max()
         p_explored = float((np.exp(z) / np.exp(z).sum())[EXPLORED_INDEX])

@@ -47,6 +47,7 @@ from mapcomplete.model.nets import (
     CompletenessNet,
     check_pretrained_spec,
     create_model,
+    stats_size,
 )
 
 __all__ = [
@@ -104,6 +105,7 @@ class TrainConfig:
     zoom_max: float = 1.3
     rotate_prob: float = 0.0  # probability of an arbitrary-angle rotation (training augmentation)
     resize: str = "obstacle"  # how maps shrink to the model image (grid.image.RESIZE_RULES)
+    stats: str = "none"  # metric side input of the network (model.nets.STATS_INPUTS): "none" or "map-v1"
     threshold: float = 0.5  # for validation accuracy only
     seed: int = 0
     num_threads: int = 2
@@ -161,6 +163,7 @@ class TrainConfig:
             raise ConfigError(f"in_chans: expected 1 or 3, got {self.in_chans!r}")
         if self.resize not in RESIZE_RULES:
             raise ConfigError(f"resize: expected one of {', '.join(RESIZE_RULES)}, got {str(self.resize)[:40]!r}")
+        stats_size(self.stats)  # ConfigError listing the valid names
         for name in ("augment", "cache_images"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"{name}: expected true or false, got {getattr(self, name)!r}")
@@ -281,9 +284,14 @@ def _batches(loader: Iterable[Any], *, progress: bool, desc: str, total: int | N
     return tqdm(loader, desc=desc, total=total, leave=False, unit="batch")
 
 
+def _side_input(model: CompletenessNet, stats: torch.Tensor, device: str | torch.device) -> torch.Tensor | None:
+    """The batch's side input for ``model`` (None for an image-only network)."""
+    return stats.to(device, dtype=torch.float32) if model.n_stats else None
+
+
 def train_one_epoch(
     model: CompletenessNet,
-    loader: Iterable[tuple[torch.Tensor, torch.Tensor, torch.Tensor]],
+    loader: Iterable[tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]],
     optimizer: torch.optim.Optimizer,
     *,
     device: str | torch.device = "cpu",
@@ -297,12 +305,12 @@ def train_one_epoch(
     total, n = 0.0, 0
     t0 = time.perf_counter()
     size = len(loader) if hasattr(loader, "__len__") else None  # type: ignore[arg-type]
-    for images, labels, areas in _batches(loader, progress=progress, desc=desc, total=size):
+    for images, stats, labels, areas in _batches(loader, progress=progress, desc=desc, total=size):
         images = images.to(device)
         labels = labels.to(device, dtype=torch.long)
         areas = areas.to(device, dtype=torch.float32)
         optimizer.zero_grad(set_to_none=True)
-        loss = compute_loss(model(images), labels, areas, area_loss_weight=area_loss_weight,
+        loss = compute_loss(model(images, _side_input(model, stats, device)), labels, areas, area_loss_weight=area_loss_weight,
                             explored_weight=explored_weight)
         if not torch.isfinite(loss):
             raise ModelError(f"training diverged: loss is {loss.item()} (lower lr?)")
@@ -317,7 +325,7 @@ def train_one_epoch(
 @torch.no_grad()
 def validate(
     model: CompletenessNet,
-    loader: Iterable[tuple[torch.Tensor, torch.Tensor, torch.Tensor]],
+    loader: Iterable[tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]],
     *,
     device: str | torch.device = "cpu",
     threshold: float = 0.5,
@@ -340,11 +348,11 @@ def validate(
     pa: list[torch.Tensor] = []
     ya: list[torch.Tensor] = []
     size = len(loader) if hasattr(loader, "__len__") else None  # type: ignore[arg-type]
-    for images, labels, areas in _batches(loader, progress=progress, desc=desc, total=size):
+    for images, stats, labels, areas in _batches(loader, progress=progress, desc=desc, total=size):
         images = images.to(device)
         labels = labels.to(device, dtype=torch.long)
         areas = areas.to(device, dtype=torch.float32)
-        out = model(images)
+        out = model(images, _side_input(model, stats, device))
         loss = compute_loss(out, labels, areas, area_loss_weight=area_loss_weight, explored_weight=explored_weight)
         total += float(loss.item()) * len(labels)
         n += len(labels)
@@ -443,11 +451,11 @@ def train(
     zoom = (1.0, float(config.zoom_max))
     train_ds = MapImageDataset(store, config.train_split, image_size=config.image_size, augment=config.augment,
                                seed=config.seed, in_chans=config.in_chans, zoom_range=zoom,
-                               rotate_prob=config.rotate_prob, resize=config.resize,
+                               rotate_prob=config.rotate_prob, resize=config.resize, stats=config.stats,
                                cache=config.cache_images, max_maps=config.max_train_maps)
     val_ds = MapImageDataset(store, config.val_split, image_size=config.image_size, augment=False,
                              seed=config.seed, in_chans=config.in_chans, cache=config.cache_images,
-                             resize=config.resize,
+                             resize=config.resize, stats=config.stats,
                              max_maps=config.max_val_maps)
     sampler = _EpochSampler(len(train_ds), config.seed)
     train_loader = _loader(train_ds, config, sampler=sampler)
@@ -456,7 +464,7 @@ def train(
     _seed_all(config.seed, 10**6)  # model initialisation
     model = create_model(config.model, task=config.task, image_size=config.image_size, in_chans=config.in_chans,
                          pretrained_path=config.pretrained, freeze_blocks=config.freeze_blocks,
-                         dropout=config.dropout, resize=config.resize).to(device)
+                         dropout=config.dropout, resize=config.resize, stats=config.stats).to(device)
     params = [p for p in model.parameters() if p.requires_grad]
     optimizer = torch.optim.Adam(params, lr=config.lr, weight_decay=config.weight_decay)
     mode = MONITORS[config.monitor]
@@ -542,7 +550,7 @@ def train(
     if config.test_split and config.test_split in store.splits():
         test_ds = MapImageDataset(store, config.test_split, image_size=config.image_size, augment=False,
                                   seed=config.seed, in_chans=config.in_chans, cache=False,
-                                  resize=config.resize)
+                                  resize=config.resize, stats=config.stats)
         test_metrics = validate(model, _loader(test_ds, config, sampler=None), device=device,
                                 threshold=config.threshold, area_loss_weight=config.area_loss_weight,
                              explored_weight=config.explored_weight)

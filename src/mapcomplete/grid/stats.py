@@ -1,0 +1,213 @@
+"""Metric statistics of a partial map: frontier lengths and unknown pockets in metres.
+
+The model image is resized to a fixed number of pixels, so on a large building a doorway
+into an unexplored room, or the 1 m² that the label rule counts, is smaller than a pixel.
+These statistics keep the scale: every value is in metres or square metres (or a count of
+frontiers longer than a length), computed on the map's own cells, and they are meant to be
+the same for the same building mapped at 0.05 m or 0.1 m (no value counts cells).
+
+Definitions (the explorer's, :func:`mapcomplete.sim.frontiers.frontier_mask`):
+
+* a **frontier cell** is a FREE cell with an UNKNOWN 4-neighbour (outside the grid does not
+  count); a **frontier** is an 8-connected group of frontier cells, its length is its number
+  of cells times the resolution;
+* the **known box** is the bounding box of the known (FREE or OCCUPIED) cells;
+* an **enclosed pocket** is a 4-connected group of UNKNOWN cells inside the known box that
+  does not touch the box's border (a hole in the map: an unseen room between seen ones, or
+  an unseen wall's inside); a pocket is **at a frontier** when one of its cells is a
+  4-neighbour of a frontier cell (the robot could still look into it).
+
+:data:`MAP_STATS_NAMES` is version ``map-v1``; a model trained on these statistics records the
+version, so a change of definition is a new version, never a silent change.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import astuple, dataclass, fields
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy import ndimage
+
+from mapcomplete.errors import GridError
+from mapcomplete.grid.cells import Cell
+from mapcomplete.grid.occupancy import OccupancyGrid, as_cells
+
+__all__ = ["MAP_STATS_VERSION", "MAP_STATS_NAMES", "STATS_INPUTS", "MapStats", "map_stats", "map_stats_vector",
+           "side_input"]
+
+MAP_STATS_VERSION = "map-v1"
+
+#: Number of longest frontiers reported one by one.
+N_LONGEST = 4
+
+_EIGHT = np.ones((3, 3), dtype=bool)
+
+
+@dataclass(frozen=True)
+class MapStats:
+    """Scale-aware statistics of one partial map (version :data:`MAP_STATS_VERSION`)."""
+
+    known_free_m2: float
+    occupied_m2: float
+    known_box_m2: float
+    box_unknown_fraction: float
+    """Share of the known box that is unknown, in [0, 1]."""
+    frontier_length_m: float
+    """Total length of all frontiers."""
+    frontiers_over_0_5m: int
+    frontiers_over_1m: int
+    frontiers_over_2m: int
+    longest_frontier_m: float
+    second_frontier_m: float
+    third_frontier_m: float
+    fourth_frontier_m: float
+    frontier_per_sqrt_free: float
+    """``frontier_length_m / sqrt(known_free_m2)`` (dimensionless; 0 without free cells)."""
+    largest_pocket_m2: float
+    pockets_m2: float
+    largest_pocket_at_frontier_m2: float
+    pockets_at_frontier_m2: float
+    outer_unknown_at_frontier_m2: float
+    """Unknown area inside the known box that touches the box's border and a frontier (the
+    open side of the map; unknown outside the box is not counted)."""
+
+    def as_vector(self) -> NDArray[np.float32]:
+        """The values in :data:`MAP_STATS_NAMES` order, ``float32 [len(MAP_STATS_NAMES)]``."""
+        return np.asarray(astuple(self), dtype=np.float32)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+#: Names of the statistics, in vector order.
+MAP_STATS_NAMES: tuple[str, ...] = tuple(f.name for f in fields(MapStats))
+
+#: Side inputs a model can take beside its image: name -> number of values (``"none"``: image only).
+STATS_INPUTS: dict[str, int] = {"none": 0, MAP_STATS_VERSION: len(MAP_STATS_NAMES)}
+
+
+def _four_neighbour_of(mask: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """Cells with a 4-neighbour in ``mask`` (outside the array counts as not in it)."""
+    out = np.zeros_like(mask)
+    out[1:, :] |= mask[:-1, :]
+    out[:-1, :] |= mask[1:, :]
+    out[:, 1:] |= mask[:, :-1]
+    out[:, :-1] |= mask[:, 1:]
+    return out
+
+
+def _empty(known_free_m2: float = 0.0, occupied_m2: float = 0.0, box_m2: float = 0.0,
+           box_unknown: float = 0.0) -> MapStats:
+    return MapStats(known_free_m2, occupied_m2, box_m2, box_unknown, 0.0, 0, 0, 0, 0.0, 0.0, 0.0, 0.0, 0.0,
+                    0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+def map_stats(grid: OccupancyGrid | NDArray[np.uint8], *, resolution_m: float | None = None) -> MapStats:
+    """Statistics of ``grid`` (an :class:`OccupancyGrid`, or cells ``[rows, cols]`` with ``resolution_m``).
+
+    A map without a known cell gives all zeros. Cost: two connected-component labellings of
+    the known box, about 40 ms per million cells on one core.
+    """
+    if isinstance(grid, OccupancyGrid):
+        cells = grid.cells
+        res = grid.resolution_m if resolution_m is None else resolution_m
+    else:
+        cells = as_cells(grid)
+        if resolution_m is None:
+            raise GridError("map_stats: resolution_m is required when cells are given as an array")
+        res = resolution_m
+    if isinstance(res, bool) or not isinstance(res, (int, float)) or not math.isfinite(res) or res <= 0:
+        raise GridError(f"resolution_m: expected a positive number of metres, got {res!r}")
+    res = float(res)
+    cell_m2 = res * res
+    unknown = cells == int(Cell.UNKNOWN)
+    known_rows = np.flatnonzero(~unknown.all(axis=1))
+    if known_rows.size == 0:
+        return _empty()
+    known_cols = np.flatnonzero(~unknown.all(axis=0))
+    r0, r1 = int(known_rows[0]), int(known_rows[-1]) + 1
+    c0, c1 = int(known_cols[0]), int(known_cols[-1]) + 1
+    box = cells[r0:r1, c0:c1]
+    unk = unknown[r0:r1, c0:c1]
+    free = box == int(Cell.FREE)
+    n_free = int(np.count_nonzero(free))
+    n_occ = int(np.count_nonzero(box == int(Cell.OCCUPIED)))
+    n_unk = int(np.count_nonzero(unk))
+    free_m2 = n_free * cell_m2
+    box_m2 = box.size * cell_m2
+    base = _empty(free_m2, n_occ * cell_m2, box_m2, n_unk / box.size)
+    if n_free == 0 or n_unk == 0:
+        return base
+    # frontier cells: FREE with an UNKNOWN 4-neighbour; the box holds every known cell, and the
+    # cells just outside it are unknown, so a free cell on the box edge next to the outside is
+    # a frontier exactly when it is one in the whole grid
+    outside_unknown = np.zeros((box.shape[0] + 2, box.shape[1] + 2), dtype=bool)
+    outside_unknown[1:-1, 1:-1] = unk
+    if r0 > 0:
+        outside_unknown[0, 1:-1] = True
+    if r1 < cells.shape[0]:
+        outside_unknown[-1, 1:-1] = True
+    if c0 > 0:
+        outside_unknown[1:-1, 0] = True
+    if c1 < cells.shape[1]:
+        outside_unknown[1:-1, -1] = True
+    frontier = free & _four_neighbour_of(outside_unknown)[1:-1, 1:-1]
+    labels, n = ndimage.label(frontier, structure=_EIGHT)
+    if n == 0:
+        return base
+    lengths = np.sort(np.bincount(labels.ravel())[1:].astype(np.float64) * res)[::-1]
+    longest = np.zeros(N_LONGEST)
+    longest[: min(N_LONGEST, lengths.size)] = lengths[:N_LONGEST]
+    total_m = float(lengths.sum())
+    # unknown pockets inside the known box
+    pockets, n_pockets = ndimage.label(unk)
+    sizes = np.bincount(pockets.ravel(), minlength=n_pockets + 1).astype(np.float64) * cell_m2
+    on_border = np.zeros(n_pockets + 1, dtype=bool)
+    for edge in (pockets[0], pockets[-1], pockets[:, 0], pockets[:, -1]):
+        on_border[edge] = True
+    at_frontier = np.zeros(n_pockets + 1, dtype=bool)
+    at_frontier[pockets[_four_neighbour_of(frontier) & unk]] = True
+    inner = ~on_border
+    inner[0] = False  # label 0: known cells
+    inner_at = inner & at_frontier
+    outer_at = on_border & at_frontier
+    outer_at[0] = False
+    return MapStats(
+        known_free_m2=free_m2,
+        occupied_m2=base.occupied_m2,
+        known_box_m2=box_m2,
+        box_unknown_fraction=base.box_unknown_fraction,
+        frontier_length_m=total_m,
+        frontiers_over_0_5m=int(np.count_nonzero(lengths >= 0.5)),
+        frontiers_over_1m=int(np.count_nonzero(lengths >= 1.0)),
+        frontiers_over_2m=int(np.count_nonzero(lengths >= 2.0)),
+        longest_frontier_m=float(longest[0]),
+        second_frontier_m=float(longest[1]),
+        third_frontier_m=float(longest[2]),
+        fourth_frontier_m=float(longest[3]),
+        frontier_per_sqrt_free=total_m / math.sqrt(free_m2),
+        largest_pocket_m2=float(sizes[inner].max()) if inner.any() else 0.0,
+        pockets_m2=float(sizes[inner].sum()),
+        largest_pocket_at_frontier_m2=float(sizes[inner_at].max()) if inner_at.any() else 0.0,
+        pockets_at_frontier_m2=float(sizes[inner_at].sum()),
+        outer_unknown_at_frontier_m2=float(sizes[outer_at].sum()),
+    )
+
+
+def map_stats_vector(grid: OccupancyGrid | NDArray[np.uint8], *, resolution_m: float | None = None
+                     ) -> NDArray[np.float32]:
+    """:func:`map_stats` as ``float32 [len(MAP_STATS_NAMES)]``."""
+    return map_stats(grid, resolution_m=resolution_m).as_vector()
+
+
+def side_input(grid: OccupancyGrid | NDArray[np.uint8], stats: str, *, resolution_m: float | None = None
+               ) -> NDArray[np.float32]:
+    """The side input ``stats`` (:data:`STATS_INPUTS`) of ``grid``: ``float32 [K]`` (``[0]`` for ``"none"``)."""
+    if stats not in STATS_INPUTS:
+        raise GridError(f"stats: expected one of {', '.join(STATS_INPUTS)}, got {str(stats)[:40]!r}")
+    if stats == "none":
+        return np.zeros(0, np.float32)
+    return map_stats_vector(grid, resolution_m=resolution_m)
