@@ -29,7 +29,7 @@ from mapcomplete.envs import Environment
 from mapcomplete.errors import ConfigError, SimulationError
 from mapcomplete.grid import Cell, OccupancyGrid, Pose2D
 from mapcomplete.sim.config import SimConfig
-from mapcomplete.sim.frontiers import Frontier
+from mapcomplete.sim.frontiers import _NO_FRONTIERS, Frontier, _FrontierSet
 from mapcomplete.sim.kernels.common import BF_ESCAPE, BF_FREE, FRONTIER_TILE
 from mapcomplete.sim.kernels.frontiers import regroup_frontiers, select_groups
 from mapcomplete.sim.kernels.mapping import (
@@ -89,45 +89,6 @@ def _truth_clearance_m(env: Environment) -> NDArray[np.float32]:
 
 def _wrap(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
-
-
-class _FrontierSet:
-    """The frontiers of one goal selection as flat arrays; :class:`Frontier` objects are
-    built only when asked for (most goal selections of ``nearest`` need one or two)."""
-
-    def __init__(self, rows: NDArray[np.int64], cols: NDArray[np.int64], starts: NDArray[np.int64],
-                 goals: NDArray[np.int64], resolution_m: float) -> None:
-        self.rows = rows
-        self.cols = cols
-        self.starts = starts
-        self.goals = goals
-        self.resolution_m = resolution_m
-        self._made: dict[int, Frontier] = {}
-        self._all: list[Frontier] | None = None
-
-    def __len__(self) -> int:
-        return int(self.goals.shape[0])
-
-    def get(self, i: int) -> Frontier:
-        f = self._made.get(i)
-        if f is None:
-            a, b = int(self.starts[i]), int(self.starts[i + 1])
-            rc = np.empty((b - a, 2), np.int64)
-            rc[:, 0] = self.rows[a:b]
-            rc[:, 1] = self.cols[a:b]
-            g = int(self.goals[i])
-            f = Frontier(cells=rc, goal=(int(self.rows[g]), int(self.cols[g])), size_m=(b - a) * self.resolution_m)
-            self._made[i] = f
-        return f
-
-    def all(self) -> list[Frontier]:
-        if self._all is None:
-            self._all = [self.get(i) for i in range(len(self))]
-        return self._all
-
-
-_NO_FRONTIERS = _FrontierSet(np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(1, np.int64),
-                             np.zeros(0, np.int64), 1.0)
 
 
 class ExplorationSim:

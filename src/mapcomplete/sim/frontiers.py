@@ -96,3 +96,42 @@ def find_frontiers(cells: Any, *, resolution_m: float, min_size_m: float = 0.6) 
     if isinstance(min_size_m, bool) or not isinstance(min_size_m, (int, float)) or not min_size_m >= 0:
         raise GridError(f"min_size_m: expected a number >= 0, got {min_size_m!r}")
     return group_frontier_mask(frontier_mask(cells), resolution_m=res, min_size_m=float(min_size_m))
+
+
+class _FrontierSet:
+    """The frontiers of one goal selection as flat arrays; :class:`Frontier` objects are
+    built only when asked for (most goal selections of ``nearest`` need one or two)."""
+
+    def __init__(self, rows: NDArray[np.int64], cols: NDArray[np.int64], starts: NDArray[np.int64],
+                 goals: NDArray[np.int64], resolution_m: float) -> None:
+        self.rows = rows
+        self.cols = cols
+        self.starts = starts
+        self.goals = goals
+        self.resolution_m = resolution_m
+        self._made: dict[int, Frontier] = {}
+        self._all: list[Frontier] | None = None
+
+    def __len__(self) -> int:
+        return int(self.goals.shape[0])
+
+    def get(self, i: int) -> Frontier:
+        f = self._made.get(i)
+        if f is None:
+            a, b = int(self.starts[i]), int(self.starts[i + 1])
+            rc = np.empty((b - a, 2), np.int64)
+            rc[:, 0] = self.rows[a:b]
+            rc[:, 1] = self.cols[a:b]
+            g = int(self.goals[i])
+            f = Frontier(cells=rc, goal=(int(self.rows[g]), int(self.cols[g])), size_m=(b - a) * self.resolution_m)
+            self._made[i] = f
+        return f
+
+    def all(self) -> list[Frontier]:
+        if self._all is None:
+            self._all = [self.get(i) for i in range(len(self))]
+        return self._all
+
+
+_NO_FRONTIERS = _FrontierSet(np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(1, np.int64),
+                             np.zeros(0, np.int64), 1.0)
