@@ -13,7 +13,7 @@ gives the calibrated p that ``sprt`` uses.
 
 Usage (the whole selection, one command)::
 
-    python benchmarks/bench_criteria.py --data DATA_ONLINE --model MODEL [--select-split val]
+    python benchmarks/bench_criteria.py --data DATA_ONLINE [DATA2 ...] --model MODEL [--select-split val]
         [--report-split test] [--max-mean-missed 0.005] [--max-worst-missed 0.03] [--out pick.json]
 
 Prints one JSON object (``pick``: the chosen spec, ``default_line``: the line to put in
@@ -46,13 +46,26 @@ from mapcomplete.stopping import DEFAULT_ONLINE_CRITERION, parse_criterion_spec 
 REFERENCES = ("cnn", "frontiers", "oracle")
 
 
-def overall(result: Any) -> dict[str, dict[str, Any]]:
-    return {label: summarize_stops(stops).as_dict() for label, stops in result.stops.items()}
+def overall(results: list[Any]) -> dict[str, dict[str, Any]]:
+    """Stopping figures per criterion label, runs of every data set pooled."""
+    return {label: summarize_stops([s for r in results for s in r.stops[label]]).as_dict()
+            for label in results[0].stops}
+
+
+def evaluate_all(data: list[str], predictor: Any, split: Any, criteria: list[str]) -> list[Any]:
+    return [evaluate_dataset(d, predictor, protocol="online", split=split, criteria=criteria) for d in data]
+
+
+def counts(results: list[Any]) -> dict[str, Any]:
+    return {"n_runs": sum(r.n_runs for r in results), "n_maps": sum(len(r.maps) for r in results),
+            "envs": sorted({e for r in results for e in r.envs})}
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--data", required=True, help="online data set (built with --protocol online --idle-snapshots)")
+    ap.add_argument("--data", required=True, nargs="+",
+                    help="online data set(s) (built with --protocol online --idle-snapshots, or realbench's "
+                         "OUT/data/SETUP); the runs of several are pooled")
     ap.add_argument("--model", default=None, help="model directory or file (default: the shipped model)")
     ap.add_argument("--select-split", default="val",
                     help="split the rule is applied on (default val; several: comma-separated, e.g. train,val for "
@@ -69,8 +82,7 @@ def main() -> None:
     specs = candidate_specs()
     labels = {parse_criterion_spec(s).label: s for s in specs}
     sel_split: Any = tuple(args.select_split.split(",")) if "," in args.select_split else args.select_split
-    sel_res = evaluate_dataset(args.data, predictor, protocol="online", split=sel_split,
-                               criteria=[*specs, "frontiers", "oracle"])
+    sel_res = evaluate_all(args.data, predictor, sel_split, [*specs, "frontiers", "oracle"])
     sel_fig = overall(sel_res)
     selection = select_by_rule({k: sel_fig[k] for k in labels}, list(labels),
                                max_mean_missed=args.max_mean_missed, max_worst_missed=args.max_worst_missed)
@@ -89,8 +101,7 @@ def main() -> None:
     for s in [pick, *family_best.values(), DEFAULT_ONLINE_CRITERION, *REFERENCES]:
         if s is not None and parse_criterion_spec(s).label not in {parse_criterion_spec(x).label for x in report_specs}:
             report_specs.append(s)
-    rep_res = evaluate_dataset(args.data, predictor, protocol="online", split=args.report_split,
-                               criteria=report_specs)
+    rep_res = evaluate_all(args.data, predictor, args.report_split, report_specs)
     rep_fig = overall(rep_res)
 
     def row(fig: dict[str, Any]) -> dict[str, Any]:
@@ -101,7 +112,7 @@ def main() -> None:
     by_spec_rep = {s: row(rep_fig[parse_criterion_spec(s).label]) for s in report_specs}
     cal = est.calibration
     figures = {
-        "data": str(Path(args.data)),
+        "data": [str(Path(d)) for d in args.data],
         "model": est.model_name,
         "calibration": None if cal is None else {"method": cal.method, "file": str(cal.path),
                                                  "fit_source": cal.fit.get("source")},
@@ -110,8 +121,8 @@ def main() -> None:
         "select_split": args.select_split,
         "report_split": args.report_split,
         "n_candidates": len(specs),
-        "select_counts": {"n_runs": sel_res.n_runs, "n_maps": len(sel_res.maps), "envs": sel_res.envs},
-        "report_counts": {"n_runs": rep_res.n_runs, "n_maps": len(rep_res.maps), "envs": rep_res.envs},
+        "select_counts": counts(sel_res),
+        "report_counts": counts(rep_res),
         "pick": pick,
         "pick_label": pick_label,
         "default_line": None if pick is None else f'DEFAULT_ONLINE_CRITERION = "{pick}"',

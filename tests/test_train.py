@@ -84,6 +84,26 @@ def test_separate_classifier_and_regressor_runs(data: Path, tmp_path: Path) -> N
     assert r.val_metrics["area_mae"] >= 0.0 and r.val_metrics["accuracy"] != r.val_metrics["accuracy"]
 
 
+def test_training_with_the_metric_side_input_exports_and_predicts(data: Path, tmp_path: Path) -> None:
+    from mapcomplete.dataset.store import DatasetStore
+    from mapcomplete.model.export import export_onnx
+    from mapcomplete.model.infer import CompletenessEstimator
+
+    cfg = TrainConfig(**FAST, epochs=2, stats="map-v1")
+    res = train(cfg, data_dir=data, out_dir=tmp_path / "s", progress=False)
+    assert len(res.history) == 2 and all(r["train_loss"] == r["train_loss"] for r in res.history)  # finite
+    net, _ = load_checkpoint(tmp_path / "s" / "model.pt")
+    assert net.config.stats == "map-v1" and net.n_stats == 18
+    export_onnx(tmp_path / "s", tmp_path / "s" / "model.onnx")
+    grids = [DatasetStore(data).load_grid(r) for r in DatasetStore(data).rows("test")[:4]]
+    onnx_p = [p.p_explored for p in CompletenessEstimator.load(tmp_path / "s", calibration=False).predict_many(grids)]
+    torch_p = [p.p_explored for p in CompletenessEstimator.load(tmp_path / "s" / "model.pt", backend="torch",
+                                                                 calibration=False).predict_many(grids)]
+    assert max(abs(a - b) for a, b in zip(onnx_p, torch_p)) < 1e-4
+    with pytest.raises(ConfigError, match="stats: expected one of none, map-v1"):
+        TrainConfig(**FAST, stats="frontiers")
+
+
 def test_config_errors() -> None:
     with pytest.raises(ConfigError, match="unknown keys \\['learning_rate'\\]"):
         TrainConfig.from_dict({"learning_rate": 0.1})
