@@ -115,8 +115,9 @@ class BaselineTracker:
         self.config = config
         self.resolution_m = resolution_m
         self._lag = int(round(config.window_s / config.check_every_s))
-        # (box, cells inside the box, known cells or None): cells outside the box are UNKNOWN
-        self._history: deque[tuple[Box, NDArray[np.uint8], int | None]] = deque(maxlen=self._lag + 1)
+        # (box, cells inside the box packed two bits a cell, known cells or None): cells outside
+        # the box are UNKNOWN (21 maps of a 13,700 m2 building: 36 MiB packed, 145 MiB as bytes)
+        self._history: deque[tuple[Box, PackedCells, int | None]] = deque(maxlen=self._lag + 1)
         self.next_check_s = 0.0
         self.fired_s: float | None = None
         #: (check time, norm) of every comparison made
@@ -143,18 +144,21 @@ class BaselineTracker:
                                   f"got {known_box!r}")
         r0, r1, c0, c1 = box
         known = None if n_known is None else int(n_known)
-        self._history.append(((r0, r1, c0, c1), cells[r0:r1, c0:c1].copy(), known))
+        self._history.append(((r0, r1, c0, c1), PackedCells(cells, (r0, r1, c0, c1)), known))
         self.next_check_s = t_s + self.config.check_every_s
         if len(self._history) <= self._lag or self.fired_s is not None:
             return False
-        (ra, _, ca, _), a, known_a = self._history[-1]
-        (rb, _, cb, _), b, known_b = self._history[0]
+        known_a = self._history[-1][2]
+        (rb, rb1, cb, cb1), packed_b, known_b = self._history[0]
         if known_a is not None and known_b is not None:
             lower = _norm_from_counts(known_a - known_b, 0, resolution_m=self.resolution_m, norm=self.config.norm)
             if lower >= self.config.threshold:
                 self.skipped_checks += 1
                 return False
-        n_half, n_full = boxed_difference_counts(a, ra, ca, b, rb, cb)
+        # the newest map is ``cells`` itself; only the old one is unpacked
+        a = np.ascontiguousarray(cells[r0:r1, c0:c1], np.uint8)
+        b = packed_b.window(rb, rb1, cb, cb1)
+        n_half, n_full = boxed_difference_counts(a, r0, c0, b, rb, cb)
         value = _norm_from_counts(int(n_half), int(n_full), resolution_m=self.resolution_m, norm=self.config.norm)
         self.norms.append((t_s, value))
         if value < self.config.threshold:
