@@ -322,3 +322,26 @@ def test_scan_update_equals_the_plain_map_update(skip_saturated: bool) -> None:
             assert np.array_equal(fast[name], ref[name]), (i, name)
     assert int(fast["stats"][KM.ST_KNOWN]) > 1000 and fast["front"].any()
     assert np.array_equal(sat, fast["logodds"] == np.float32(-2.0))
+
+
+@pytest.mark.parametrize("radius_m", [0.2, 0.05, 0.35, 1.0])
+def test_truth_blocked_mask_equals_the_distance_transform_rule(radius_m: float) -> None:
+    """The explorer's collision mask (obstacles dilated by the offsets closer than the limit)
+    is the rule it replaced, a float32 Euclidean clearance compared with the limit."""
+    from scipy import ndimage
+
+    from mapcomplete.sim.explorer import _COLLISION_CLEARANCE, _truth_blocked
+
+    rng = np.random.default_rng(int(radius_m * 100))
+    cells = np.full((70, 90), F, np.uint8)
+    cells[rng.random(cells.shape) < 0.02] = O
+    cells[:, 0] = O
+    cells[30, 10:60] = O
+    cells[5:9, 70:74] = U
+    env = Environment(name="mask", grid=OccupancyGrid(cells, 0.05, Pose2D()), start=Pose2D(1.0, 1.0, 0.0))
+    limit = _COLLISION_CLEARANCE * radius_m
+    clearance = (ndimage.distance_transform_edt(cells != O) * 0.05).astype(np.float32)
+    want = np.array([[clearance[r, c] < limit for c in range(cells.shape[1])] for r in range(cells.shape[0])])
+    got = _truth_blocked(env, limit)
+    assert np.array_equal(got, want)
+    assert _truth_blocked(env, limit) is got  # cached
