@@ -20,6 +20,22 @@ __all__ = ["dijkstra", "plan_field", "targets_unreachable", "frontier_distances_
 _SQRT2 = math.sqrt(2.0)
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _block_shift(k):  # pragma: no cover
+    """``s`` when the block side ``k`` is ``2**s`` (then a cell's block is ``index >> s``), else -1."""
+    s = 0
+    while (1 << s) < k:
+        s += 1
+    return s if (1 << s) == k else -1
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _to_block(x, k, shift):  # pragma: no cover
+    """``x // k`` for a cell index ``x >= 0``; a shift when ``k`` is a power of two (the passes
+    over every frontier cell of a goal selection spent much of their time dividing)."""
+    return x >> shift if shift >= 0 else x // k
+
+
 @numba.njit(cache=True, nogil=True)
 def dijkstra(trav, escape, start_r, start_c, resolution_m, escape_m, targets, stop_after,
              stop_slack_m):  # pragma: no cover
@@ -119,9 +135,10 @@ def plan_field(bflags, escape_bit, start_r, start_c, resolution_m, escape_m, f_r
     state[0] = 0
     nt = 0
     tlist = np.empty(f_rows.shape[0], np.int64)
+    shift = _block_shift(k)
     for j in range(f_rows.shape[0]):
-        br = f_rows[j] // k
-        bc = f_cols[j] // k
+        br = _to_block(f_rows[j], k, shift)
+        bc = _to_block(f_cols[j], k, shift)
         fl = bflags[br, bc]
         if (fl & BF_TRAV) and not (fl & BF_TARGET):
             bflags[br, bc] = fl | BF_TARGET
@@ -247,9 +264,10 @@ def targets_unreachable(bflags, f_rows, f_cols, k, start_r, start_c, radius_bloc
     trav = np.uint8(BF_TRAV)
     n = 0
     proven = True
+    shift = _block_shift(k)
     for j in range(f_rows.shape[0]):
-        br = f_rows[j] // k
-        bc = f_cols[j] // k
+        br = _to_block(f_rows[j], k, shift)
+        bc = _to_block(f_cols[j], k, shift)
         if (bflags[br, bc] & trav) and stamp[br, bc] == 0:
             if n >= max_visits or (abs(br - start_r) <= radius_blocks and abs(bc - start_c) <= radius_blocks):
                 proven = False
@@ -297,11 +315,12 @@ def frontier_distances_blocks(dist, bflags, rows, cols, starts, k):  # pragma: n
     g = starts.shape[0] - 1
     out = np.full(g, np.inf)
     arg = np.empty(g, np.int64)
+    shift = _block_shift(k)
     for i in range(g):
         arg[i] = starts[i]
         for j in range(starts[i], starts[i + 1]):
-            br = rows[j] // k
-            bc = cols[j] // k
+            br = _to_block(rows[j], k, shift)
+            bc = _to_block(cols[j], k, shift)
             if (bflags[br, bc] & BF_TRAV) and dist[br, bc] < out[i]:
                 out[i] = dist[br, bc]
                 arg[i] = j
