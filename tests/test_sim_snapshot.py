@@ -87,6 +87,15 @@ def test_snapshot_from_packed_gives_the_grid_and_shares_it_on_replace() -> None:
     assert plain.grid is grid and plain.packed is None and plain.known_box == grid.known_bbox()
     np.testing.assert_array_equal(plain.cells_window(5, 30, 7, 44), cells[5:30, 7:44])
     assert plain.replace(time_s=3.0).grid is grid
+    # pickled and copied like the dataclass it replaced
+    import copy
+    import pickle
+
+    for s in (snap, plain):
+        back = pickle.loads(pickle.dumps(s))
+        assert back.grid == s.grid and back.time_s == s.time_s and back.pose == s.pose
+        assert copy.deepcopy(s).grid == s.grid
+    assert pickle.loads(pickle.dumps(snap.packed)).box == snap.packed.box  # type: ignore[union-attr]
 
 
 def test_streamed_npz_is_the_same_file_as_savez_compressed(tmp_path) -> None:

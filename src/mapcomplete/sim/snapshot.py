@@ -74,6 +74,9 @@ class PackedCells:
     def __setattr__(self, name: str, value: Any) -> None:
         raise AttributeError(f"PackedCells is immutable (cannot set {name!r})")
 
+    def __reduce__(self) -> tuple[Any, ...]:  # pickle / copy
+        return (_packed_from_state, (self.shape, self.box, np.array(self.data)))
+
     @property
     def nbytes(self) -> int:
         return int(self.data.nbytes)
@@ -149,6 +152,12 @@ class Snapshot:
 
     def __setattr__(self, name: str, value: Any) -> None:
         raise AttributeError(f"Snapshot is immutable (cannot set {name!r}); use replace()")
+
+    def __reduce__(self) -> tuple[Any, ...]:  # pickle / copy (the grid rebuilt on demand is not kept)
+        fields = (self.time_s, self.pose, self.distance_m, self.n_frontiers, self.area_fraction)
+        if self._packed is None:
+            return (_snapshot_from_grid, (*fields, self._grid))
+        return (_snapshot_from_packed, (*fields, self._packed, self._resolution_m, self._origin))
 
     def __repr__(self) -> str:
         return (f"Snapshot(time_s={self.time_s!r}, shape={self.shape}, pose={self.pose!r}, "
@@ -230,3 +239,21 @@ class Snapshot:
             return Snapshot(grid=changes.get("grid", self._grid), **values)
         return Snapshot.from_packed(cells=self._packed, resolution_m=self._resolution_m, origin=self._origin,
                                     **values)
+
+
+def _packed_from_state(shape: tuple[int, int], box: Box, data: NDArray[np.uint8]) -> PackedCells:
+    obj = object.__new__(PackedCells)
+    obj._init(tuple(shape), tuple(box), np.ascontiguousarray(data, np.uint8))  # type: ignore[arg-type]
+    return obj
+
+
+def _snapshot_from_grid(time_s: float, pose: Pose2D, distance_m: float, n_frontiers: int, area_fraction: float,
+                        grid: OccupancyGrid) -> Snapshot:
+    return Snapshot(time_s=time_s, grid=grid, pose=pose, distance_m=distance_m, n_frontiers=n_frontiers,
+                    area_fraction=area_fraction)
+
+
+def _snapshot_from_packed(time_s: float, pose: Pose2D, distance_m: float, n_frontiers: int, area_fraction: float,
+                          cells: PackedCells, resolution_m: float, origin: Pose2D) -> Snapshot:
+    return Snapshot.from_packed(time_s=time_s, cells=cells, resolution_m=resolution_m, origin=origin, pose=pose,
+                                distance_m=distance_m, n_frontiers=n_frontiers, area_fraction=area_fraction)
