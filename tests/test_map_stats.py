@@ -196,3 +196,38 @@ def test_class_maps_plus_the_side_input_term_average_to_the_logits(stats_model: 
     cam_heat = saliency_heat(est, grid, method="cam")[0]
     grad_heat = saliency_heat(net, grid, method="grad-cam", image_size=32)[0]
     np.testing.assert_allclose(cam_heat, grad_heat, atol=1e-4)
+
+
+def test_decision_from_the_statistics_alone_keeps_an_image_classifier_for_saliency(tmp_path: Path) -> None:
+    torch.manual_seed(2)
+    net = create_model("tiny", task="two-head", image_size=32, stats="map-v1", decision="stats")
+    grids = _grids(4, 3)
+    x = torch.rand(4, 1, 32, 32).round() * 0.5 + 0.25
+    s = torch.from_numpy(np.stack([map_stats_vector(g) for g in grids]))
+    net.train()
+    with torch.no_grad():
+        for _ in range(3):
+            net(x, s)
+        net.cls_head.weight.normal_(0.0, 1.0)
+    net.eval()
+    out = net(x, s)
+    assert set(out) == {"logits", "image_logits", "area"}
+    # p does not depend on the image, only on the statistics
+    torch.testing.assert_close(net(torch.zeros_like(x), s)["logits"], out["logits"])
+    assert not torch.allclose(net(x, s * 3.0 + 1.0)["logits"], out["logits"])
+    save_checkpoint(tmp_path / "model.pt", net)
+    export_onnx(tmp_path, tmp_path / "model.onnx")
+    est = CompletenessEstimator.load(tmp_path, calibration=False)
+    with torch.no_grad():
+        expected = torch.softmax(net(torch.from_numpy(np.stack([est.preprocess(g) for g in grids]))[:, None],
+                                     s)["logits"], 1)[:, 1].numpy()
+    np.testing.assert_allclose([p.p_explored for p in est.predict_many(grids)], expected, atol=1e-5)
+    # the heat is the image classifier's (CAM from ONNX = Grad-CAM in torch), not zero
+    cam_heat, _, _, p_cam = saliency_heat(est, grids[1], method="cam")
+    grad_heat, _, _, p_grad = saliency_heat(net, grids[1], method="grad-cam", image_size=32)
+    maps, _ = est.class_maps(est.preprocess(grids[1]), est.side_input(grids[1]))
+    assert np.abs(maps).max() > 1e-3  # the image classifier's maps, not the (image-free) decision's
+    np.testing.assert_allclose(cam_heat, grad_heat, atol=1e-4)
+    assert p_cam == pytest.approx(p_grad, abs=1e-5) == pytest.approx(float(expected[1]), abs=1e-5)
+    with pytest.raises(Exception, match="decision 'stats' needs a classifier and a side input"):
+        create_model("tiny", task="two-head", image_size=32, decision="stats")

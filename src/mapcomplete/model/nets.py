@@ -44,7 +44,7 @@ __all__ = [
     "NOT_EXPLORED_INDEX",
     "ModelSpec",
     "ModelConfig",
-    "STATS_INPUTS",
+    "DECISIONS",
     "stats_size",
     "MODELS",
     "Backbone",
@@ -71,6 +71,8 @@ EXPLORED_INDEX = 1
 _MIN_IMAGE_SIZE = 16
 
 # STATS_INPUTS (grid.stats): the metric side inputs a network can take (``ModelConfig.stats``).
+#: Where a network's p_explored comes from (``ModelConfig.decision``).
+DECISIONS: tuple[str, ...] = ("joint", "stats")
 #: Width of the learned embedding of the side input.
 STATS_EMBED = 32
 
@@ -91,8 +93,13 @@ class StatsEmbedding(nn.Module):
         self.norm = nn.BatchNorm1d(n_stats)
         self.linear = nn.Linear(n_stats, STATS_EMBED)
 
+    def normalised(self, stats: torch.Tensor) -> torch.Tensor:
+        """``log1p`` and batch normalisation, ``[B, K]``."""
+        out: torch.Tensor = self.norm(torch.log1p(stats.clamp(min=0.0)))
+        return out
+
     def forward(self, stats: torch.Tensor) -> torch.Tensor:
-        out: torch.Tensor = torch.relu(self.linear(self.norm(torch.log1p(stats.clamp(min=0.0)))))
+        out: torch.Tensor = torch.relu(self.linear(self.normalised(stats)))
         return out
 
 
@@ -233,6 +240,10 @@ class ModelConfig:
     """Metric side input (:data:`STATS_INPUTS`): ``"none"``, or ``"map-v1"`` — the map's
     frontier and unknown-pocket statistics in metres (:mod:`mapcomplete.grid.stats`) enter the
     heads beside the image features. Checkpoints from before this field used ``"none"``."""
+    decision: str = "joint"
+    """Where p_explored comes from (:data:`DECISIONS`): ``"joint"`` — image and statistics;
+    ``"stats"`` — a linear classifier of the normalised statistics alone, with the image
+    classifier kept as an auxiliary output ``image_logits`` (trained too) that saliency reads."""
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -249,6 +260,7 @@ class ModelConfig:
                 dropout=float(data.get("dropout", 0.0)),
                 resize=str(data.get("resize", "obstacle")),
                 stats=str(data.get("stats", "none")),
+                decision=str(data.get("decision", "joint")),
             )
         except (KeyError, TypeError, ValueError) as exc:
             raise ModelError(f"{source}: bad model configuration {data!r}: {exc}") from None
@@ -314,9 +326,16 @@ class CompletenessNet(nn.Module):
         self.cls_head: nn.Linear | None = (
             nn.Linear(c, 2) if config.task in ("classifier", "two-head") else None
         )
+        if config.decision not in DECISIONS:
+            raise ConfigError(f"decision: expected one of {', '.join(DECISIONS)}, got {str(config.decision)[:40]!r}")
+        if config.decision == "stats" and (not n_stats or self.cls_head is None):
+            raise ConfigError("decision 'stats' needs a classifier and a side input (stats: map-v1)")
+        joint = config.decision == "joint"
         self.cls_stats: nn.Linear | None = (
-            nn.Linear(STATS_EMBED, 2, bias=False) if n_stats and self.cls_head is not None else None
+            nn.Linear(STATS_EMBED, 2, bias=False) if joint and n_stats and self.cls_head is not None else None
         )
+        #: decision "stats": the linear classifier of the normalised statistics that gives p_explored
+        self.cls_decide: nn.Linear | None = nn.Linear(n_stats, 2) if not joint else None
         self.reg_head: nn.Sequential | None = None
         self.reg_stats: nn.Linear | None = None
         if config.task in ("regressor", "two-head"):
@@ -391,7 +410,10 @@ class CompletenessNet(nn.Module):
         out: dict[str, torch.Tensor] = {}
         if self.cls_head is not None:
             logits = self.cls_head(v)
-            if e is not None and self.cls_stats is not None:
+            if self.cls_decide is not None and self.stats_embed is not None and stats is not None:
+                out["image_logits"] = logits  # the image classifier: saliency reads it
+                logits = self.cls_decide(self.stats_embed.normalised(stats))
+            elif e is not None and self.cls_stats is not None:
                 logits = logits + self.cls_stats(e)
             out["logits"] = logits
         if self.reg_head is not None:
@@ -651,6 +673,7 @@ def create_model(
     dropout: float = 0.0,
     resize: str = "obstacle",
     stats: str = "none",
+    decision: str = "joint",
 ) -> CompletenessNet:
     """Build a :class:`CompletenessNet` over the registered backbone ``name``.
 
@@ -659,7 +682,8 @@ def create_model(
     ``pretrained_path``: a local state dict of the same timm architecture, or
     ``"package:NAME"`` of an installed weights package (:data:`WEIGHTS_PACKAGES`);
     ``freeze_blocks``: freeze the stem and the first N blocks (0: train everything);
-    ``stats``: the metric side input (:data:`STATS_INPUTS`, ``"none"``: image only).
+    ``stats``: the metric side input (:data:`STATS_INPUTS`, ``"none"``: image only);
+    ``decision``: where p_explored comes from (:data:`DECISIONS`, ``ModelConfig.decision``).
     """
     spec = MODELS.get(name)
     if task not in TASKS:
@@ -680,7 +704,8 @@ def create_model(
     if pretrained_path is not None:
         load_pretrained_weights(backbone, pretrained_path, in_chans=in_chans)
     config = ModelConfig(name=name, task=task, image_size=image_size, in_chans=in_chans,
-                         freeze_blocks=freeze_blocks, dropout=float(dropout), resize=resize, stats=stats)
+                         freeze_blocks=freeze_blocks, dropout=float(dropout), resize=resize, stats=stats,
+                         decision=decision)
     net = CompletenessNet(backbone, config)
     if freeze_blocks:
         net.freeze(freeze_blocks)
@@ -691,4 +716,5 @@ def model_from_config(config: ModelConfig) -> CompletenessNet:
     """An untrained network of ``config`` (weights are loaded by the caller)."""
     return create_model(config.name, task=config.task, image_size=config.image_size,
                         in_chans=config.in_chans, freeze_blocks=config.freeze_blocks,
-                        dropout=config.dropout, resize=config.resize, stats=config.stats)
+                        dropout=config.dropout, resize=config.resize, stats=config.stats,
+                        decision=config.decision)

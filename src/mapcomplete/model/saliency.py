@@ -216,15 +216,20 @@ def grad_cam(
     try:
         with torch.inference_mode(False), torch.enable_grad():
             xin = x.detach().clone().requires_grad_(True)  # a graph exists even if weights are frozen
-            logits = _logits(net(xin) if stats is None else net(xin, stats))
+            out = net(xin) if stats is None else net(xin, stats)
+            logits = _logits(out)
+            # a network whose p comes from the statistics alone (decision "stats") keeps its image
+            # classifier as image_logits: the heat is that classifier's, p stays the decision's
+            scored = _logits({"logits": out["image_logits"]}) if isinstance(out, dict) and "image_logits" in out \
+                else logits
             if not captured:
                 raise ModelError("saliency: the network's forward pass did not call its backbone")
             feats = captured[-1]
             if not isinstance(feats, torch.Tensor) or feats.ndim != 4:
                 raise ModelError("saliency: the backbone must return a [B, C, h, w] feature map")
-            score = logits[0, NOT_EXPLORED_INDEX]
+            score = scored[0, NOT_EXPLORED_INDEX]
             if target == "log_odds":
-                score = score - logits[0, EXPLORED_INDEX]
+                score = score - scored[0, EXPLORED_INDEX]
             (grads,) = torch.autograd.grad(score, feats, retain_graph=False, allow_unused=False)
     finally:
         handle.remove()

@@ -41,6 +41,7 @@ from mapcomplete.grid.image import RESIZE_RULES
 from mapcomplete.model.checkpoint import read_checkpoint, save_checkpoint
 from mapcomplete.model.data import MapImageDataset
 from mapcomplete.model.nets import (
+    DECISIONS,
     EXPLORED_INDEX,
     MODELS,
     TASKS,
@@ -106,6 +107,7 @@ class TrainConfig:
     rotate_prob: float = 0.0  # probability of an arbitrary-angle rotation (training augmentation)
     resize: str = "obstacle"  # how maps shrink to the model image (grid.image.RESIZE_RULES)
     stats: str = "none"  # metric side input of the network (model.nets.STATS_INPUTS): "none" or "map-v1"
+    decision: str = "joint"  # where p_explored comes from (model.nets.DECISIONS): "joint" or "stats"
     threshold: float = 0.5  # for validation accuracy only
     seed: int = 0
     num_threads: int = 2
@@ -164,6 +166,10 @@ class TrainConfig:
         if self.resize not in RESIZE_RULES:
             raise ConfigError(f"resize: expected one of {', '.join(RESIZE_RULES)}, got {str(self.resize)[:40]!r}")
         stats_size(self.stats)  # ConfigError listing the valid names
+        if self.decision not in DECISIONS:
+            raise ConfigError(f"decision: expected one of {', '.join(DECISIONS)}, got {str(self.decision)[:40]!r}")
+        if self.decision == "stats" and (self.stats == "none" or self.task == "regressor"):
+            raise ConfigError("decision 'stats' needs a classifier and a side input (stats: map-v1)")
         for name in ("augment", "cache_images"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"{name}: expected true or false, got {getattr(self, name)!r}")
@@ -252,6 +258,8 @@ def compute_loss(
             weight = torch.ones(2, device=labels.device)
             weight[EXPLORED_INDEX] = explored_weight
         loss = loss + nn.functional.cross_entropy(outputs["logits"], labels, weight=weight)
+        if "image_logits" in outputs:  # decision "stats": the image classifier is trained beside it
+            loss = loss + nn.functional.cross_entropy(outputs["image_logits"], labels, weight=weight)
     if "area" in outputs:
         loss = loss + area_loss_weight * nn.functional.mse_loss(outputs["area"], areas)
     return loss
@@ -464,7 +472,8 @@ def train(
     _seed_all(config.seed, 10**6)  # model initialisation
     model = create_model(config.model, task=config.task, image_size=config.image_size, in_chans=config.in_chans,
                          pretrained_path=config.pretrained, freeze_blocks=config.freeze_blocks,
-                         dropout=config.dropout, resize=config.resize, stats=config.stats).to(device)
+                         dropout=config.dropout, resize=config.resize, stats=config.stats,
+                         decision=config.decision).to(device)
     params = [p for p in model.parameters() if p.requires_grad]
     optimizer = torch.optim.Adam(params, lr=config.lr, weight_decay=config.weight_decay)
     mode = MONITORS[config.monitor]
