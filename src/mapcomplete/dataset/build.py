@@ -284,6 +284,8 @@ def build_dataset(
         disable=not progress, dynamic_ncols=True, smoothing=0.1,
     )
     executor = f"dask:{scheduler_address}" if scheduler_address else ("serial" if n_workers <= 1 else "processes")
+    outcomes = None
+    completed = False
     try:
         if todo:
             outcomes = _run_dask(todo, scheduler_address) if scheduler_address else _run_local(todo, n_workers)
@@ -297,8 +299,15 @@ def build_dataset(
                 bar.set_postfix(snapshots=n_snapshots, refresh=False)
                 if on_run_done is not None:
                     on_run_done(o)
+        completed = True
     finally:
         bar.close()
+        if outcomes is not None:
+            outcomes.close()  # a local backend stops (and waits for) its workers now
+        if not completed and not scheduler_address:
+            # the partial files of the runs whose local workers were stopped or killed mid-write
+            # (Dask workers may still be writing theirs: the next build removes those)
+            _remove_stale_temp_files(out)
     # the partial file of a run whose worker was lost while writing it (the run itself was
     # written again by the worker it was rescheduled to)
     _remove_stale_temp_files(out)
