@@ -233,8 +233,9 @@ def test_incremental_regrouping_equals_the_whole_grouping_at_every_goal_selectio
     family: str, size: str, env_seed: int, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """regroup_frontiers (the explorer's: only around the tiles that changed since the last goal
-    selection) gives the groups of group_frontiers_rows, in the same order, at every goal
-    selection of whole runs, and leaves the mask and its counts as they were."""
+    selection) gives the groups of group_frontiers_rows and of the plain reference
+    group_frontiers_tiled, in the same order, at every goal selection of whole runs, and leaves
+    the mask and its counts as they were."""
     import mapcomplete.sim.explorer as explorer
     from mapcomplete.envs.generate import generate_environment
 
@@ -244,9 +245,11 @@ def test_incremental_regrouping_equals_the_whole_grouping_at_every_goal_selectio
     def checked(front, ftile, frow, fdirty, r0, r1, c0, c1, *prev):  # type: ignore[no-untyped-def]
         copies = front.copy(), ftile.copy(), frow.copy()
         want = group_frontiers_rows(front, ftile, frow, r0, r1, c0, c1)
+        # and the plain reference of the grouping (stamp array, no visit marks)
+        plain = group_frontiers_tiled(copies[0], copies[1].copy(), np.zeros(front.shape, np.int64), 1, r0, r1, c0, c1)
         got = real(front, ftile, frow, fdirty, r0, r1, c0, c1, *prev)
-        for a, b in zip(got[:3], want):
-            assert np.array_equal(a, b), calls[0]
+        for a, b, c in zip(got[:3], want, plain):
+            assert np.array_equal(a, b) and np.array_equal(a, c), calls[0]
         assert not fdirty.any()
         assert all(np.array_equal(x, y) for x, y in zip((front, ftile, frow), copies))
         for g in range(len(got[2]) - 1):  # the boxes bound their groups
