@@ -1,0 +1,87 @@
+"""Cost of the metric side input (``mapcomplete.grid.stats.map_stats``) per map, one core.
+
+    python benchmarks/bench_map_stats.py [--data DATA [DATA ...]] [--split val] [--max-maps 300] [--reps 5]
+
+Times ``map_stats`` (CPU seconds, ``time.process_time``, so a shared machine reads like an
+unshared core) on the 720 x 640-cell partial map of ``bench_model.py`` and, with ``--data``, on
+up to ``--max-maps`` maps of the data sets' split (evenly spread over the manifest: early,
+middle and final maps of every size), next to the model image preprocessing of the same maps
+(``map_to_model_image`` at 128 px, ``open-frontier``) for scale. Prints one JSON object: median
+and 90th percentile ms, and ms per million cells of the known box.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import emit  # noqa: E402
+from bench_model import partial_map  # noqa: E402
+from mapcomplete.dataset.store import DatasetStore  # noqa: E402
+from mapcomplete.grid.image import map_to_model_image  # noqa: E402
+from mapcomplete.grid.stats import map_stats  # noqa: E402
+
+
+def cpu_ms(fn: Any, reps: int) -> float:
+    fn()
+    out = []
+    for _ in range(reps):
+        t0 = time.process_time()
+        fn()
+        out.append(time.process_time() - t0)
+    return 1e3 * float(np.median(out))
+
+
+def box_cells(grid: Any) -> int:
+    box = grid.known_bbox()
+    return 0 if box is None else (box[1] - box[0]) * (box[3] - box[2])
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--data", nargs="*", default=[])
+    ap.add_argument("--split", default="val")
+    ap.add_argument("--max-maps", type=int, default=300)
+    ap.add_argument("--reps", type=int, default=5)
+    args = ap.parse_args()
+    g = partial_map()
+    out: dict[str, Any] = {
+        "partial_map_720x640": {"map_stats_cpu_ms": cpu_ms(lambda: map_stats(g), args.reps),
+                                "preprocess_cpu_ms": cpu_ms(lambda: map_to_model_image(g, size=128,
+                                                                                       resize="open-frontier"),
+                                                            args.reps)},
+    }
+    if args.data:
+        rows = [(d, r) for d in args.data for r in DatasetStore(d).rows(args.split)]
+        pick = np.linspace(0, len(rows) - 1, min(args.max_maps, len(rows))).round().astype(int)
+        stores = {d: DatasetStore(d, cache_runs=2) for d in args.data}
+        stats_ms, prep_ms, mcells = [], [], []
+        for i in pick:
+            d, r = rows[int(i)]
+            grid = stores[d].load_grid(r)
+            if not grid.known_mask.any():
+                continue
+            stats_ms.append(cpu_ms(lambda grid=grid: map_stats(grid), args.reps))
+            prep_ms.append(cpu_ms(lambda grid=grid: map_to_model_image(grid, size=128, resize="open-frontier"),
+                                  args.reps))
+            mcells.append(box_cells(grid) / 1e6)
+        s, p, m = np.array(stats_ms), np.array(prep_ms), np.array(mcells)
+        out["data"] = {
+            "sets": args.data, "split": args.split, "n_maps": int(len(s)),
+            "known_box_mcells_median": float(np.median(m)), "known_box_mcells_max": float(m.max()),
+            "map_stats_cpu_ms_median": float(np.median(s)), "map_stats_cpu_ms_p90": float(np.percentile(s, 90)),
+            "map_stats_cpu_ms_max": float(s.max()),
+            "map_stats_ms_per_mcell_median": float(np.median(s / np.maximum(m, 1e-9))),
+            "preprocess_cpu_ms_median": float(np.median(p)), "preprocess_cpu_ms_p90": float(np.percentile(p, 90)),
+        }
+    emit("map_stats", out)
+
+
+if __name__ == "__main__":
+    main()
