@@ -5,7 +5,7 @@
 #
 # Deterministic (seeds below) and resumable: rerun after an interruption and finished steps are
 # skipped or resumed. Measured here on 2 cores shared with other jobs: generated data 51 min,
-# real data 20 min, training 56 min (two candidates side by side, one thread each).
+# real data 20 min, training 12 min (2 threads; 6 min of it preparing the images and statistics).
 # The previous default (generated buildings only, plain resize rule) is this script at commit
 # 6e602bd.
 set -euo pipefail
@@ -48,18 +48,23 @@ mapcomplete dataset build --envs "$WORK/envs-real" --runs-per-env 2 --snapshot-e
 [ -f "$WORK/data-mix/metadata.json" ] || \
   mapcomplete dataset merge "$WORK/data-gen" "$WORK/data-real" --tags gen real --out "$WORK/data-mix"
 
-# 4. Train, export, calibrate on the merged set's validation split.
+# 4. Train and export.
 if [ ! -f "$WORK/model/model.pt" ]; then
   if [ -f "$WORK/model/last.pt" ]; then resume=--resume; else resume=; fi
   mapcomplete train --config "$CONFIG" --data "$WORK/data-mix" --out "$WORK/model" $resume
 fi
 mapcomplete export "$WORK/model" --out "$WORK/model/model.onnx"
-mapcomplete calibrate --model "$WORK/model" --data "$WORK/data-mix" --split val
 
 # 5. Judge it on real buildings (validation split for choices, test split once) and on the
-#    generated test split; see docs/model.md "Real buildings" for the figures.
+#    generated test split; see docs/model.md "Real buildings" for the figures. The calibration is
+#    fitted on the real validation maps of the three set-ups (merged into one data set).
 mapcomplete realbench --realmaps "$REALMAPS" --split val,test --setups reference,coarse-utility,front-180 \
   --model "$WORK/model" --out "$WORK/realbench"
+[ -f "$WORK/realval/metadata.json" ] || mapcomplete dataset merge "$WORK"/realbench/data/{reference,coarse-utility,front-180} \
+  --out "$WORK/realval"
+mapcomplete calibrate --model "$WORK/model" --data "$WORK/realval" --split val
+python benchmarks/bench_criteria.py --data "$WORK"/realbench/data/{reference,coarse-utility,front-180} \
+  --model "$WORK/model" --select-split val --report-split test --out "$WORK/criteria.json"
 python benchmarks/bench_model_choice.py --split test --protocol batch --data "$WORK/data-gen" \
   --model new="$WORK/model" > "$WORK/generated_test.json"
 

@@ -1,0 +1,32 @@
+# Candidate 'stats-joint' (docs/model.md, "Real buildings: metric statistics"): real-small-open plus the
+# map-v1 side input entering both heads beside the image (decision joint).
+#   mapcomplete train --config configs/experiments/stats-joint.yaml --data DATA --out runs/stats-joint
+model: small
+task: two-head
+image_size: 128
+in_chans: 1
+pretrained: null
+freeze_blocks: 0
+dropout: 0.1
+lr: 1.0e-3
+lr_schedule: cosine
+weight_decay: 0.0
+batch_size: 32
+epochs: 20
+patience: 0
+monitor: val_loss
+area_loss_weight: 1.0
+explored_weight: 4.0
+augment: true
+zoom_max: 1.3
+rotate_prob: 0.0
+threshold: 0.5
+seed: 0
+num_threads: 1  # two candidates trained side by side on the 2 cores
+num_workers: 0
+cache_images: true
+train_split: train
+val_split: val
+test_split: test
+resize: open-frontier
+stats: map-v1
