@@ -68,6 +68,28 @@ def _sigterm_as_interrupt() -> Iterator[None]:
         signal.signal(signal.SIGTERM, previous)
 
 
+class _RecordingContext:
+    """A multiprocessing context that keeps every worker Process it creates, so that the exit
+    code of a dead worker can be read even after the pool has forgotten it (the pool spawns its
+    workers on demand and drops them from its own table when it breaks)."""
+
+    def __init__(self, ctx: Any) -> None:
+        self._ctx = ctx
+        self.created: list[Any] = []
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._ctx, name)
+
+    def Process(self, *args: Any, **kwargs: Any) -> Any:  # noqa: N802 - the multiprocessing name
+        proc = self._ctx.Process(*args, **kwargs)
+        self.created.append(proc)
+        return proc
+
+    def processes(self) -> dict[int, Any]:
+        """pid -> Process of every worker started so far."""
+        return {p.pid: p for p in self.created if p.pid is not None}
+
+
 def _run_local(tasks: Sequence[RunTask], workers: int) -> Iterator[RunOutcome]:
     """:func:`build_run` over ``tasks`` in ``workers`` spawned processes (in this process when
     ``workers`` is 1), yielding each outcome as its run finishes.
@@ -90,23 +112,22 @@ def _run_local(tasks: Sequence[RunTask], workers: int) -> Iterator[RunOutcome]:
     completed = False
     with _single_threaded_children():
         # workers are spawned by the first submissions, inside the one-thread environment
-        executor = ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_init_worker,
-                                       initargs=(table, counter))
+        recording = _RecordingContext(ctx)
+        executor = ProcessPoolExecutor(max_workers=n, mp_context=recording,  # type: ignore[call-overload]
+                                       initializer=_init_worker, initargs=(table, counter))
         futures = {executor.submit(_tracked_build_run, i, t): i for i, t in enumerate(tasks)}
-    processes = dict(getattr(executor, "_processes", None) or {})  # pid -> Process, for exit codes
     try:
         with _sigterm_as_interrupt():
             for fut in as_completed(futures):
                 try:
                     outcome = fut.result()
                 except BrokenProcessPool:
-                    processes.update(getattr(executor, "_processes", None) or {})
-                    raise DatasetError(_lost_worker_message(tasks, table, n, processes)) from None
+                    raise DatasetError(_lost_worker_message(tasks, table, n, recording.processes())) from None
                 yield outcome
         completed = True
     finally:
         if not completed:  # interrupted, a worker lost, or a run failed: stop the other workers now
-            for p in list((getattr(executor, "_processes", None) or processes).values()):
+            for p in recording.processes().values():
                 with contextlib.suppress(Exception):
                     p.terminate()
         executor.shutdown(wait=True, cancel_futures=True)
