@@ -161,30 +161,7 @@ def group_frontiers_rows(frontier, ftile, frow, r0, r1, c0, c1):  # pragma: no c
                         continue
                     starts[g] = k
                     g += 1
-                    frontier[r, c] = False
-                    frow[r, tc] -= 1
-                    ftile[tr, tc] -= 1
-                    out_r[k] = r
-                    out_c[k] = c
-                    head = k
-                    k += 1
-                    while head < k:
-                        cr = out_r[head]
-                        cc = out_c[head]
-                        head += 1
-                        for dr in range(-1, 2):
-                            rr = cr + dr
-                            if rr < r0 or rr >= r1:
-                                continue
-                            for dc in range(-1, 2):
-                                c2 = cc + dc
-                                if c0 <= c2 < c1 and frontier[rr, c2]:
-                                    frontier[rr, c2] = False
-                                    frow[rr, c2 // tile] -= 1
-                                    ftile[rr // tile, c2 // tile] -= 1
-                                    out_r[k] = rr
-                                    out_c[k] = c2
-                                    k += 1
+                    k = _take_group(frontier, ftile, frow, r0, r1, c0, c1, out_r, out_c, k, r, c)
                     if frow[r, tc] == 0:
                         break
                 if ftile[tr, tc] == 0:
