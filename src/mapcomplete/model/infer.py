@@ -468,7 +468,9 @@ class CompletenessEstimator:
                        remaining_free_m2_high=rem.remaining_free_m2_high)
 
     def predict(self, grid: OccupancyGrid | NDArray[np.uint8]) -> Prediction:
-        """The estimate for one partial map. Raises :class:`ModelError` when no cell is known."""
+        """The estimate for one partial map. Raises :class:`ModelError` when no cell is known, and
+        for a model with a metric side input (:attr:`stats`, the shipped one) when ``grid`` is a bare
+        cell array: the statistics are in metres and need the grid's resolution."""
         t0 = time.perf_counter()
         image = self.preprocess(grid)
         stats = self.side_input(grid)[None] if self.n_stats else None
