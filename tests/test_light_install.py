@@ -110,7 +110,7 @@ print(codes)
 
 
 #: The modules that need the train extra at import time (each imports torch at its top level).
-TRAIN_ONLY_MODULES = {"checkpoint", "data", "export", "nets", "train"}
+TRAIN_ONLY_MODULES = {"checkpoint", "data", "export", "nets", "side_input", "train"}
 
 
 def test_only_train_modules_import_torch_at_their_top_level() -> None:

@@ -32,7 +32,7 @@ from mapcomplete.errors import ConfigError, DatasetError, GridError
 from mapcomplete.grid import Cell
 from mapcomplete.grid.image import RESIZE_RULES, map_to_model_image, rotate_cells
 from mapcomplete.grid.stats import map_stats_vector
-from mapcomplete.model.nets import EXPLORED_INDEX, NOT_EXPLORED_INDEX, STATS_INPUTS
+from mapcomplete.model.nets import EXPLORED_INDEX, NOT_EXPLORED_INDEX, stats_size
 
 __all__ = [
     "UNKNOWN_VALUE",
@@ -183,8 +183,7 @@ class MapImageDataset(Dataset[tuple[torch.Tensor, torch.Tensor, int, float]]):
         resize: str = "obstacle",
         stats: str = "none",
     ) -> None:
-        if stats not in STATS_INPUTS:
-            raise ConfigError(f"stats: expected one of {', '.join(STATS_INPUTS)}, got {str(stats)[:40]!r}")
+        n_stats = stats_size(stats)  # ConfigError listing the valid names
         if isinstance(image_size, bool) or not isinstance(image_size, int) or image_size < 1:
             raise ConfigError(f"image_size: expected a positive integer, got {image_size!r}")
         if in_chans not in (1, 3):
@@ -213,7 +212,7 @@ class MapImageDataset(Dataset[tuple[torch.Tensor, torch.Tensor, int, float]]):
             raise ConfigError(f"resize: expected one of {', '.join(RESIZE_RULES)}, got {str(resize)[:40]!r}")
         self.resize = resize
         self.stats = stats
-        self.n_stats = STATS_INPUTS[stats]
+        self.n_stats = n_stats
         self.epoch = 0
         self._cache: list[NDArray[np.uint8] | None] | None = [None] * len(rows) if cache else None
         self._stats: list[NDArray[np.float32] | None] = [None] * len(rows)

@@ -26,8 +26,9 @@ from torch import nn
 
 from mapcomplete._io import atomic_write_bytes
 from mapcomplete.errors import ModelError
+from mapcomplete.grid.stats import STATS_INPUTS
 from mapcomplete.model.checkpoint import Networks, load_networks
-from mapcomplete.model.nets import EXPLORED_INDEX, STATS_INPUTS, CompletenessNet
+from mapcomplete.model.nets import EXPLORED_INDEX, CompletenessNet
 
 __all__ = ["ONNX_FORMAT", "ONNX_VERSION", "ExportModule", "export_onnx", "DEFAULT_OPSET"]
 

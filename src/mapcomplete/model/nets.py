@@ -36,7 +36,13 @@ from torch import nn
 from mapcomplete._registry import Registry
 from mapcomplete.errors import ConfigError, ModelError
 from mapcomplete.grid.image import RESIZE_RULES
-from mapcomplete.grid.stats import STATS_INPUTS
+from mapcomplete.model.side_input import (
+    DECISIONS,
+    STATS_EMBED,
+    StatsEmbedding,
+    check_decision,
+    stats_size,
+)
 
 __all__ = [
     "TASKS",
@@ -45,6 +51,7 @@ __all__ = [
     "ModelSpec",
     "ModelConfig",
     "DECISIONS",
+    "check_decision",
     "stats_size",
     "MODELS",
     "Backbone",
@@ -69,39 +76,6 @@ NOT_EXPLORED_INDEX = 0
 EXPLORED_INDEX = 1
 
 _MIN_IMAGE_SIZE = 16
-
-# STATS_INPUTS (grid.stats): the metric side inputs a network can take (``ModelConfig.stats``).
-#: Where a network's p_explored comes from (``ModelConfig.decision``).
-DECISIONS: tuple[str, ...] = ("joint", "stats")
-#: Width of the learned embedding of the side input.
-STATS_EMBED = 32
-
-
-def stats_size(stats: str) -> int:
-    """Number of values of the side input ``stats`` (0 for ``"none"``)."""
-    if stats not in STATS_INPUTS:
-        raise ConfigError(f"stats: expected one of {', '.join(STATS_INPUTS)}, got {str(stats)[:40]!r}")
-    return STATS_INPUTS[stats]
-
-
-class StatsEmbedding(nn.Module):
-    """``stats [B, K] -> [B, STATS_EMBED]``: log1p (the values span 0 to thousands of m²),
-    batch normalisation, a linear layer and a ReLU."""
-
-    def __init__(self, n_stats: int) -> None:
-        super().__init__()
-        self.norm = nn.BatchNorm1d(n_stats)
-        self.linear = nn.Linear(n_stats, STATS_EMBED)
-
-    def normalised(self, stats: torch.Tensor) -> torch.Tensor:
-        """``log1p`` and batch normalisation, ``[B, K]``."""
-        out: torch.Tensor = self.norm(torch.log1p(stats.clamp(min=0.0)))
-        return out
-
-    def forward(self, stats: torch.Tensor) -> torch.Tensor:
-        out: torch.Tensor = torch.relu(self.linear(self.normalised(stats)))
-        return out
-
 
 class Backbone(nn.Module):
     """A feature extractor: ``forward(x [B, in_chans, S, S]) -> [B, C, h, w]``.
@@ -326,10 +300,7 @@ class CompletenessNet(nn.Module):
         self.cls_head: nn.Linear | None = (
             nn.Linear(c, 2) if config.task in ("classifier", "two-head") else None
         )
-        if config.decision not in DECISIONS:
-            raise ConfigError(f"decision: expected one of {', '.join(DECISIONS)}, got {str(config.decision)[:40]!r}")
-        if config.decision == "stats" and (not n_stats or self.cls_head is None):
-            raise ConfigError("decision 'stats' needs a classifier and a side input (stats: map-v1)")
+        check_decision(config.decision, stats=config.stats, task=config.task)
         joint = config.decision == "joint"
         self.cls_stats: nn.Linear | None = (
             nn.Linear(STATS_EMBED, 2, bias=False) if joint and n_stats and self.cls_head is not None else None

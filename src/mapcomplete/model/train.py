@@ -41,11 +41,11 @@ from mapcomplete.grid.image import RESIZE_RULES
 from mapcomplete.model.checkpoint import read_checkpoint, save_checkpoint
 from mapcomplete.model.data import MapImageDataset
 from mapcomplete.model.nets import (
-    DECISIONS,
     EXPLORED_INDEX,
     MODELS,
     TASKS,
     CompletenessNet,
+    check_decision,
     check_pretrained_spec,
     create_model,
     stats_size,
@@ -166,10 +166,7 @@ class TrainConfig:
         if self.resize not in RESIZE_RULES:
             raise ConfigError(f"resize: expected one of {', '.join(RESIZE_RULES)}, got {str(self.resize)[:40]!r}")
         stats_size(self.stats)  # ConfigError listing the valid names
-        if self.decision not in DECISIONS:
-            raise ConfigError(f"decision: expected one of {', '.join(DECISIONS)}, got {str(self.decision)[:40]!r}")
-        if self.decision == "stats" and (self.stats == "none" or self.task == "regressor"):
-            raise ConfigError("decision 'stats' needs a classifier and a side input (stats: map-v1)")
+        check_decision(self.decision, stats=self.stats, task=self.task)
         for name in ("augment", "cache_images"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"{name}: expected true or false, got {getattr(self, name)!r}")
