@@ -388,6 +388,8 @@ class CompletenessNet(nn.Module):
                 logits = logits + self.cls_stats(e)
             out["logits"] = logits
         if self.reg_head is not None:
+            # reg_head stays Sequential(linear, ReLU) so old checkpoints load; the ReLU is applied
+            # here, after the side input's term
             lin = self.reg_head[0]
             z = lin(v)
             if e is not None and self.reg_stats is not None:
