@@ -400,3 +400,24 @@ def test_stored_runs_equal_the_full_runs_cut_at_T(reference: Path, envs_dir: Pat
                 assert rec.times_s.tolist() == [x.time_s for x in kept]
                 assert np.array_equal(rec.cells, np.stack([x.grid.cells[r0:r1, c0:c1] for x in kept]))
     assert cut >= 3  # the early build's runs were cut at T
+
+
+def test_the_exit_code_of_a_dead_worker_is_read_again_while_another_thread_reaps_it() -> None:
+    """The pool's management thread and the error message both wait for the dead worker; the
+    loser of that ``waitpid`` race reads ``None`` for a moment (seen in CI: the SIGKILLed worker
+    looked alive and the message named the wrong run). The code is read until it shows."""
+    from mapcomplete.dataset.backends import _exit_code
+
+    class Reaped:
+        def __init__(self, reads_before: int, code: int | None) -> None:
+            self.reads, self.reads_before, self.code = 0, reads_before, code
+
+        @property
+        def exitcode(self) -> int | None:
+            self.reads += 1
+            return self.code if self.reads > self.reads_before else None
+
+    late = Reaped(3, -9)
+    assert _exit_code(late) == -9 and late.reads == 4
+    alive = Reaped(10**9, None)
+    assert _exit_code(alive, timeout_s=0.05) is None and alive.reads >= 2

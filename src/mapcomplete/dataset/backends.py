@@ -20,6 +20,7 @@ import multiprocessing
 import os
 import signal
 import threading
+import time
 from collections.abc import Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
@@ -170,9 +171,10 @@ def _lost_worker_message(tasks: Sequence[RunTask], table: Any, n: int, processes
         if pid and index:
             busy.append((pid, tasks[index - 1]))
 
+    codes = {pid: _exit_code(processes[pid]) for pid, _ in busy if pid in processes}
+
     def exitcode(pid: int) -> int | None:
-        p = processes.get(pid)
-        return None if p is None else p.exitcode
+        return codes.get(pid)
 
     # the pool terminates (SIGTERM) its other workers once one died: the dead one is the other
     dead = [(pid, t) for pid, t in busy if exitcode(pid) not in (None, -signal.SIGTERM)] or busy
@@ -192,6 +194,24 @@ def _lost_worker_message(tasks: Sequence[RunTask], table: Any, n: int, processes
     also = f"; stopped with it: {', '.join(others)}" if others else ""
     return (f"environment {task.env_name} run {task.run}: the worker process building it died ({how}){also}; "
             f"the runs finished so far are kept in {out_dir}: run the build again to resume")
+
+
+def _exit_code(process: Any, *, timeout_s: float = 10.0) -> int | None:
+    """The exit code of a worker that has ended, ``None`` if it is still alive after ``timeout_s``.
+
+    The pool's own management thread reaps its dead workers at the same time as this one: the
+    thread whose ``waitpid`` loses that race reads ``None`` although the process has ended, until
+    the winner has stored the code in the shared Process object a moment later. So read it again
+    until it shows."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        with contextlib.suppress(Exception):
+            code = process.exitcode
+            if code is not None:
+                return int(code)
+        if time.monotonic() >= deadline:
+            return None
+        time.sleep(0.02)
 
 
 def _signal_name(signum: int) -> str:
