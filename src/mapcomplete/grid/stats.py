@@ -17,8 +17,9 @@ Definitions (the explorer's, :func:`mapcomplete.sim.frontiers.frontier_mask`):
   an unseen wall's inside); a pocket is **at a frontier** when one of its cells is a
   4-neighbour of a frontier cell (the robot could still look into it).
 
-:data:`MAP_STATS_NAMES` is version ``map-v1``; a model trained on these statistics records the
-version, so a change of definition is a new version, never a silent change.
+:data:`MAP_STATS_NAMES` is version ``map-v1``; ``map-v2`` appends the doorway statistics of
+:mod:`mapcomplete.grid.doors` (:data:`MAP_V2_NAMES`). A model trained on these statistics records
+the version, so a change of definition is a new version, never a silent change.
 """
 
 from __future__ import annotations
@@ -33,10 +34,11 @@ from scipy import ndimage
 
 from mapcomplete.errors import GridError
 from mapcomplete.grid.cells import Cell
+from mapcomplete.grid.doors import DOOR_STATS_NAMES, DoorStats, door_stats_of_box
 from mapcomplete.grid.occupancy import OccupancyGrid, as_cells
 
-__all__ = ["MAP_STATS_VERSION", "MAP_STATS_NAMES", "STATS_INPUTS", "MapStats", "map_stats", "map_stats_vector",
-           "side_input"]
+__all__ = ["MAP_STATS_VERSION", "MAP_STATS_NAMES", "MAP_V2", "MAP_V2_NAMES", "STATS_VERSIONS", "STATS_INPUTS",
+           "MapStats", "map_stats", "map_stats_vector", "side_input"]
 
 MAP_STATS_VERSION = "map-v1"
 
@@ -85,8 +87,16 @@ class MapStats:
 #: Names of the statistics, in vector order.
 MAP_STATS_NAMES: tuple[str, ...] = tuple(f.name for f in fields(MapStats))
 
+#: The statistics with the doorway statistics after them (side input ``map-v2``).
+MAP_V2 = "map-v2"
+MAP_V2_NAMES: tuple[str, ...] = MAP_STATS_NAMES + DOOR_STATS_NAMES
+#: Versions of the statistics vector, oldest first.
+STATS_VERSIONS: tuple[str, ...] = (MAP_STATS_VERSION, MAP_V2)
+
 #: Side inputs a model can take beside its image: name -> number of values (``"none"``: image only).
-STATS_INPUTS: dict[str, int] = {"none": 0, MAP_STATS_VERSION: len(MAP_STATS_NAMES)}
+STATS_INPUTS: dict[str, int] = {"none": 0, MAP_STATS_VERSION: len(MAP_STATS_NAMES), MAP_V2: len(MAP_V2_NAMES)}
+
+_NO_DOORS = DoorStats(0.0, 0, 0.0, 0.0, 0)
 
 
 def _four_neighbour_of(mask: NDArray[np.bool_]) -> NDArray[np.bool_]:
@@ -111,6 +121,14 @@ def map_stats(grid: OccupancyGrid | NDArray[np.uint8], *, resolution_m: float | 
     A map without a known cell gives all zeros. Cost: two connected-component labellings of
     the known box, about 40 ms per million cells on one core.
     """
+    return _map_stats(grid, resolution_m=resolution_m, doors=False)[0]
+
+
+def _map_stats(grid: OccupancyGrid | NDArray[np.uint8], *, resolution_m: float | None,
+               doors: bool) -> tuple[MapStats, DoorStats | None]:
+    """:func:`map_stats`, and with ``doors`` the doorway statistics (:mod:`mapcomplete.grid.doors`)
+    worked out on the same known box and frontier groups."""
+    no_doors = _NO_DOORS if doors else None
     if isinstance(grid, OccupancyGrid):
         cells = grid.cells
         res = grid.resolution_m if resolution_m is None else resolution_m
@@ -126,7 +144,7 @@ def map_stats(grid: OccupancyGrid | NDArray[np.uint8], *, resolution_m: float | 
     unknown = cells == int(Cell.UNKNOWN)
     known_rows = np.flatnonzero(~unknown.all(axis=1))
     if known_rows.size == 0:
-        return _empty()
+        return _empty(), no_doors
     known_cols = np.flatnonzero(~unknown.all(axis=0))
     r0, r1 = int(known_rows[0]), int(known_rows[-1]) + 1
     c0, c1 = int(known_cols[0]), int(known_cols[-1]) + 1
@@ -140,7 +158,7 @@ def map_stats(grid: OccupancyGrid | NDArray[np.uint8], *, resolution_m: float | 
     box_m2 = box.size * cell_m2
     base = _empty(free_m2, n_occ * cell_m2, box_m2, n_unk / box.size)
     if n_free == 0 or n_unk == 0:
-        return base
+        return base, no_doors
     # frontier cells: FREE with an UNKNOWN 4-neighbour; the box holds every known cell, and the
     # cells just outside it are unknown, so a free cell on the box edge next to the outside is
     # a frontier exactly when it is one in the whole grid
@@ -157,8 +175,12 @@ def map_stats(grid: OccupancyGrid | NDArray[np.uint8], *, resolution_m: float | 
     frontier = free & _four_neighbour_of(outside_unknown)[1:-1, 1:-1]
     labels, n = ndimage.label(frontier, structure=_EIGHT)
     if n == 0:
-        return base
-    lengths = np.sort(np.bincount(labels.ravel())[1:].astype(np.float64) * res)[::-1]
+        return base, no_doors
+    group_m = np.bincount(labels.ravel())[1:].astype(np.float64) * res
+    door = None
+    if doors:
+        door = door_stats_of_box(unk, labels, group_m, res)
+    lengths = np.sort(group_m)[::-1]
     longest = np.zeros(N_LONGEST)
     longest[: min(N_LONGEST, lengths.size)] = lengths[:N_LONGEST]
     total_m = float(lengths.sum())
@@ -194,13 +216,20 @@ def map_stats(grid: OccupancyGrid | NDArray[np.uint8], *, resolution_m: float | 
         largest_pocket_at_frontier_m2=float(sizes[inner_at].max()) if inner_at.any() else 0.0,
         pockets_at_frontier_m2=float(sizes[inner_at].sum()),
         outer_unknown_at_frontier_m2=float(sizes[outer_at].sum()),
-    )
+    ), door
 
 
-def map_stats_vector(grid: OccupancyGrid | NDArray[np.uint8], *, resolution_m: float | None = None
-                     ) -> NDArray[np.float32]:
-    """:func:`map_stats` as ``float32 [len(MAP_STATS_NAMES)]``."""
-    return map_stats(grid, resolution_m=resolution_m).as_vector()
+def map_stats_vector(grid: OccupancyGrid | NDArray[np.uint8], *, resolution_m: float | None = None,
+                     version: str = MAP_STATS_VERSION) -> NDArray[np.float32]:
+    """The statistics of side input ``version`` as ``float32 [STATS_INPUTS[version]]``:
+    ``map-v1`` is :func:`map_stats` (:data:`MAP_STATS_NAMES`), ``map-v2`` the same followed by
+    the doorway statistics (:data:`MAP_V2_NAMES`, :mod:`mapcomplete.grid.doors`)."""
+    if version not in STATS_VERSIONS:
+        raise GridError(f"version: expected one of {', '.join(STATS_VERSIONS)}, got {str(version)[:40]!r}")
+    st, door = _map_stats(grid, resolution_m=resolution_m, doors=version == MAP_V2)
+    if door is None:
+        return st.as_vector()
+    return np.concatenate([st.as_vector(), door.as_vector()])
 
 
 def side_input(grid: OccupancyGrid | NDArray[np.uint8], stats: str, *, resolution_m: float | None = None
@@ -210,4 +239,4 @@ def side_input(grid: OccupancyGrid | NDArray[np.uint8], stats: str, *, resolutio
         raise GridError(f"stats: expected one of {', '.join(STATS_INPUTS)}, got {str(stats)[:40]!r}")
     if stats == "none":
         return np.zeros(0, np.float32)
-    return map_stats_vector(grid, resolution_m=resolution_m)
+    return map_stats_vector(grid, resolution_m=resolution_m, version=stats)

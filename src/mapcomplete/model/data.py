@@ -31,7 +31,7 @@ from mapcomplete.dataset.store import DatasetStore, ManifestRow
 from mapcomplete.errors import ConfigError, DatasetError, GridError
 from mapcomplete.grid import Cell
 from mapcomplete.grid.image import RESIZE_RULES, map_to_model_image, rotate_cells
-from mapcomplete.grid.stats import map_stats_vector
+from mapcomplete.grid.stats import side_input
 from mapcomplete.model.nets import EXPLORED_INDEX, NOT_EXPLORED_INDEX, stats_size
 
 __all__ = [
@@ -268,7 +268,7 @@ class MapImageDataset(Dataset[tuple[torch.Tensor, torch.Tensor, int, float]]):
     def _map_stats(self, index: int) -> NDArray[np.float32]:
         row = self.rows[index]
         try:
-            return map_stats_vector(self.store.load_grid(row))
+            return side_input(self.store.load_grid(row), self.stats)
         except GridError as exc:
             raise DatasetError(f"{self.store.path / row.file} snapshot {row.snapshot}: {exc}") from None
 

@@ -1,0 +1,155 @@
+"""Doorway statistics of a partial map: frontiers that open onto a wide unknown space.
+
+A room the robot has not seen shows in its map as a doorway-sized frontier with a wide unknown
+space behind it. The frontier statistics of :mod:`mapcomplete.grid.stats` cannot tell that from
+the specks a lidar leaves along a wall it grazed (unseen wall cells: a thin unknown strip, the
+unknown outside of the building behind it), and the unknown pockets of ``map-v1`` are often
+joined to the outside through such gaps. These statistics look behind each frontier instead:
+
+* a **door** is a frontier (an 8-connected group of frontier cells, the explorer's definition)
+  at least ``door_min_m`` = 0.6 m long;
+* the **open unknown** is the morphological opening of the unknown cells by a square of
+  half-side ``open_r_m`` = 0.3 m, worked out on blocks of about 0.1 m (a block is unknown when
+  all its cells are): unknown strips thinner than 0.6 m (unseen walls, gaps between wall
+  specks) drop out, rooms and the outside stay;
+* a door **opens onto** a component of the open unknown of at least 1 m² (the label rule's
+  β) that comes within ``reach_m`` = 0.1 m of one of its cells' unknown neighbours (plus one
+  block);
+* a **door pocket** is such a component that does not touch the known box's border (the
+  building's outside does): an unseen room, in the commonest case.
+
+Every value is in metres or square metres or a count of frontiers or pockets, the same for
+the same building mapped at 0.05 m or 0.1 m (tested on a map and its 2× upsampled copy, within
+a block's rounding). These five values extend ``map-v1`` into the side input ``map-v2``
+(:data:`mapcomplete.grid.stats.STATS_INPUTS`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import astuple, dataclass, fields
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy import ndimage
+
+__all__ = ["DoorStats", "DOOR_STATS_NAMES", "DOOR_MIN_M", "OPEN_R_M", "REACH_M", "door_stats_of_box"]
+
+#: Shortest frontier counted as a door, m.
+DOOR_MIN_M = 0.6
+#: Half-side of the square that opens the unknown space, m (strips thinner than twice this drop out).
+OPEN_R_M = 0.3
+#: How far behind a door's unknown neighbours an open component may start, m.
+REACH_M = 0.1
+#: Block side the opening is worked out on, m (the map's cells are merged to about this).
+BLOCK_M = 0.1
+#: Smallest open component a door may open onto, m² (the label rule's β).
+MIN_OPEN_M2 = 1.0
+
+
+@dataclass(frozen=True)
+class DoorStats:
+    """Doorway statistics of one partial map (see the module docstring)."""
+
+    open_door_m: float
+    """Total length of the doors that open onto a wide unknown space."""
+    open_doors: int
+    """Number of such doors."""
+    longest_open_door_m: float
+    largest_door_pocket_m2: float
+    """Largest wide unknown space behind a door that does not touch the known box's border."""
+    door_pockets_over_1m2: int
+    """Number of such spaces of at least 1 m²."""
+
+    def as_vector(self) -> NDArray[np.float32]:
+        return np.asarray(astuple(self), dtype=np.float32)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+#: Names of the doorway statistics, in vector order.
+DOOR_STATS_NAMES: tuple[str, ...] = tuple(f.name for f in fields(DoorStats))
+
+_NONE = DoorStats(0.0, 0, 0.0, 0.0, 0)
+
+
+def _blocks_all(mask: NDArray[np.bool_], f: int) -> NDArray[np.bool_]:
+    """``[H/f, W/f]``: True where every cell of the f × f block is (H, W multiples of f)."""
+    out: NDArray[np.bool_] = mask[0::f, 0::f].copy()
+    for i in range(f):
+        for j in range(f):
+            if i or j:
+                out &= mask[i::f, j::f]
+    return out
+
+
+def _blocks_max(labels: NDArray[np.int32], f: int) -> NDArray[np.int32]:
+    """``[H/f, W/f]``: the largest label in each f × f block."""
+    out: NDArray[np.int32] = labels[0::f, 0::f].copy()
+    for i in range(f):
+        for j in range(f):
+            if i or j:
+                np.maximum(out, labels[i::f, j::f], out=out)
+    return out
+
+
+def door_stats_of_box(unknown: NDArray[np.bool_], frontier_labels: NDArray[np.int32],
+                      lengths_m: NDArray[np.float64], resolution_m: float) -> DoorStats:
+    """The doorway statistics of one known box.
+
+    ``unknown`` and ``frontier_labels`` are ``[rows, cols]`` of the known box (frontier groups
+    numbered from 1, 0 elsewhere), ``lengths_m[i]`` the length of group ``i + 1``. Everything
+    outside the box counts as unknown space here, the grid's edge too: a map cropped to its
+    known cells and the same map with an unknown margin give the same values. Called by
+    :func:`mapcomplete.grid.stats.map_stats_vector`.
+    """
+    doors = np.flatnonzero(lengths_m >= DOOR_MIN_M) + 1
+    if doors.size == 0:
+        return _NONE
+    res = float(resolution_m)
+    f = max(1, int(round(BLOCK_M / res)))
+    block_m = res * f
+    rc = max(1, int(round(OPEN_R_M / block_m)))
+    pad = f * (rc + 3)
+    h, w = unknown.shape
+    hh, ww = h + 2 * pad, w + 2 * pad
+    hh += (-hh) % f
+    ww += (-ww) % f
+    unk = np.ones((hh, ww), dtype=bool)  # the box with a margin of unknown space around it
+    unk[pad:pad + h, pad:pad + w] = unknown
+    door_labels = np.zeros((hh, ww), dtype=np.int32)
+    door_labels[pad:pad + h, pad:pad + w] = np.where(np.isin(frontier_labels, doors), frontier_labels, 0)
+    coarse = _blocks_all(unk, f)
+    eroded = ndimage.distance_transform_cdt(coarse, metric="chessboard") > rc
+    opened = (ndimage.distance_transform_cdt(~eroded, metric="chessboard") <= rc) & coarse
+    comp, n = ndimage.label(opened)
+    if n == 0:
+        return _NONE
+    sizes = np.bincount(comp.ravel(), minlength=n + 1).astype(np.float64) * block_m * block_m
+    # a component on the box's edge blocks, or beyond them, touches the box's border (the outside)
+    first, last_r, last_c = pad // f, (pad + h - 1) // f, (pad + w - 1) // f
+    outer = np.zeros(n + 1, dtype=bool)
+    for edge in (comp[:first + 1], comp[last_r:], comp[:, :first + 1], comp[:, last_c:]):
+        outer[np.unique(edge)] = True
+    k = 1 + max(0, int(round(REACH_M / block_m)))
+    grown = ndimage.grey_dilation(_blocks_max(door_labels, f), size=(2 * k + 1, 2 * k + 1))
+    touch = (grown > 0) & opened
+    if not touch.any():
+        return _NONE
+    pairs = np.unique(np.stack([grown[touch], comp[touch]]), axis=1)
+    wide = sizes[pairs[1]] >= MIN_OPEN_M2
+    pairs = pairs[:, wide]
+    if pairs.shape[1] == 0:
+        return _NONE
+    open_doors = np.unique(pairs[0])
+    door_len = lengths_m[open_doors - 1]
+    pockets = np.unique(pairs[1][~outer[pairs[1]]])
+    pocket_m2 = sizes[pockets]
+    return DoorStats(
+        open_door_m=float(door_len.sum()),
+        open_doors=int(open_doors.size),
+        longest_open_door_m=float(door_len.max()),
+        largest_door_pocket_m2=float(pocket_m2.max()) if pocket_m2.size else 0.0,
+        door_pockets_over_1m2=int(np.count_nonzero(pocket_m2 >= MIN_OPEN_M2)),
+    )
