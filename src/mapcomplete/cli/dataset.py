@@ -65,6 +65,24 @@ def register(sub: Any) -> None:
     m.add_argument("--json", action="store_true", help="print the merged metadata's counts as JSON")
     m.set_defaults(func=run_merge)
 
+    c = dsub.add_parser("cases", help="training maps with one room missing or a few corners unseen, "
+                                      "from the final maps of a data set on vector floor plans",
+                        description="For every run of DATA whose environment has room polygons (imported "
+                                    "vector floor plans), take its final map and write maps with one whole "
+                                    "room blanked (rule label not-explored) and maps with a few sub-m² corners "
+                                    "blanked (explored), one run file per source run, same split: a data set "
+                                    "to merge into a training set. Resumable.")
+    c.add_argument("--data", required=True, metavar="DATA", help="data set built on the environments of --envs")
+    c.add_argument("--envs", required=True, metavar="DIR", help="the environments DATA explored (ENV.yaml)")
+    c.add_argument("--out", required=True, metavar="DATA", help="case data set directory (new, or resumed)")
+    c.add_argument("--rooms-per-map", type=int, default=4, metavar="N", help="rooms blanked per run (default 4)")
+    c.add_argument("--corner-sets-per-map", type=int, default=4, metavar="N",
+                   help="corner-patch maps per run (default 4)")
+    c.add_argument("--include-base", action="store_true", help="also write the complete final map")
+    c.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the rooms and corners drawn (default 0)")
+    c.add_argument("--json", action="store_true", help="print the counts as JSON")
+    c.set_defaults(func=run_cases)
+
     i = dsub.add_parser("info", help="print a data set's card (counts, A_t histogram, runs per environment)",
                         description="Print counts per class and split, the A_t histogram, runs per "
                                     "environment and discarded runs of a data set.")
@@ -149,6 +167,23 @@ def run_merge(args: argparse.Namespace) -> int:
         print_json(summary)
     elif not args.quiet:
         print(f"{args.out}: {meta['n_maps']} maps from {', '.join(summary['sources'])}")
+    return 0
+
+
+def run_cases(args: argparse.Namespace) -> int:
+    from mapcomplete.evaluation.casedata import build_case_dataset
+    from mapcomplete.evaluation.realcases import CaseOptions
+
+    ensure_output_dir(args.out)
+    opts = CaseOptions(rooms_per_map=args.rooms_per_map, corner_sets_per_map=args.corner_sets_per_map)
+    meta = build_case_dataset(args.data, args.envs, args.out, seed=args.seed, options=opts,
+                              include_base=args.include_base)
+    counts = meta["counts"]
+    if args.json:
+        print_json({"out": args.out, **counts})
+    elif not args.quiet:
+        print(f"{args.out}: {counts['maps']} maps ({counts['room_missing']} room missing, {counts['corners']} "
+              f"corners) from {counts['runs']} runs; {counts['runs_without_rooms']} runs without room polygons")
     return 0
 
 
