@@ -1,0 +1,68 @@
+"""Models on the "one whole room missing vs scattered corners" cases of one real-building split.
+
+    python benchmarks/bench_room_cases.py --bench REALBENCH_OUT --split val \\
+        [--setups reference,coarse-utility,front-180] --model shipped=src/mapcomplete/data/model B=runs/model-b
+
+Reads an existing ``mapcomplete realbench`` output folder (its imported environments and its
+explorations, nothing is explored again), builds the case set of every map of ``--split`` that
+has rooms (:mod:`mapcomplete.evaluation.realcases`, the same seeds as the benchmark) and predicts
+it with each model. ``realbench`` itself reports the cases of every split it was run on; this
+script keeps model choices to the validation split. Prints one JSON object: per model and
+set-up, the share of room-missing maps called not-explored, of corner maps and complete maps
+called explored (θ = 0.5), and pooled over the set-ups.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import emit  # noqa: E402
+from mapcomplete.dataset.labels import LabelRule  # noqa: E402
+from mapcomplete.dataset.store import DatasetStore  # noqa: E402
+from mapcomplete.envs.realmaps import select_real_maps  # noqa: E402
+from mapcomplete.evaluation.realbench import _case_figures, _run_cases  # noqa: E402
+from mapcomplete.evaluation.realcases import CaseOptions  # noqa: E402
+from mapcomplete.evaluation.realdata import RealData, get_setups  # noqa: E402
+from mapcomplete.evaluation.runner import estimator_predictor  # noqa: E402
+from mapcomplete.model.infer import CompletenessEstimator  # noqa: E402
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--bench", required=True, help="a mapcomplete realbench output folder")
+    ap.add_argument("--split", default="val")
+    ap.add_argument("--setups", default="reference,coarse-utility,front-180")
+    ap.add_argument("--model", nargs="+", required=True, metavar="NAME=PATH")
+    args = ap.parse_args()
+    bench = Path(args.bench)
+    config = json.loads((bench / "config.json").read_text(encoding="utf-8"))
+    seed = int(config["selection"]["seed"])
+    options = CaseOptions(**{k: tuple(v) if isinstance(v, list) else v for k, v in config["case_options"].items()})
+    maps = select_real_maps(Path(config["realmaps"]), args.split)
+    setups = get_setups(args.setups)
+    envs_dirs = {s.resolution_m: bench / "envs" / f"res-{s.resolution_m:g}" for s in setups}
+    data = RealData(maps=maps, setups=setups, envs_dirs=envs_dirs,
+                    data_dirs={s.name: bench / "data" / s.name for s in setups})
+    stores = {s.name: DatasetStore(data.data_dirs[s.name], cache_runs=2) for s in setups}
+    out: dict[str, Any] = {"bench": str(bench), "split": args.split, "setups": [s.name for s in setups], "seed": seed,
+                           "case_options": options.to_dict(), "models": {}}
+    for spec in args.model:
+        name, _, path = spec.partition("=")
+        t0 = time.perf_counter()
+        predictor = estimator_predictor(CompletenessEstimator.load(path))
+        rows, skipped = _run_cases(data, stores, predictor, seed, options, LabelRule())
+        out["models"][name] = {
+            "path": path, "pooled": _case_figures(rows),
+            "by_setup": {s.name: _case_figures([r for r in rows if r["setup"] == s.name]) for s in setups},
+            "skipped": skipped, "wall_s": time.perf_counter() - t0}
+    emit("room_cases", out)
+
+
+if __name__ == "__main__":
+    main()
