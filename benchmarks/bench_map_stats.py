@@ -1,8 +1,10 @@
 """Cost of the metric side input (``mapcomplete.grid.stats.map_stats``) per map, one core.
 
     python benchmarks/bench_map_stats.py [--data DATA [DATA ...]] [--split val] [--max-maps 300] [--reps 5]
+                                         [--version map-v1|map-v2]
 
-Times ``map_stats`` (CPU seconds, ``time.process_time``, so a shared machine reads like an
+Times the side input ``--version`` (``map-v1``: ``map_stats``; ``map-v2``: with the doorway
+statistics of ``grid.doors``; CPU seconds, ``time.process_time``, so a shared machine reads like an
 unshared core) on the 720 x 640-cell partial map of ``bench_model.py`` and, with ``--data``, on
 up to ``--max-maps`` maps of the data sets' split (evenly spread over the manifest: early,
 middle and final maps of every size), next to the model image preprocessing of the same maps
@@ -25,7 +27,7 @@ from _common import emit  # noqa: E402
 from bench_model import partial_map  # noqa: E402
 from mapcomplete.dataset.store import DatasetStore  # noqa: E402
 from mapcomplete.grid.image import map_to_model_image  # noqa: E402
-from mapcomplete.grid.stats import map_stats  # noqa: E402
+from mapcomplete.grid.stats import STATS_VERSIONS, map_stats_vector  # noqa: E402
 
 
 def cpu_ms(fn: Any, reps: int) -> float:
@@ -49,9 +51,15 @@ def main() -> None:
     ap.add_argument("--split", default="val")
     ap.add_argument("--max-maps", type=int, default=300)
     ap.add_argument("--reps", type=int, default=5)
+    ap.add_argument("--version", default="map-v1", choices=STATS_VERSIONS)
     args = ap.parse_args()
+
+    def map_stats(grid: Any) -> Any:
+        return map_stats_vector(grid, version=args.version)
+
     g = partial_map()
     out: dict[str, Any] = {
+        "version": args.version,
         "partial_map_720x640": {"map_stats_cpu_ms": cpu_ms(lambda: map_stats(g), args.reps),
                                 "preprocess_cpu_ms": cpu_ms(lambda: map_to_model_image(g, size=128,
                                                                                        resize="open-frontier"),

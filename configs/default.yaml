@@ -1,13 +1,15 @@
-# Shipped default (2026-12-15, second model of the day): the two-head 0.59 M-parameter CNN "small" at
-# 128 x 128 with the 'open-frontier' resize rule and the metric side input 'map-v1' (18 frontier /
-# unknown-pocket statistics in metres, mapcomplete.grid.stats). decision 'stats': p_explored comes
-# from a linear classifier of the normalised statistics alone (the image classifier is trained
-# beside it and drives saliency); Â from image + statistics. Trained from scratch, 14 epochs (cosine),
-# on generated buildings (78, simulator version 3) merged with the real training buildings of
-# configs/realmaps-split.yaml (52 floors); the epoch of the lowest validation area error is kept.
-# Chosen on the REAL-BUILDING VALIDATION split against the previous default and the joint variant
-# (configs/experiments/stats-joint.yaml); docs/model.md, "Real buildings: metric statistics".
-# Recipe: scripts/build_default_model.sh.
+# Shipped default (2026-12-15, third model of the day): the two-head 0.59 M-parameter CNN
+# "small" at 128 x 128 with the 'open-frontier' resize rule and the metric side input 'map-v2': the 18
+# frontier / unknown-pocket statistics of map-v1 (mapcomplete.grid.stats) and 5 doorway statistics
+# (mapcomplete.grid.doors: doors that open onto a wide unknown space, unseen rooms behind them), all in
+# metres. decision 'stats': p_explored comes from a linear classifier of the normalised statistics alone
+# (the image classifier is trained beside it and drives saliency); Â from image + statistics. Trained
+# from scratch, 14 epochs (cosine), on generated buildings (78, simulator version 3) merged with the
+# real training buildings of configs/realmaps-split.yaml (52 floors); the epoch of the lowest
+# validation area error is kept. Chosen on the REAL-BUILDING VALIDATION split by the written rule of
+# docs/model.md ("Real buildings: doorway statistics") against the map-v1 model and two variants
+# trained with room-missing / corner case maps (configs/experiments/doors-decision.yaml is the same
+# recipe). Recipe: scripts/build_default_model.sh.
 #   mapcomplete train --config configs/default.yaml --data DATA --out MODEL_DIR
 model: small
 task: two-head
@@ -37,5 +39,5 @@ train_split: train
 val_split: val
 test_split: test
 resize: open-frontier
-stats: map-v1
+stats: map-v2
 decision: stats

@@ -5,7 +5,8 @@
 #
 # Deterministic (seeds below) and resumable: rerun after an interruption and finished steps are
 # skipped or resumed. Measured here on 2 cores shared with other jobs: generated data 51 min,
-# real data 20 min, training 12 min (2 threads; 6 min of it preparing the images and statistics).
+# real data 20 min, training 16 min (2 threads; about 8 min of it preparing the images and the
+# map-v2 statistics).
 # The previous default (generated buildings only, plain resize rule) is this script at commit
 # 6e602bd.
 set -euo pipefail

@@ -526,7 +526,8 @@ def fit_calibration(
         else:
             order = ("identity", "temperature", "isotonic")
             chosen = min(order, key=lambda m: (round(cv[m], 12), order.index(m)))
-            why = "lowest cross-validated log-loss (identity: the raw p, no fit)"
+            why = (f"lowest cross-validated log-loss: {chosen} {cv[chosen]:.4f}; identity (the raw p, no fit) "
+                   f"{cv['identity']:.4f}, temperature {cv['temperature']:.4f}, isotonic {cv['isotonic']:.4f}")
     else:
         chosen, why = method, "asked for"
     q_chosen = _apply(chosen, fitted[chosen], pa)

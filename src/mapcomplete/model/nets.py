@@ -211,9 +211,10 @@ class ModelConfig:
     """How the map is shrunk to the model image (:data:`mapcomplete.grid.image.RESIZE_RULES`);
     checkpoints from before this field was added used ``"obstacle"``."""
     stats: str = "none"
-    """Metric side input (:data:`STATS_INPUTS`): ``"none"``, or ``"map-v1"`` — the map's
-    frontier and unknown-pocket statistics in metres (:mod:`mapcomplete.grid.stats`) enter the
-    heads beside the image features. Checkpoints from before this field used ``"none"``."""
+    """Metric side input (:data:`STATS_INPUTS`): ``"none"``, ``"map-v1"`` — the map's frontier
+    and unknown-pocket statistics in metres (:mod:`mapcomplete.grid.stats`) enter the heads
+    beside the image features — or ``"map-v2"`` (the same and the doorway statistics of
+    :mod:`mapcomplete.grid.doors`). Checkpoints from before this field used ``"none"``."""
     decision: str = "joint"
     """Where p_explored comes from (:data:`DECISIONS`): ``"joint"`` — image and statistics;
     ``"stats"`` — a linear classifier of the normalised statistics alone, with the image

@@ -19,7 +19,7 @@ augment: true
 zoom_max: 1.3
 rotate_prob: 0.0
 resize: open-frontier
-stats: map-v1
+stats: map-v2
 decision: stats
 threshold: 0.5
 seed: 0
