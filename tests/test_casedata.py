@@ -95,6 +95,8 @@ def test_environments_without_rooms_give_nothing_and_a_missing_one_is_named(tmp_
     (envs / "plan.yaml").unlink()
     with pytest.raises(EvaluationError, match=r"plan\.yaml: environment of .* not found"):
         build_case_dataset(data, envs, tmp_path / "c2")
+    with pytest.raises(EvaluationError, match="seed: expected an integer >= 0, got -1"):
+        build_case_dataset(data, envs, tmp_path / "c3", seed=-1)
 
 
 def test_cli_dataset_cases(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

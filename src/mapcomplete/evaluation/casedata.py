@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from mapcomplete._validation import check_int_at_least
 from mapcomplete._version import __version__
 from mapcomplete.dataset.labels import LabelRule
 from mapcomplete.dataset.store import (
@@ -38,7 +39,7 @@ from mapcomplete.dataset.store import (
     write_metadata,
     write_run,
 )
-from mapcomplete.envs import load_environment
+from mapcomplete.envs import Environment, load_environment
 from mapcomplete.errors import EvaluationError, MapCompleteError
 from mapcomplete.evaluation.realcases import CaseOptions, build_case_set
 
@@ -69,8 +70,7 @@ def build_case_dataset(
     set already holds it. Raises :class:`EvaluationError` naming the path for a missing
     environment or an ``out_dir`` that holds another data set.
     """
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise EvaluationError(f"seed: expected an integer >= 0, got {seed!r}")
+    seed = check_int_at_least("seed", seed, 0, exc=EvaluationError)
     opts = options if options is not None else CaseOptions()
     lab = rule if rule is not None else LabelRule()
     src = DatasetStore(data_dir, cache_runs=1)
@@ -84,7 +84,7 @@ def build_case_dataset(
     rows = []
     counts = {"runs": 0, "runs_without_rooms": 0, "maps": 0, "room_missing": 0, "corners": 0, "base": 0}
     skipped: dict[str, int] = {}
-    env_cache: dict[str, Any] = {}
+    env: Environment | None = None  # one environment at a time: real floors are large
     for (env_name, run), (file, split) in sorted(runs.items()):
         target = out / run_path(env_name, run)
         if target.is_file():  # resume: written by an earlier, interrupted build
@@ -97,13 +97,11 @@ def build_case_dataset(
                 _count_kinds(counts, done.extra.get("cases", []))
                 counts["runs"] += 1
                 continue
-        if env_name not in env_cache:
+        if env is None or env.name != env_name:
             path = envs / f"{env_name}.yaml"
             if not path.is_file():
                 raise EvaluationError(f"{path}: environment of {data_dir} not found")
-            env_cache.clear()  # one environment at a time: real floors are large
-            env_cache[env_name] = load_environment(path)
-        env = env_cache[env_name]
+            env = load_environment(path)
         rooms = env.metadata.get("rooms")
         if not rooms:
             counts["runs_without_rooms"] += 1

@@ -33,7 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
 
-__all__ = ["DoorStats", "DOOR_STATS_NAMES", "DOOR_MIN_M", "OPEN_R_M", "REACH_M", "door_stats_of_box"]
+__all__ = ["DoorStats", "DOOR_STATS_NAMES", "NO_DOORS", "DOOR_MIN_M", "OPEN_R_M", "REACH_M", "door_stats_of_box"]
 
 #: Shortest frontier counted as a door, m.
 DOOR_MIN_M = 0.6
@@ -71,7 +71,8 @@ class DoorStats:
 #: Names of the doorway statistics, in vector order.
 DOOR_STATS_NAMES: tuple[str, ...] = tuple(f.name for f in fields(DoorStats))
 
-_NONE = DoorStats(0.0, 0, 0.0, 0.0, 0)
+#: The doorway statistics of a map without a door (every value 0).
+NO_DOORS = DoorStats(0.0, 0, 0.0, 0.0, 0)
 
 
 def _blocks_all(mask: NDArray[np.bool_], f: int) -> NDArray[np.bool_]:
@@ -106,7 +107,7 @@ def door_stats_of_box(unknown: NDArray[np.bool_], frontier_labels: NDArray[np.in
     """
     doors = np.flatnonzero(lengths_m >= DOOR_MIN_M) + 1
     if doors.size == 0:
-        return _NONE
+        return NO_DOORS
     res = float(resolution_m)
     f = max(1, int(round(BLOCK_M / res)))
     block_m = res * f
@@ -125,7 +126,7 @@ def door_stats_of_box(unknown: NDArray[np.bool_], frontier_labels: NDArray[np.in
     opened = (ndimage.distance_transform_cdt(~eroded, metric="chessboard") <= rc) & coarse
     comp, n = ndimage.label(opened)
     if n == 0:
-        return _NONE
+        return NO_DOORS
     sizes = np.bincount(comp.ravel(), minlength=n + 1).astype(np.float64) * block_m * block_m
     # a component on the box's edge blocks, or beyond them, touches the box's border (the outside)
     first, last_r, last_c = pad // f, (pad + h - 1) // f, (pad + w - 1) // f
@@ -136,12 +137,12 @@ def door_stats_of_box(unknown: NDArray[np.bool_], frontier_labels: NDArray[np.in
     grown = ndimage.grey_dilation(_blocks_max(door_labels, f), size=(2 * k + 1, 2 * k + 1))
     touch = (grown > 0) & opened
     if not touch.any():
-        return _NONE
+        return NO_DOORS
     pairs = np.unique(np.stack([grown[touch], comp[touch]]), axis=1)
     wide = sizes[pairs[1]] >= MIN_OPEN_M2
     pairs = pairs[:, wide]
     if pairs.shape[1] == 0:
-        return _NONE
+        return NO_DOORS
     open_doors = np.unique(pairs[0])
     door_len = lengths_m[open_doors - 1]
     pockets = np.unique(pairs[1][~outer[pairs[1]]])

@@ -34,7 +34,7 @@ from scipy import ndimage
 
 from mapcomplete.errors import GridError
 from mapcomplete.grid.cells import Cell
-from mapcomplete.grid.doors import DOOR_STATS_NAMES, DoorStats, door_stats_of_box
+from mapcomplete.grid.doors import DOOR_STATS_NAMES, NO_DOORS, DoorStats, door_stats_of_box
 from mapcomplete.grid.occupancy import OccupancyGrid, as_cells
 
 __all__ = ["MAP_STATS_VERSION", "MAP_STATS_NAMES", "MAP_V2", "MAP_V2_NAMES", "STATS_VERSIONS", "STATS_INPUTS",
@@ -96,8 +96,6 @@ STATS_VERSIONS: tuple[str, ...] = (MAP_STATS_VERSION, MAP_V2)
 #: Side inputs a model can take beside its image: name -> number of values (``"none"``: image only).
 STATS_INPUTS: dict[str, int] = {"none": 0, MAP_STATS_VERSION: len(MAP_STATS_NAMES), MAP_V2: len(MAP_V2_NAMES)}
 
-_NO_DOORS = DoorStats(0.0, 0, 0.0, 0.0, 0)
-
 
 def _four_neighbour_of(mask: NDArray[np.bool_]) -> NDArray[np.bool_]:
     """Cells with a 4-neighbour in ``mask`` (outside the array counts as not in it)."""
@@ -128,7 +126,7 @@ def _map_stats(grid: OccupancyGrid | NDArray[np.uint8], *, resolution_m: float |
                doors: bool) -> tuple[MapStats, DoorStats | None]:
     """:func:`map_stats`, and with ``doors`` the doorway statistics (:mod:`mapcomplete.grid.doors`)
     worked out on the same known box and frontier groups."""
-    no_doors = _NO_DOORS if doors else None
+    no_doors = NO_DOORS if doors else None
     if isinstance(grid, OccupancyGrid):
         cells = grid.cells
         res = grid.resolution_m if resolution_m is None else resolution_m
