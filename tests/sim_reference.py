@@ -6,7 +6,8 @@ allocations), kept here so that tests can keep checking them (``tests/test_sim.p
 ``tests/test_sim_reference.py``):
 
 * :func:`integrate_scan` — the map update of :func:`~mapcomplete.sim.kernels.mapping.scan_update`
-  without the per-row frontier counts and block flags;
+  written plainly: all book-keeping at every change, frontier flags recomputed from scratch, no
+  saturated-cell skip, no block flags;
 * :func:`group_frontiers_tiled` — frontier grouping with a visit stamp array instead of
   :func:`~mapcomplete.sim.kernels.frontiers.group_frontiers_rows`'s in-place marking;
 * :func:`block_all` / :func:`block_any` — the planner's block masks computed from scratch
@@ -17,42 +18,129 @@ allocations), kept here so that tests can keep checking them (``tests/test_sim.p
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numba
 import numpy as np
 
 from mapcomplete.sim.kernels._cache import KERNEL_SOURCES, share_source_stamp
-from mapcomplete.sim.kernels.common import FRONTIER_TILE
+from mapcomplete.sim.kernels.common import FREE, FRONTIER_TILE, OCCUPIED, UNKNOWN
 from mapcomplete.sim.kernels.frontiers import _grow_group8
-from mapcomplete.sim.kernels.mapping import _integrate
+from mapcomplete.sim.kernels.mapping import ST_C0, ST_C1, ST_CHANGED, ST_KNOWN, ST_KNOWN_TRUTH_FREE, ST_R0, ST_R1
+from mapcomplete.sim.kernels.raycast import _dda_start
 
 
 @numba.njit(cache=True, nogil=True)
-def integrate_scan(cells, logodds, truth, infl, infl_near, frontier, ftile, disc, disc_near, stats, blocks, bk,
+def _plain_is_frontier(cells, r, c):  # pragma: no cover
+    rows, cols = cells.shape
+    if cells[r, c] != FREE:
+        return False
+    for rr, cc in ((r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)):
+        if 0 <= rr < rows and 0 <= cc < cols and cells[rr, cc] == UNKNOWN:
+            return True
+    return False
+
+
+@numba.njit(cache=True, nogil=True)
+def _plain_stamp(cells, infl, r, c, disc, delta, blocks, layer, k):  # pragma: no cover
+    rows, cols = infl.shape
+    for i in range(disc.shape[0]):
+        rr = r + disc[i, 0]
+        cc = c + disc[i, 1]
+        if 0 <= rr < rows and 0 <= cc < cols:
+            old = infl[rr, cc]
+            infl[rr, cc] = old + delta
+            if cells[rr, cc] == FREE:
+                if old == 0 and delta > 0:
+                    blocks[layer, rr // k, cc // k] += 1
+                elif old + delta == 0 and delta < 0:
+                    blocks[layer, rr // k, cc // k] -= 1
+
+
+@numba.njit(cache=True, nogil=True)
+def _plain_on_change(cells, truth, infl, infl_near, frontier, ftile, frow, disc, disc_near, stats, blocks, k, r, c,
+                     new):  # pragma: no cover
+    """Every piece of book-keeping of one cell change, at once; the frontier flags of the cell
+    and its four neighbours recomputed from scratch."""
+    old = cells[r, c]
+    br, bc = r // k, c // k
+    if old == FREE:
+        blocks[2, br, bc] -= 1
+        blocks[0, br, bc] += 1 if infl[r, c] == 0 else 0
+        blocks[1, br, bc] += 1 if infl_near[r, c] == 0 else 0
+    cells[r, c] = new
+    if new == FREE:
+        blocks[2, br, bc] += 1
+        blocks[0, br, bc] -= 1 if infl[r, c] == 0 else 0
+        blocks[1, br, bc] -= 1 if infl_near[r, c] == 0 else 0
+    stats[ST_CHANGED] += 1
+    if old == UNKNOWN:
+        stats[ST_KNOWN] += 1
+        stats[ST_KNOWN_TRUTH_FREE] += 1 if truth[r, c] == FREE else 0
+        stats[ST_R0] = min(stats[ST_R0], r)
+        stats[ST_R1] = max(stats[ST_R1], r + 1)
+        stats[ST_C0] = min(stats[ST_C0], c)
+        stats[ST_C1] = max(stats[ST_C1], c + 1)
+    if new == OCCUPIED or old == OCCUPIED:
+        d = 1 if new == OCCUPIED else -1
+        _plain_stamp(cells, infl, r, c, disc, d, blocks, 0, k)
+        _plain_stamp(cells, infl_near, r, c, disc_near, d, blocks, 1, k)
+    rows, cols = cells.shape
+    for rr, cc in ((r, c), (r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)):
+        if 0 <= rr < rows and 0 <= cc < cols:
+            v = _plain_is_frontier(cells, rr, cc)
+            if v != frontier[rr, cc]:
+                frontier[rr, cc] = v
+                d = 1 if v else -1
+                ftile[rr // FRONTIER_TILE, cc // FRONTIER_TILE] += d
+                frow[rr, cc // FRONTIER_TILE] += d
+
+
+@numba.njit(cache=True, nogil=True)
+def integrate_scan(cells, logodds, truth, infl, infl_near, frontier, ftile, frow, disc, disc_near, stats, blocks, bk,
                    u0, v0, yaw, offsets, ranges,
                    hits, valid, pass_range, max_range_cells, clear_on_no_return, lo_free, lo_occ,
                    lo_min, lo_max, occ_thr):  # pragma: no cover
-    """Log-odds update of every valid beam, measured from the (estimated) pose ``u0, v0, yaw``.
-
-    Cells crossed before the end point get ``lo_free``; the end cell of a beam that hit
-    an obstacle gets ``lo_occ``; a beam with no return clears up to max range when
-    ``clear_on_no_return``. Cells within one cell of ``pass_range[k]`` (>= 0 for beams
-    that went through glass) are left alone. Keeps ``cells``, the inflation counts
-    ``infl`` / ``infl_near`` (OCCUPIED cells within the ``disc`` / ``disc_near``
-    offsets), the planner ``blocks`` counts of ``bk x bk`` blocks (see ``_on_change``), the
-    ``frontier`` mask and
-    ``stats`` in step with the log-odds.
-    """
+    """The log-odds map update of :func:`~mapcomplete.sim.kernels.mapping.scan_update` after the
+    cast, written plainly: every cell's update in beam order, all book-keeping of a change at
+    once (counters, known box, inflation, block counts), the frontier flags of the changed cell
+    and its four neighbours recomputed from scratch, and every free update made (no skip of
+    saturated cells); no block flags, no dirty tiles."""
     rows, cols = cells.shape
-    # per-row tile counts are not kept by this (reference) entry point
-    frow = np.zeros((rows, (cols + FRONTIER_TILE - 1) // FRONTIER_TILE), np.int32)
-    bflags = np.zeros((blocks.shape[1], blocks.shape[2]), np.uint8)
-    sat = np.zeros((rows, cols), np.bool_)
-    fdirty = np.zeros(ftile.shape, np.uint8)
-    _integrate(cells, logodds, sat, False, truth, infl, infl_near, frontier, ftile, frow, fdirty, disc, disc_near, stats,
-               blocks, bflags, bk, u0, v0, yaw, offsets, ranges, hits, valid, pass_range, max_range_cells,
-               clear_on_no_return, lo_free, lo_occ, lo_min, lo_max, occ_thr)
+    stats[ST_CHANGED] = 0
+    for k in range(offsets.shape[0]):
+        if not valid[k] or (not hits[k] and not clear_on_no_return):
+            continue
+        rng = (ranges[k] if hits[k] else max_range_cells) + 1e-6
+        a = yaw + offsets[k]
+        c, r, step_c, step_r, t_c, t_r, t_dc, t_dr = _dda_start(u0, v0, math.cos(a), math.sin(a))
+        t = 0.0
+        while 0 <= r < rows and 0 <= c < cols:
+            end = rng < min(t_c, t_r)
+            if end and not hits[k]:
+                break
+            glass = not end and pass_range[k] >= 0.0 and abs(t - pass_range[k]) <= 1.5
+            if not glass:
+                if end:
+                    lo = min(logodds[r, c] + lo_occ, lo_max)
+                else:
+                    lo = max(logodds[r, c] + lo_free, lo_min)
+                logodds[r, c] = lo
+                new = OCCUPIED if lo > occ_thr else FREE
+                if new != cells[r, c]:
+                    _plain_on_change(cells, truth, infl, infl_near, frontier, ftile, frow, disc, disc_near, stats,
+                                     blocks, bk, r, c, new)
+            if end:
+                break
+            if t_c < t_r:
+                t = t_c
+                t_c += t_dc
+                c += step_c
+            else:
+                t = t_r
+                t_r += t_dr
+                r += step_r
 
 
 @numba.njit(cache=True, nogil=True)

@@ -30,7 +30,7 @@ from mapcomplete.sim import (
 from mapcomplete.sim.kernels import mapping as KM
 from mapcomplete.sim.kernels.common import FRONTIER_TILE
 from mapcomplete.sim.kernels.raycast import cast_beams
-from sim_reference import group_frontiers_tiled, integrate_scan
+from sim_reference import group_frontiers_tiled
 
 U, F, O = int(Cell.UNKNOWN), int(Cell.FREE), int(Cell.OCCUPIED)
 
@@ -109,10 +109,11 @@ def test_one_scan_maps_a_closed_room_exactly_without_noise() -> None:
     blocks = np.zeros((3, 12, 12), np.int32)
     blocks[:2] = 1
     ftile = np.zeros((1, 1), np.int32)
-    integrate_scan(cells, logodds, truth, infl, infl2, front, ftile, disc, disc, stats, blocks, 1, 6.5, 6.5, 0.0,
-                     offsets,
-                     ranges, hits, np.ones(n, np.bool_), np.full(n, -1.0), 50.0, True, -0.4, 0.85, -2.0, 3.5,
-                     0.0)
+    frow, fdirty = np.zeros((12, 1), np.int32), np.zeros((1, 1), np.uint8)
+    bflags = np.zeros((12, 12), np.uint8)
+    KM._integrate(cells, logodds, np.zeros(truth.shape, np.bool_), True, truth, infl, infl2, front, ftile, frow, fdirty,
+                  disc, disc, stats, blocks, bflags, 1, 6.5, 6.5, 0.0, offsets, ranges, hits, np.ones(n, np.bool_),
+                  np.full(n, -1.0), 50.0, True, -0.4, 0.85, -2.0, 3.5, 0.0, np.empty((64, 4), np.int64))
     corners = np.zeros(truth.shape, bool)
     corners[[0, 0, -1, -1], [0, -1, 0, -1]] = True
     # every cell but the four corners is mapped exactly (a 45-degree beam may graze a corner)

@@ -270,8 +270,11 @@ def test_incremental_regrouping_equals_the_whole_grouping_at_every_goal_selectio
 
 @pytest.mark.parametrize("skip_saturated", [False, True])
 def test_scan_update_equals_the_plain_map_update(skip_saturated: bool) -> None:
-    """scan_update (cast, noise, update with the extra book-keeping and the saturated-cell skip)
-    leaves the map, log-odds, inflation, blocks, frontiers and counters of integrate_scan."""
+    """scan_update (cast, noise, update with the deferred book-keeping, the frontier rechecks of
+    flagged neighbours only and the saturated-cell skip) leaves the map, log-odds, inflation,
+    blocks, frontiers with their counts and the counters of the plain integrate_scan; so does
+    its map update with a change buffer of 1 and 3 rows (the book-keeping runs whenever it is
+    full, mid-beam too)."""
     rng = np.random.default_rng(7)
     truth = np.full((48, 60), O, np.uint8)
     truth[2:46, 2:58] = F
@@ -291,14 +294,14 @@ def test_scan_update_equals_the_plain_map_update(skip_saturated: bool) -> None:
         blocks[:2] = k * k
         return {"cells": np.zeros(shape, np.uint8), "logodds": np.zeros(shape, np.float32),
                 "infl": np.zeros(shape, np.int32), "infl_near": np.zeros(shape, np.int32),
-                "front": np.zeros(shape, np.bool_), "ftile": np.zeros(ntile, np.int32), "stats": stats,
+                "front": np.zeros(shape, np.bool_), "ftile": np.zeros(ntile, np.int32),
+                "frow": np.zeros((shape[0], ntile[1]), np.int32), "stats": stats,
                 "blocks": blocks}
 
-    fast, ref = fresh(), fresh()
-    sat = np.zeros(shape, np.bool_)
-    frow = np.zeros((shape[0], ntile[1]), np.int32)
+    fast, ref, small, tiny = fresh(), fresh(), fresh(), fresh()
+    sat = {id(d): np.zeros(shape, np.bool_) for d in (fast, small, tiny)}
+    bflags = {id(d): np.zeros(nb, np.uint8) for d in (fast, small, tiny)}
     fdirty = np.zeros(ntile, np.uint8)
-    bflags = np.zeros(nb, np.uint8)
     n = 180
     offsets = np.arange(n) * (2 * math.pi / n)
     args = (-0.4, 0.85, -2.0, 3.5, 0.0)
@@ -308,9 +311,10 @@ def test_scan_update_equals_the_plain_map_update(skip_saturated: bool) -> None:
         valid = rng.random(n) >= 0.05
         noise = rng.normal(0.0, 0.2, n)
         eu, ev, eyaw = u + rng.normal(0, 0.1), v + rng.normal(0, 0.1), yaw + rng.normal(0, 0.01)
-        KM.scan_update(truth, fast["cells"], fast["logodds"], sat, skip_saturated, fast["infl"], fast["infl_near"],
-                       fast["front"], fast["ftile"], frow, fdirty, disc, disc_near, fast["stats"], fast["blocks"], bflags,
-                       k, u, v, yaw, eu, ev, eyaw, offsets, 30.0, passes, noise, valid, True, *args)
+        KM.scan_update(truth, fast["cells"], fast["logodds"], sat[id(fast)], skip_saturated, fast["infl"],
+                       fast["infl_near"], fast["front"], fast["ftile"], fast["frow"], fdirty, disc, disc_near,
+                       fast["stats"], fast["blocks"], bflags[id(fast)], k, u, v, yaw, eu, ev, eyaw, offsets, 30.0,
+                       passes, noise, valid, True, *args)
         # the reference: the same cast, noise and pass-through ranges, then the plain update
         ranges, hits = np.empty(n), np.empty(n, np.bool_)
         cast_beams(truth, u, v, yaw, offsets, 30.0, passes, ranges, hits)
@@ -319,12 +323,23 @@ def test_scan_update_equals_the_plain_map_update(skip_saturated: bool) -> None:
         pass_range = np.where(passes & first_hit, first, -1.0)
         ranges = np.maximum(ranges + noise, 0.0)
         integrate_scan(ref["cells"], ref["logodds"], truth, ref["infl"], ref["infl_near"], ref["front"],
-                       ref["ftile"], disc, disc_near, ref["stats"], ref["blocks"], k, eu, ev, eyaw, offsets, ranges,
-                       hits, valid, pass_range, 30.0, True, *args)
+                       ref["ftile"], ref["frow"], disc, disc_near, ref["stats"], ref["blocks"], k, eu, ev, eyaw,
+                       offsets, ranges, hits, valid, pass_range, 30.0, True, *args)
+        for d, rows in ((small, 3), (tiny, 1)):
+            KM._integrate(d["cells"], d["logodds"], sat[id(d)], skip_saturated, truth, d["infl"], d["infl_near"],
+                          d["front"], d["ftile"], d["frow"], fdirty, disc, disc_near, d["stats"], d["blocks"],
+                          bflags[id(d)], k, eu, ev, eyaw, offsets, ranges, hits, valid, pass_range, 30.0, True, *args,
+                          np.empty((rows, 4), np.int64))
         for name in fast:
-            assert np.array_equal(fast[name], ref[name]), (i, name)
+            for d in (fast, small, tiny):
+                assert np.array_equal(d[name], ref[name]), (i, name)
     assert int(fast["stats"][KM.ST_KNOWN]) > 1000 and fast["front"].any()
-    assert np.array_equal(sat, fast["logodds"] == np.float32(-2.0))
+    for d in (fast, small, tiny):
+        assert np.array_equal(sat[id(d)], d["logodds"] == np.float32(-2.0))
+        # the block flags follow the block counts
+        blocks = d["blocks"]
+        want = ((blocks[0] == 0) * BF_TRAV | (blocks[1] == 0) * BF_ESCAPE | (blocks[2] > 0) * BF_FREE).astype(np.uint8)
+        assert np.array_equal(bflags[id(d)], want)
 
 
 @pytest.mark.parametrize("radius_m", [0.2, 0.05, 0.35, 1.0])

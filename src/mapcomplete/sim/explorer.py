@@ -44,7 +44,7 @@ from mapcomplete.sim.kernels.mapping import (
 )
 from mapcomplete.sim.kernels.planning import (
     descend,
-    frontier_distances_blocks,
+    frontier_distances_boxed,
     leg_lengths,
     nearest_occupied_cells,
     path_waypoints,
@@ -297,6 +297,10 @@ class ExplorationSim:
         self._fdirty = np.zeros(self._ftile.shape, np.uint8)
         self._groups = (np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(1, np.int64),
                         np.zeros((0, 4), np.int64))
+        # per group of that grouping: its goal cell's offset in the group, -1 when not selected
+        # (select_groups reuses it for the groups kept unchanged while the blacklist is unchanged)
+        self._goal_in: NDArray[np.int64] = np.zeros(0, np.int64)
+        self._bl_changed = False
         # planner: flat views of the block counts, the distance field (inf where not reached by
         # the latest search) and the search's scratch arrays, all over the whole block grid
         self._bflags = np.zeros(nb, np.uint8)  # BF_* bits of every block, kept with the counts
@@ -546,6 +550,7 @@ class ExplorationSim:
             inside = ((disc[:, 0] >= 0) & (disc[:, 0] < self._bl_mask.shape[0]) & (disc[:, 1] >= 0)
                       & (disc[:, 1] < self._bl_mask.shape[1]))
             self._bl_mask[disc[inside, 0], disc[inside, 1]] = True
+            self._bl_changed = True
         self._goal_rc = None
         self._set_waypoints(np.zeros((0, 2)))
         self._start_recovery()
@@ -588,12 +593,13 @@ class ExplorationSim:
         c0 = (max(0, int(st[ST_C0]) - 1) // k) * k
         r1, c1 = min(rows, int(st[ST_R1]) + 1), min(cols, int(st[ST_C1]) + 1)
         t0 = time.perf_counter()
-        g_rows, g_cols, g_starts, g_box = regroup_frontiers(self._front, self._ftile, self._frow, self._fdirty,
-                                                            r0, r1, c0, c1, *self._groups)
+        g_rows, g_cols, g_starts, g_box, g_src = regroup_frontiers(self._front, self._ftile, self._frow, self._fdirty,
+                                                                   r0, r1, c0, c1, *self._groups)
         self._groups = (g_rows, g_cols, g_starts, g_box)
-        f_rows, f_cols, f_starts, f_goals = select_groups(g_rows, g_cols, g_starts, self._min_cells,
-                                                            self._bl_mask)
-        fset = _FrontierSet(f_rows, f_cols, f_starts, f_goals, self._res)
+        f_rows, f_cols, f_starts, f_goals, picked, self._goal_in = select_groups(
+            g_rows, g_cols, g_starts, self._min_cells, self._bl_mask, g_src, self._goal_in, not self._bl_changed)
+        self._bl_changed = False
+        fset = _FrontierSet(f_rows, f_cols, f_starts, f_goals, self._res, boxes=g_box[picked])
         self._fset = fset
         self._timing["frontier_s"] += time.perf_counter() - t0
         if len(fset) == 0:
@@ -679,7 +685,8 @@ class ExplorationSim:
                 self._plan_state[0] = 0
                 return np.full(len(fset), np.inf), fset.starts[:-1].copy()
         self._plan_field(escape_bit, start_r, start_c, step_m, escape_m, fset.rows, fset.cols, nearest_only, slack_m)
-        return frontier_distances_blocks(self._dist, self._bflags, fset.rows, fset.cols, fset.starts, k)  # type: ignore[no-any-return]
+        return frontier_distances_boxed(self._dist, self._bflags, fset.rows, fset.cols, fset.starts, k,  # type: ignore[no-any-return]
+                                        fset.boxes, self._touched, int(self._plan_state[0]))
 
     def _plan_field(self, escape_bit: int, start_r: int, start_c: int, step_m: float, escape_m: float,
                     f_rows: NDArray[np.int64], f_cols: NDArray[np.int64], nearest_only: bool, slack_m: float) -> None:

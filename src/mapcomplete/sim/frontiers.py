@@ -103,12 +103,14 @@ class _FrontierSet:
     built only when asked for (most goal selections of ``nearest`` need one or two)."""
 
     def __init__(self, rows: NDArray[np.int64], cols: NDArray[np.int64], starts: NDArray[np.int64],
-                 goals: NDArray[np.int64], resolution_m: float) -> None:
+                 goals: NDArray[np.int64], resolution_m: float, *, boxes: NDArray[np.int64] | None = None) -> None:
         self.rows = rows
         self.cols = cols
         self.starts = starts
         self.goals = goals
         self.resolution_m = resolution_m
+        #: [n, 4] row0, row1, col0, col1 (half-open) bounding each frontier's cells, when known
+        self.boxes = boxes
         self._made: dict[int, Frontier] = {}
         self._all: list[Frontier] | None = None
 

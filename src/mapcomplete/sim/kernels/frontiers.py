@@ -9,7 +9,7 @@ import numpy as np
 from mapcomplete.sim.kernels._cache import share_source_stamp
 from mapcomplete.sim.kernels.common import FREE, FRONTIER_TILE, UNKNOWN
 
-__all__ = ["frontier_mask", "group_frontiers", "group_frontiers_rows", "regroup_frontiers", "select_groups",
+__all__ = ["frontier_mask", "group_frontiers", "group_frontiers_rows", "regroup_frontiers", "select_groups", "update_frontiers",
            "group_goals"]
 
 
@@ -29,33 +29,52 @@ def _is_frontier(cells, r, c):  # pragma: no cover
     return False
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
-def _set_frontier(cells, frontier, ftile, frow, fdirty, r, c):  # pragma: no cover
-    v = _is_frontier(cells, r, c)
-    if v != frontier[r, c]:
-        frontier[r, c] = v
-        d = 1 if v else -1
-        ftile[r // FRONTIER_TILE, c // FRONTIER_TILE] += d
-        frow[r, c // FRONTIER_TILE] += d
-        fdirty[r // FRONTIER_TILE, c // FRONTIER_TILE] = 1
-
-
 @numba.njit(cache=True, nogil=True)
-def _refresh_frontier(cells, frontier, ftile, frow, fdirty, r, c):  # pragma: no cover
-    """Recompute the frontier flag of (r, c) and its 4-neighbours; ``ftile`` counts the
-    frontier cells of every ``FRONTIER_TILE`` square tile, ``frow[r, t]`` those of row ``r``
-    within tile column ``t``; ``fdirty`` (per tile) is set where a flag changed (for
-    :func:`regroup_frontiers`, which clears it)."""
+def update_frontiers(cells, frontier, ftile, frow, fdirty, chg, n):  # pragma: no cover
+    """Bring the frontier mask up to date with the cell changes ``chg[:n]`` (row, col, old
+    state, ...; ``cells`` holds the states after them). ``ftile`` counts the frontier cells of
+    every ``FRONTIER_TILE`` square tile, ``frow[r, t]`` those of row ``r`` within tile column
+    ``t``; ``fdirty`` (per tile) is set where a flag changed (for :func:`regroup_frontiers`,
+    which clears it).
+
+    A flag (FREE with an UNKNOWN 4-neighbour) depends on the cell and its 4-neighbours only.
+    Every changed cell's flag is recomputed. A cell that did not change can only lose its flag,
+    when a neighbour stopped being UNKNOWN (cells never turn UNKNOWN): so only the flagged
+    neighbours of those changes are rechecked. That gives the mask of the final states (as
+    recomputing all five cells at every change would) at a fraction of the reads. The code is
+    written out: numba counts references to the arrays passed to a helper, even an inlined
+    one, and at one call per change that cost more than the work."""
     rows, cols = cells.shape
-    _set_frontier(cells, frontier, ftile, frow, fdirty, r, c)
-    if r > 0:
-        _set_frontier(cells, frontier, ftile, frow, fdirty, r - 1, c)
-    if r + 1 < rows:
-        _set_frontier(cells, frontier, ftile, frow, fdirty, r + 1, c)
-    if c > 0:
-        _set_frontier(cells, frontier, ftile, frow, fdirty, r, c - 1)
-    if c + 1 < cols:
-        _set_frontier(cells, frontier, ftile, frow, fdirty, r, c + 1)
+    tile = FRONTIER_TILE
+    for j in range(n):
+        r = chg[j, 0]
+        c = chg[j, 1]
+        from_unknown = chg[j, 2] == UNKNOWN
+        for q in range(5):
+            rr = r
+            cc = c
+            if q > 0:
+                if not from_unknown:
+                    break
+                if q == 1:
+                    rr = r - 1
+                elif q == 2:
+                    rr = r + 1
+                elif q == 3:
+                    cc = c - 1
+                else:
+                    cc = c + 1
+                if rr < 0 or rr >= rows or cc < 0 or cc >= cols or not frontier[rr, cc]:
+                    continue
+            v = cells[rr, cc] == FREE and (
+                (rr > 0 and cells[rr - 1, cc] == UNKNOWN) or (rr + 1 < rows and cells[rr + 1, cc] == UNKNOWN)
+                or (cc > 0 and cells[rr, cc - 1] == UNKNOWN) or (cc + 1 < cols and cells[rr, cc + 1] == UNKNOWN))
+            if v != frontier[rr, cc]:
+                frontier[rr, cc] = v
+                d = 1 if v else -1
+                ftile[rr // tile, cc // tile] += d
+                frow[rr, cc // tile] += d
+                fdirty[rr // tile, cc // tile] = 1
 
 
 @numba.njit(cache=True, nogil=True)
@@ -262,7 +281,8 @@ def regroup_frontiers(frontier, ftile, frow, fdirty, r0, r1, c0, c1, p_rows, p_c
     regrouping: each group found is grown once to find its first cell in scan order, then again
     from there as :func:`group_frontiers_rows` grows it. Kept and new groups are merged by the
     scan position of their first cells, the order of :func:`group_frontiers_rows`. Touches the
-    changed groups only, besides copying the kept ones into the result."""
+    changed groups only, besides copying the kept ones into the result. The fifth result, ``src``
+    [g], is the index of the previous group a group was kept from, -1 for a regrouped one."""
     tile = FRONTIER_TILE
     rows, cols = frontier.shape
     ntc = ftile.shape[1]
@@ -343,6 +363,7 @@ def regroup_frontiers(frontier, ftile, frow, fdirty, r0, r1, c0, c1, p_rows, p_c
     out_c = np.empty(total, np.int64)
     out_starts = np.empty(n_out + 1, np.int64)
     out_box = np.empty((n_out, 4), np.int64)
+    out_src = np.empty(n_out, np.int64)
     m = 0
     q = 0
     gp = 0
@@ -367,6 +388,7 @@ def regroup_frontiers(frontier, ftile, frow, fdirty, r0, r1, c0, c1, p_rows, p_c
                 m += 1
             for t in range(4):
                 out_box[q, t] = p_box[gp, t]
+            out_src[q] = gp
             gp += 1
         else:
             gi = order[i]
@@ -390,68 +412,86 @@ def regroup_frontiers(frontier, ftile, frow, fdirty, r0, r1, c0, c1, p_rows, p_c
             out_box[q, 1] = br1
             out_box[q, 2] = bc0
             out_box[q, 3] = bc1
+            out_src[q] = -1
             i += 1
         q += 1
     out_starts[n_out] = m
-    return out_r, out_c, out_starts, out_box
+    return out_r, out_c, out_starts, out_box, out_src
 
 
 @numba.njit(cache=True, nogil=True)
-def select_groups(rows, cols, starts, min_cells, exclude):  # pragma: no cover
+def select_groups(rows, cols, starts, min_cells, exclude, src, p_goal, reuse):  # pragma: no cover
     """The groups that :func:`~mapcomplete.sim.frontiers.frontiers_from_groups` keeps (at
     least ``min_cells`` cells, none where ``exclude``), compacted: ``(rows, cols, starts,
-    goals)`` with ``goals[i]`` the index (into the new ``rows``) of group i's goal cell
-    (:func:`group_goals`)."""
+    goals, picked, goal_in_group)`` with ``goals[i]`` the index (into the new ``rows``) of
+    selected group i's goal cell (:func:`group_goals`), ``picked[i]`` its index among the input
+    groups, and ``goal_in_group`` [input groups] the offset of each input group's goal cell
+    within it, -1 for a group not selected.
+
+    With ``reuse``, a group kept unchanged from the previous grouping (``src[i] >= 0``, see
+    :func:`regroup_frontiers`) takes its verdict and goal from the previous call's
+    ``goal_in_group`` (``p_goal[src[i]]``) instead of reading its cells again: the same cells in
+    the same order give the same goal, and the same verdict while ``exclude`` is unchanged
+    (pass ``reuse`` False after it changed)."""
     g = starts.shape[0] - 1
-    keep = np.zeros(g, np.bool_)
+    goal_in = np.empty(g, np.int64)
     nk = 0
     ncell = 0
     for i in range(g):
         a = starts[i]
         b = starts[i + 1]
-        if b - a >= min_cells:
+        if reuse and src[i] >= 0:
+            goal_in[i] = p_goal[src[i]]
+        elif b - a < min_cells:
+            goal_in[i] = -1
+        else:
             ok = True
             for j in range(a, b):
                 if exclude[rows[j], cols[j]]:
                     ok = False
                     break
             if ok:
-                keep[i] = True
-                nk += 1
-                ncell += b - a
+                mr = 0.0
+                mc = 0.0
+                for j in range(a, b):
+                    mr += rows[j]
+                    mc += cols[j]
+                mr /= b - a
+                mc /= b - a
+                best = np.inf
+                bj = a
+                for j in range(a, b):
+                    d = (rows[j] - mr) ** 2 + (cols[j] - mc) ** 2
+                    if d < best:
+                        best = d
+                        bj = j
+                goal_in[i] = bj - a
+            else:
+                goal_in[i] = -1
+        if goal_in[i] >= 0:
+            nk += 1
+            ncell += b - a
     f_rows = np.empty(ncell, np.int64)
     f_cols = np.empty(ncell, np.int64)
     f_starts = np.empty(nk + 1, np.int64)
     goals = np.empty(nk, np.int64)
+    picked = np.empty(nk, np.int64)
     m = 0
     q = 0
     for i in range(g):
-        if not keep[i]:
+        if goal_in[i] < 0:
             continue
         a = starts[i]
         b = starts[i + 1]
         f_starts[q] = m
-        mr = 0.0
-        mc = 0.0
-        for j in range(a, b):
-            f_rows[m + j - a] = rows[j]
-            f_cols[m + j - a] = cols[j]
-            mr += rows[j]
-            mc += cols[j]
-        mr /= b - a
-        mc /= b - a
-        best = np.inf
-        bj = a
-        for j in range(a, b):
-            d = (rows[j] - mr) ** 2 + (cols[j] - mc) ** 2
-            if d < best:
-                best = d
-                bj = j
-        goals[q] = m + bj - a
+        f_rows[m:m + b - a] = rows[a:b]
+        f_cols[m:m + b - a] = cols[a:b]
+        goals[q] = m + goal_in[i]
+        picked[q] = i
         m += b - a
         q += 1
     f_starts[nk] = m
-    return f_rows, f_cols, f_starts, goals
+    return f_rows, f_cols, f_starts, goals, picked, goal_in
 
 
 @numba.njit(cache=True, nogil=True)

@@ -11,7 +11,7 @@ import numpy as np
 
 from mapcomplete.sim.kernels._cache import share_source_stamp
 from mapcomplete.sim.kernels.common import BF_ESCAPE, BF_FREE, BF_TRAV, FREE, OCCUPIED, UNKNOWN
-from mapcomplete.sim.kernels.frontiers import _refresh_frontier
+from mapcomplete.sim.kernels.frontiers import update_frontiers
 from mapcomplete.sim.kernels.raycast import _dda_start, cast_beams
 
 __all__ = ["ST_KNOWN_TRUTH_FREE", "ST_KNOWN", "ST_R0", "ST_R1", "ST_C0", "ST_C1", "ST_CHANGED", "N_STATS",
@@ -26,6 +26,9 @@ ST_C0 = 4
 ST_C1 = 5
 ST_CHANGED = 6  # cells whose state changed during the last scan
 N_STATS = 7
+
+#: rows of the buffer of cell changes that a scan fills before their book-keeping runs
+_CHANGE_BUFFER = 2048
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
@@ -61,59 +64,75 @@ def _stamp(cells, infl, r, c, disc, delta, blocks, layer, bflags, k):  # pragma:
 
 
 @numba.njit(cache=True, nogil=True)
-def _on_change(cells, truth, infl, infl_near, frontier, ftile, frow, fdirty, disc, disc_near, stats, blocks, bflags, k, r,
-               c, new):  # pragma: no cover
-    """Book-keeping when cell (r, c) changes state: counters, known box, inflation, planner
-    blocks, frontiers.
+def _apply_changes(cells, truth, infl, infl_near, disc, disc_near, stats, blocks, bflags, k, chg, n):  # pragma: no cover
+    """Book-keeping of the cell changes ``chg[:n]`` (row, col, old state, new state, in the order
+    they happened; ``cells`` already holds the new states): counters, known box, inflation,
+    planner blocks.
 
-    ``blocks[0]`` counts, per ``k x k`` block, the cells that are not FREE or lie within the
-    robot radius of an obstacle (a block is traversable at 0); ``blocks[1]`` the same with
-    the near disc (escape); ``blocks[2]`` counts FREE cells. ``bflags`` holds the
-    ``BF_*`` bits of every block.
-    """
-    old = cells[r, c]
-    br = r // k
-    bc = c // k
-    if old == FREE:
-        blocks[2, br, bc] -= 1
-        if infl[r, c] == 0:
-            blocks[0, br, bc] += 1
-        if infl_near[r, c] == 0:
-            blocks[1, br, bc] += 1
-    cells[r, c] = new
-    if new == FREE:
-        blocks[2, br, bc] += 1
-        if infl[r, c] == 0:
-            blocks[0, br, bc] -= 1
-        if infl_near[r, c] == 0:
-            blocks[1, br, bc] -= 1
-    _refresh_block(blocks, bflags, br, bc)
-    stats[ST_CHANGED] += 1
-    if old == UNKNOWN:
-        stats[ST_KNOWN] += 1
-        if truth[r, c] == FREE:
-            stats[ST_KNOWN_TRUTH_FREE] += 1
-        if r < stats[ST_R0]:
-            stats[ST_R0] = r
-        if r + 1 > stats[ST_R1]:
-            stats[ST_R1] = r + 1
-        if c < stats[ST_C0]:
-            stats[ST_C0] = c
-        if c + 1 > stats[ST_C1]:
-            stats[ST_C1] = c + 1
-    if new == OCCUPIED:
-        _stamp(cells, infl, r, c, disc, 1, blocks, 0, bflags, k)
-        _stamp(cells, infl_near, r, c, disc_near, 1, blocks, 1, bflags, k)
-    elif old == OCCUPIED:
-        _stamp(cells, infl, r, c, disc, -1, blocks, 0, bflags, k)
-        _stamp(cells, infl_near, r, c, disc_near, -1, blocks, 1, bflags, k)
-    _refresh_frontier(cells, frontier, ftile, frow, fdirty, r, c)
+    The changes are undone and made again one by one, so that every step sees the map as it
+    was at that change (the inflation stamps test the cells' states). ``blocks[0]`` counts, per
+    ``k x k`` block, the cells that are not FREE or lie within the robot radius of an obstacle
+    (a block is traversable at 0); ``blocks[1]`` the same with the near disc (escape);
+    ``blocks[2]`` counts FREE cells. ``bflags`` holds the ``BF_*`` bits of every block.
+
+    Written out without helpers that take arrays (but for the rare inflation stamps): numba
+    counts references to the arrays passed to a helper, even an inlined one, and that cost more
+    than the book-keeping itself."""
+    for j in range(n - 1, -1, -1):
+        cells[chg[j, 0], chg[j, 1]] = chg[j, 2]
+    for j in range(n):
+        r = chg[j, 0]
+        c = chg[j, 1]
+        old = chg[j, 2]
+        new = chg[j, 3]
+        br = r // k
+        bc = c // k
+        if old == FREE:
+            blocks[2, br, bc] -= 1
+            if infl[r, c] == 0:
+                blocks[0, br, bc] += 1
+            if infl_near[r, c] == 0:
+                blocks[1, br, bc] += 1
+        cells[r, c] = new
+        if new == FREE:
+            blocks[2, br, bc] += 1
+            if infl[r, c] == 0:
+                blocks[0, br, bc] -= 1
+            if infl_near[r, c] == 0:
+                blocks[1, br, bc] -= 1
+        f = 0
+        if blocks[0, br, bc] == 0:
+            f |= BF_TRAV
+        if blocks[1, br, bc] == 0:
+            f |= BF_ESCAPE
+        if blocks[2, br, bc] > 0:
+            f |= BF_FREE
+        bflags[br, bc] = f
+        if old == UNKNOWN:
+            stats[ST_KNOWN] += 1
+            if truth[r, c] == FREE:
+                stats[ST_KNOWN_TRUTH_FREE] += 1
+            if r < stats[ST_R0]:
+                stats[ST_R0] = r
+            if r + 1 > stats[ST_R1]:
+                stats[ST_R1] = r + 1
+            if c < stats[ST_C0]:
+                stats[ST_C0] = c
+            if c + 1 > stats[ST_C1]:
+                stats[ST_C1] = c + 1
+        if new == OCCUPIED:
+            _stamp(cells, infl, r, c, disc, 1, blocks, 0, bflags, k)
+            _stamp(cells, infl_near, r, c, disc_near, 1, blocks, 1, bflags, k)
+        elif old == OCCUPIED:
+            _stamp(cells, infl, r, c, disc, -1, blocks, 0, bflags, k)
+            _stamp(cells, infl_near, r, c, disc_near, -1, blocks, 1, bflags, k)
+    stats[ST_CHANGED] += n
 
 
 @numba.njit(cache=True, nogil=True)
 def _integrate(cells, logodds, sat, skip_saturated, truth, infl, infl_near, frontier, ftile, frow, fdirty, disc, disc_near,
                stats, blocks, bflags, bk, u0, v0, yaw, offsets, ranges, hits, valid, pass_range, max_range_cells, clear_on_no_return, lo_free,
-               lo_occ, lo_min, lo_max, occ_thr):  # pragma: no cover
+               lo_occ, lo_min, lo_max, occ_thr, chg):  # pragma: no cover
     """Log-odds update of every valid beam, measured from the (estimated) pose ``u0, v0, yaw``.
 
     Cells crossed before the end point get ``lo_free``; the end cell of a beam that hit
@@ -122,14 +141,21 @@ def _integrate(cells, logodds, sat, skip_saturated, truth, infl, infl_near, fron
     that went through glass) are left alone. Keeps ``cells``, the inflation counts
     ``infl`` / ``infl_near`` (OCCUPIED cells within the ``disc`` / ``disc_near``
     offsets), the planner ``blocks`` counts of ``bk x bk`` blocks and their flags ``bflags``
-    (see ``_on_change``), the ``frontier`` mask with its tile and per-row counts ``ftile`` /
+    (see :func:`_apply_changes`), the ``frontier`` mask with its tile and per-row counts ``ftile`` /
     ``frow``, ``stats`` and ``sat`` (True where the last update left the log-odds exactly at
     ``lo_min``) in step with the log-odds. With ``skip_saturated`` (the caller checks ``lo_free <= 0`` and that
     ``lo_min`` is a float32), a free update of such a cell is skipped: it would store
     ``max(lo_min + lo_free, lo_min) = lo_min`` again and leave the state as it is, so the
-    result is the same without touching the log-odds (most updates of a scan are these)."""
+    result is the same without touching the log-odds (most updates of a scan are these).
+
+    The walks record the cells that change state in ``chg`` ([cap, 4] int64 scratch, any
+    ``cap >= 1``); the book-keeping runs on them when it is full and at the end. It reads
+    nothing the walks write but the cell states, which it replays in order, so the result is
+    that of doing it at every change."""
     rows, cols = cells.shape
     stats[ST_CHANGED] = 0
+    cap = chg.shape[0]
+    n = 0
     for k in range(offsets.shape[0]):
         if not valid[k]:
             continue
@@ -148,25 +174,32 @@ def _integrate(cells, logodds, sat, skip_saturated, truth, infl, infl_near, fron
         while True:
             if r < 0 or r >= rows or c < 0 or c >= cols:
                 break
+            if n == cap:
+                _apply_changes(cells, truth, infl, infl_near, disc, disc_near, stats, blocks, bflags, bk, chg, n)
+                update_frontiers(cells, frontier, ftile, frow, fdirty, chg, n)
+                n = 0
             t_exit = t_c if t_c < t_r else t_r
-            if rng < t_exit:
-                if hit:
-                    lo = min(logodds[r, c] + lo_occ, lo_max)
-                    logodds[r, c] = lo
-                    sat[r, c] = lo == lo_min
-                    new = OCCUPIED if lo > occ_thr else FREE
-                    if new != cells[r, c]:
-                        _on_change(cells, truth, infl, infl_near, frontier, ftile, frow, fdirty, disc, disc_near, stats, blocks,
-                                   bflags, bk, r, c, new)
+            end = rng < t_exit
+            if end and not hit:
                 break
-            if not (pr >= 0.0 and abs(t - pr) <= 1.5) and not (skip_saturated and sat[r, c]):
-                lo = max(logodds[r, c] + lo_free, lo_min)
+            if end or not ((pr >= 0.0 and abs(t - pr) <= 1.5) or (skip_saturated and sat[r, c])):
+                if end:
+                    lo = min(logodds[r, c] + lo_occ, lo_max)
+                else:
+                    lo = max(logodds[r, c] + lo_free, lo_min)
                 logodds[r, c] = lo
                 sat[r, c] = lo == lo_min
                 new = OCCUPIED if lo > occ_thr else FREE
-                if new != cells[r, c]:
-                    _on_change(cells, truth, infl, infl_near, frontier, ftile, frow, fdirty, disc, disc_near, stats, blocks,
-                               bflags, bk, r, c, new)
+                old = cells[r, c]
+                if new != old:
+                    chg[n, 0] = r
+                    chg[n, 1] = c
+                    chg[n, 2] = old
+                    chg[n, 3] = new
+                    cells[r, c] = new
+                    n += 1
+            if end:
+                break
             if t_c < t_r:
                 t = t_c
                 t_c += t_dc
@@ -175,6 +208,8 @@ def _integrate(cells, logodds, sat, skip_saturated, truth, infl, infl_near, fron
                 t = t_r
                 t_r += t_dr
                 r += step_r
+    _apply_changes(cells, truth, infl, infl_near, disc, disc_near, stats, blocks, bflags, bk, chg, n)
+    update_frontiers(cells, frontier, ftile, frow, fdirty, chg, n)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -209,7 +244,7 @@ def scan_update(truth, cells, logodds, sat, skip_saturated, infl, infl_near, fro
             ranges[i] = x if x >= 0.0 else 0.0  # np.maximum(x, 0.0)
     _integrate(cells, logodds, sat, skip_saturated, truth, infl, infl_near, frontier, ftile, frow, fdirty, disc, disc_near,
                stats, blocks, bflags, bk, u_est, v_est, yaw_est, offsets, ranges, hits, valid, pass_range, max_range_cells, clear_on_no_return,
-               lo_free, lo_occ, lo_min, lo_max, occ_thr)
+               lo_free, lo_occ, lo_min, lo_max, occ_thr, np.empty((_CHANGE_BUFFER, 4), np.int64))
 
 
 share_source_stamp(globals())

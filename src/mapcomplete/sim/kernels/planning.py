@@ -14,7 +14,7 @@ import numpy as np
 from mapcomplete.sim.kernels._cache import share_source_stamp
 from mapcomplete.sim.kernels.common import BF_ESCAPE, BF_TARGET, BF_TRAV, OCCUPIED
 
-__all__ = ["dijkstra", "plan_field", "targets_unreachable", "frontier_distances_blocks", "descend", "shortcut_path_usable",
+__all__ = ["dijkstra", "plan_field", "targets_unreachable", "frontier_distances_blocks", "frontier_distances_boxed", "descend", "shortcut_path_usable",
            "path_waypoints", "leg_lengths", "nearest_occupied_cells"]
 
 _SQRT2 = math.sqrt(2.0)
@@ -318,6 +318,48 @@ def frontier_distances_blocks(dist, bflags, rows, cols, starts, k):  # pragma: n
     shift = _block_shift(k)
     for i in range(g):
         arg[i] = starts[i]
+        for j in range(starts[i], starts[i + 1]):
+            br = _to_block(rows[j], k, shift)
+            bc = _to_block(cols[j], k, shift)
+            if (bflags[br, bc] & BF_TRAV) and dist[br, bc] < out[i]:
+                out[i] = dist[br, bc]
+                arg[i] = j
+    return out, arg
+
+
+@numba.njit(cache=True, nogil=True)
+def frontier_distances_boxed(dist, bflags, rows, cols, starts, k, boxes, touched, n_touched):  # pragma: no cover
+    """:func:`frontier_distances_blocks` after :func:`plan_field`, reading only the groups that
+    can meet the field: ``boxes`` [g, 4] bound each group's cells (row0, row1, col0, col1
+    half-open), ``touched[:n_touched]`` lists the blocks the field reached (``plan_field``'s
+    ``touched`` and ``state[0]``; every finite block of ``dist`` is among them). A group whose
+    blocks all lie outside the bounding box of the finite blocks gets inf and its first cell,
+    as :func:`frontier_distances_blocks` gives it, without a look at its cells (late in a
+    large building's run most frontiers are far beyond the field of a nearest-frontier
+    search)."""
+    nbr, nbc = dist.shape
+    fr0 = nbr
+    fr1 = -1
+    fc0 = nbc
+    fc1 = -1
+    for i in range(n_touched):
+        j = touched[i]
+        r = j // nbc
+        c = j - r * nbc
+        if dist[r, c] < np.inf:
+            fr0 = min(fr0, r)
+            fr1 = max(fr1, r)
+            fc0 = min(fc0, c)
+            fc1 = max(fc1, c)
+    g = starts.shape[0] - 1
+    out = np.full(g, np.inf)
+    arg = np.empty(g, np.int64)
+    shift = _block_shift(k)
+    for i in range(g):
+        arg[i] = starts[i]
+        if (_to_block(boxes[i, 0], k, shift) > fr1 or _to_block(boxes[i, 1] - 1, k, shift) < fr0
+                or _to_block(boxes[i, 2], k, shift) > fc1 or _to_block(boxes[i, 3] - 1, k, shift) < fc0):
+            continue
         for j in range(starts[i], starts[i + 1]):
             br = _to_block(rows[j], k, shift)
             bc = _to_block(cols[j], k, shift)
