@@ -181,64 +181,102 @@ def _disk_offsets(eps_cells: float) -> NDArray[np.int64]:
 
 
 @numba.njit(cache=True, nogil=True)
-def _dbscan_grid(mask: NDArray[np.bool_], offsets: NDArray[np.int64], min_samples: int) -> NDArray[np.int32]:  # pragma: no cover - numba
+def _dbscan_grid(mask: NDArray[np.bool_], offsets: NDArray[np.int64], min_samples: int,
+                 want_labels: bool) -> tuple[NDArray[np.int32], NDArray[np.int64]]:  # pragma: no cover - numba
+    """DBSCAN of the True cells of ``mask`` with the neighbourhood ``offsets`` (self included).
+
+    Returns ``(labels, sizes)``: labels [rows, cols] (-1 noise or not masked; a 0 x 0 array
+    unless ``want_labels``) and the number of cells of every cluster.
+
+    The passes run over the list of masked cells (row-major), in a copy of the mask padded by
+    the neighbourhood's reach, with flat indices: no bounds checks, no division to find a
+    cell's row, and scratch arrays that start zeroed (their untouched pages cost nothing), so
+    a map with few unknown free cells costs little more than finding them."""
     rows, cols = mask.shape
+    reach = 0
+    for k in range(offsets.shape[0]):
+        reach = max(reach, abs(offsets[k, 0]), abs(offsets[k, 1]))
+    pc = cols + 2 * reach
+    n_pad = (rows + 2 * reach) * pc
     n_off = offsets.shape[0]
+    off = np.empty(n_off, np.int64)
+    for k in range(n_off):
+        off[k] = offsets[k, 0] * pc + offsets[k, 1]
+    n = 0
+    for r in range(rows):
+        for c in range(cols):
+            if mask[r, c]:
+                n += 1
+    cell = np.empty(n, np.int64)  # padded flat index of every masked cell, row-major
+    # one int32 per padded cell: bit 0 masked, bit 1 core, bits 2.. cluster + 1 (0: none)
+    st = np.zeros(n_pad, np.int32)
+    j = 0
+    for r in range(rows):
+        base = (r + reach) * pc + reach
+        for c in range(cols):
+            if mask[r, c]:
+                cell[j] = base + c
+                st[base + c] = 1
+                j += 1
     # 1. core cells: at least min_samples masked cells (self included) within eps.
-    core = np.zeros((rows, cols), np.bool_)
-    for r in range(rows):
-        for c in range(cols):
-            if not mask[r, c]:
-                continue
-            cnt = 0
-            for k in range(n_off):
-                rr = r + offsets[k, 0]
-                cc = c + offsets[k, 1]
-                if 0 <= rr < rows and 0 <= cc < cols and mask[rr, cc]:
-                    cnt += 1
-            if cnt >= min_samples:
-                core[r, c] = True
-    # 2. clusters of core cells, numbered in row-major order of their first core cell.
-    labels = np.full((rows, cols), -1, np.int32)
-    stack = np.empty(rows * cols, np.int64)
+    n_core = 0
+    for j in range(n):
+        i = cell[j]
+        cnt = 0
+        for k in range(n_off):
+            cnt += st[i + off[k]] & 1
+        if cnt >= min_samples:
+            st[i] = 3
+            n_core += 1
+    # 2. clusters of core cells, numbered in row-major order of their first core cell
+    stack = np.empty(max(n_core, 1), np.int64)
+    sizes = np.zeros(max(n_core, 1), np.int64)
     n_clusters = 0
-    for r in range(rows):
-        for c in range(cols):
-            if not core[r, c] or labels[r, c] >= 0:
-                continue
-            labels[r, c] = n_clusters
-            top = 0
-            stack[top] = r * cols + c
-            top += 1
-            while top > 0:
-                top -= 1
-                idx = stack[top]
-                pr = idx // cols
-                pc = idx - pr * cols
-                for k in range(n_off):
-                    rr = pr + offsets[k, 0]
-                    cc = pc + offsets[k, 1]
-                    if 0 <= rr < rows and 0 <= cc < cols and core[rr, cc] and labels[rr, cc] < 0:
-                        labels[rr, cc] = n_clusters
-                        stack[top] = rr * cols + cc
-                        top += 1
-            n_clusters += 1
+    for j in range(n):
+        i = cell[j]
+        if st[i] != 3:  # not core, or core with a cluster already
+            continue
+        n_clusters += 1
+        tag = 3 | (n_clusters << 2)
+        st[i] = tag
+        stack[0] = i
+        top = 1
+        size = 1
+        while top > 0:
+            top -= 1
+            p = stack[top]
+            for k in range(n_off):
+                q = p + off[k]
+                if st[q] == 3:
+                    st[q] = tag
+                    stack[top] = q
+                    top += 1
+                    size += 1
+        sizes[n_clusters - 1] = size
     # 3. border cells join the lowest-numbered cluster with a core cell within eps
     #    (the cluster scikit-learn's expansion reaches them from first).
-    for r in range(rows):
-        for c in range(cols):
-            if not mask[r, c] or core[r, c]:
-                continue
-            best = -1
-            for k in range(n_off):
-                rr = r + offsets[k, 0]
-                cc = c + offsets[k, 1]
-                if 0 <= rr < rows and 0 <= cc < cols and core[rr, cc]:
-                    lab = labels[rr, cc]
-                    if best < 0 or lab < best:
-                        best = lab
-            labels[r, c] = best
-    return labels
+    for j in range(n):
+        i = cell[j]
+        if st[i] != 1:
+            continue
+        best = 0
+        for k in range(n_off):
+            v = st[i + off[k]]
+            if v & 2:
+                b = v >> 2
+                if best == 0 or b < best:
+                    best = b
+        if best > 0:
+            st[i] = 1 | (best << 2)
+            sizes[best - 1] += 1
+    if not want_labels:
+        return np.empty((0, 0), np.int32), sizes[:n_clusters].copy()
+    out = np.full((rows, cols), -1, np.int32)
+    for j in range(n):
+        i = cell[j]
+        r = i // pc - reach
+        out[r, i - (r + reach) * pc - reach] = (st[i] >> 2) - 1
+    return out, sizes[:n_clusters].copy()
 
 
 def _check_cluster_args(mask: Any, eps_cells: float, min_samples: int) -> tuple[NDArray[np.bool_], float, int]:
@@ -257,7 +295,7 @@ def dbscan_grid_labels(mask: Any, *, eps_cells: float, min_samples: int) -> NDAr
     on ``np.argwhere(mask)`` (cell centres, row-major order), label for label.
     """
     m, eps, ms = _check_cluster_args(mask, eps_cells, min_samples)
-    return _dbscan_grid(m, _disk_offsets(eps), ms)
+    return _dbscan_grid(m, _disk_offsets(eps), ms, True)[0]
 
 
 def largest_cluster_cells(
@@ -274,12 +312,10 @@ def largest_cluster_cells(
 
         pts = np.argwhere(m).astype(np.float64)
         lab = DBSCAN(eps=eps, min_samples=ms).fit(pts).labels_
-    else:
-        lab = _dbscan_grid(m, _disk_offsets(eps), ms).ravel()
-    lab = lab[lab >= 0]
-    if lab.size == 0:
-        return 0
-    return int(np.bincount(lab).max())
+        lab = lab[lab >= 0]
+        return int(np.bincount(lab).max()) if lab.size else 0
+    sizes = _dbscan_grid(m, _disk_offsets(eps), ms, False)[1]
+    return int(sizes.max()) if sizes.size else 0
 
 
 def label_snapshot(

@@ -122,16 +122,19 @@ def plan_field(bflags, escape_bit, start_r, start_c, resolution_m, escape_m, f_r
     in, and the early stop keeps exactly the blocks with ``D <= stop_dist``. With only two
     step lengths, two FIFO queues replace the heap (Dijkstra with one queue per edge
     weight): blocks settle in nondecreasing distance, so each queue receives nondecreasing
-    distances and the smaller head is the next block. ``q_dist``, ``q_idx`` ``(2, cap)``
+    distances and the smaller head is the next block. ``q_dist``, ``q_idx`` ``(2, cap)`` (entries
+    ``(row << 32) | col``)
     (``cap`` a power of two) hold the queues as rings; returns False, with everything
     reset, when they overflow (the caller grows them and calls again).
     """
     inf = np.inf
     nbr, nbc = dist.shape
+    # flat views for the passes over listed blocks, and queue entries (row << 32) | col: no
+    # division by the row length per block (it cost a sixth of the search)
+    dflat = dist.reshape(-1)
+    fflat = bflags.reshape(-1)
     for i in range(state[0]):
-        j = touched[i]
-        r = j // nbc
-        dist[r, j - r * nbc] = inf
+        dflat[touched[i]] = inf
     state[0] = 0
     nt = 0
     tlist = np.empty(f_rows.shape[0], np.int64)
@@ -159,7 +162,7 @@ def plan_field(bflags, escape_bit, start_r, start_c, resolution_m, escape_m, f_r
     h1 = 0
     t1 = 0
     q_dist[0, 0] = 0.0
-    q_idx[0, 0] = s
+    q_idx[0, 0] = (start_r << 32) | start_c
     settled_targets = 0
     stop_dist = inf
     overflow = False
@@ -174,8 +177,8 @@ def plan_field(bflags, escape_bit, start_r, start_c, resolution_m, escape_m, f_r
             d = q_dist[1, h1 & mask]
             idx = q_idx[1, h1 & mask]
             h1 += 1
-        r = idx // nbc
-        c = idx - r * nbc
+        r = idx >> 32
+        c = idx & 0xFFFFFFFF
         if d != dist[r, c]:
             continue  # superseded by a shorter entry, already settled
         if d > stop_dist:
@@ -212,14 +215,14 @@ def plan_field(bflags, escape_bit, start_r, start_c, resolution_m, escape_m, f_r
                             overflow = True
                             break
                         q_dist[1, t1 & mask] = nd
-                        q_idx[1, t1 & mask] = rr * nbc + cc
+                        q_idx[1, t1 & mask] = (rr << 32) | cc
                         t1 += 1
                     else:
                         if t0 - h0 == cap:
                             overflow = True
                             break
                         q_dist[0, t0 & mask] = nd
-                        q_idx[0, t0 & mask] = rr * nbc + cc
+                        q_idx[0, t0 & mask] = (rr << 32) | cc
                         t0 += 1
             if overflow:
                 break
@@ -228,15 +231,10 @@ def plan_field(bflags, escape_bit, start_r, start_c, resolution_m, escape_m, f_r
     # only settled blocks (D <= stop_dist) are exact: clear the rest when the search stopped early
     for i in range(n_touched):
         j = touched[i]
-        r = j // nbc
-        c = j - r * nbc
-        if overflow or (stop_after > 0 and dist[r, c] > stop_dist):
-            dist[r, c] = inf
+        if overflow or (stop_after > 0 and dflat[j] > stop_dist):
+            dflat[j] = inf
     for i in range(nt):
-        j = tlist[i]
-        r = j // nbc
-        c = j - r * nbc
-        bflags[r, c] &= ~np.uint8(BF_TARGET)
+        fflat[tlist[i]] &= ~np.uint8(BF_TARGET)
     state[0] = 0 if overflow else n_touched
     return not overflow
 
