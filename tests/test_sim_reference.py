@@ -21,6 +21,7 @@ from mapcomplete.sim.kernels.planning import (
     descend,
     dijkstra,
     frontier_distances_blocks,
+    frontier_distances_boxed,
     plan_field,
     shortcut_path_usable,
     targets_unreachable,
@@ -47,15 +48,20 @@ def _random_blocks(rng: np.random.Generator, shape: tuple[int, int]) -> np.ndarr
 
 
 def _plan(bflags: np.ndarray, start: tuple[int, int], escape_m: float, f_rows: np.ndarray, f_cols: np.ndarray,
-          k: int, nearest_only: bool, slack_m: float) -> np.ndarray:
+          k: int, nearest_only: bool, slack_m: float, settled: np.ndarray | None = None) -> np.ndarray:
     dist = np.full(bflags.shape, np.inf)
     touched = np.empty(bflags.size, np.int64)
     state = np.zeros(1, np.int64)
     cap = 1 << 4  # small rings: the overflow path (grow and search again) is taken too
-    while not plan_field(bflags, BF_ESCAPE, start[0], start[1], 0.1, escape_m, f_rows, f_cols, k, nearest_only,
-                         slack_m, dist, touched, state, np.empty((2, cap)), np.empty((2, cap), np.int64)):
+    while True:
+        q = (np.empty((2, cap)), np.empty((2, cap), np.int64))
+        ok = (plan_field(bflags, BF_ESCAPE, start[0], start[1], 0.1, escape_m, f_rows, f_cols, k, nearest_only,
+                         slack_m, dist, touched, state, *q) if settled is None else
+              plan_field(bflags, BF_ESCAPE, start[0], start[1], 0.1, escape_m, f_rows, f_cols, k, nearest_only,
+                         slack_m, dist, touched, state, *q, settled))
+        if ok:
+            return dist
         cap *= 2
-    return dist
 
 
 @pytest.mark.parametrize("seed", range(6))
@@ -83,6 +89,17 @@ def test_plan_field_and_frontier_distances_equal_the_plain_dijkstra(seed: int) -
         d_fast, a_fast = frontier_distances_blocks(got, bflags, f_rows, f_cols, starts, k)
         d_ref, a_ref = frontier_distances(want, trav, f_rows, f_cols, starts, 0, 0, k)
         assert np.array_equal(d_fast, d_ref) and np.array_equal(a_fast, a_ref)
+        # the explorer's: groups whose box holds no target the search settled are not read
+        settled = np.full(n + 1, -7, np.int64)
+        again = _plan(bflags.copy(), start, escape_m, f_rows, f_cols, k, nearest_only, slack, settled)
+        assert np.array_equal(again, got)
+        n_set = int(settled[0])
+        want_set = np.flatnonzero(np.isfinite(got).ravel() & targets.ravel())
+        assert sorted(settled[1:n_set + 1].tolist()) == want_set.tolist()
+        boxes = np.array([[f_rows[a:b].min(), f_rows[a:b].max() + 1, f_cols[a:b].min(), f_cols[a:b].max() + 1]
+                          for a, b in zip(starts[:-1], starts[1:])], np.int64).reshape(-1, 4)
+        d_box, a_box = frontier_distances_boxed(got, bflags, f_rows, f_cols, starts, k, boxes, settled)
+        assert np.array_equal(d_box, d_ref) and np.array_equal(a_box, a_ref)
 
 
 def test_the_targets_side_proof_of_unreachability_agrees_with_the_wavefront() -> None:
@@ -266,6 +283,33 @@ def test_incremental_regrouping_equals_the_whole_grouping_at_every_goal_selectio
     while not sim.terminated and sim.time_s < 1500.0:
         sim.advance()
     assert calls[0] > 10
+
+
+def test_select_groups_reuse_equals_a_fresh_selection_at_every_goal_selection(monkeypatch: pytest.MonkeyPatch) -> None:
+    """select_groups with the previous verdicts and goals of the groups kept by the regrouping
+    gives what a selection from scratch gives, at every goal selection of a whole run (with
+    blacklisted goals: the reuse is switched off after each)."""
+    import mapcomplete.sim.explorer as explorer
+    from mapcomplete.envs.generate import generate_environment
+    from mapcomplete.sim.kernels.frontiers import select_groups
+
+    calls = {"n": 0, "reused": 0}
+
+    def checked(rows, cols, starts, min_cells, exclude, src, p_goal, reuse):  # type: ignore[no-untyped-def]
+        got = select_groups(rows, cols, starts, min_cells, exclude, src, p_goal, reuse)
+        fresh = select_groups(rows, cols, starts, min_cells, exclude, src, p_goal, False)
+        assert all(np.array_equal(a, b) for a, b in zip(got, fresh)), calls["n"]
+        calls["n"] += 1
+        calls["reused"] += int(reuse and (src >= 0).any())
+        return got
+
+    monkeypatch.setattr(explorer, "select_groups", checked)
+    env = generate_environment(family="office", size="medium", rng=np.random.default_rng(1))
+    sim = ExplorationSim(env)
+    sim.reset(seed=3)
+    while not sim.terminated and sim.time_s < 1500.0:
+        sim.advance()
+    assert calls["n"] > 10 and calls["reused"] > 5
 
 
 @pytest.mark.parametrize("skip_saturated", [False, True])

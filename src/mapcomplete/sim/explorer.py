@@ -309,6 +309,8 @@ class ExplorationSim:
         self._queue_idx = np.empty((2, 1 << 14), np.int64)
         self._touched = np.empty(nb[0] * nb[1], np.int64)
         self._plan_state = np.zeros(1, np.int64)
+        # the targets the latest wavefront settled (count first), for the frontier distances
+        self._settled = np.zeros(1, np.int64)
         self._proof_stamp = np.zeros(nb, np.uint8)
         self._proof_queue = np.empty(_PROOF_MAX_VISITS + 8, np.int64)
         # the latest goal selection reached no frontier: the next one first tries to prove that
@@ -686,14 +688,17 @@ class ExplorationSim:
                 return np.full(len(fset), np.inf), fset.starts[:-1].copy()
         self._plan_field(escape_bit, start_r, start_c, step_m, escape_m, fset.rows, fset.cols, nearest_only, slack_m)
         return frontier_distances_boxed(self._dist, self._bflags, fset.rows, fset.cols, fset.starts, k,  # type: ignore[no-any-return]
-                                        fset.boxes, self._touched, int(self._plan_state[0]))
+                                        fset.boxes, self._settled)
 
     def _plan_field(self, escape_bit: int, start_r: int, start_c: int, step_m: float, escape_m: float,
                     f_rows: NDArray[np.int64], f_cols: NDArray[np.int64], nearest_only: bool, slack_m: float) -> None:
-        """Fill ``self._dist`` (see :func:`~mapcomplete.sim.kernels.planning.plan_field`), growing its queues when they overflow."""
+        """Fill ``self._dist`` and ``self._settled`` (see :func:`~mapcomplete.sim.kernels.planning.plan_field`),
+        growing the queues when they overflow."""
+        if self._settled.shape[0] < f_rows.shape[0] + 1:
+            self._settled = np.empty(2 * f_rows.shape[0] + 1, np.int64)
         while not plan_field(self._bflags, escape_bit, start_r, start_c, step_m, escape_m, f_rows, f_cols, self._k,
                                nearest_only, slack_m, self._dist, self._touched, self._plan_state,
-                               self._queue_dist, self._queue_idx):
+                               self._queue_dist, self._queue_idx, self._settled):
             cap = 2 * self._queue_dist.shape[1]
             self._queue_dist = np.empty((2, cap))
             self._queue_idx = np.empty((2, cap), np.int64)

@@ -105,7 +105,7 @@ def dijkstra(trav, escape, start_r, start_c, resolution_m, escape_m, targets, st
 
 @numba.njit(cache=True, nogil=True)
 def plan_field(bflags, escape_bit, start_r, start_c, resolution_m, escape_m, f_rows, f_cols, k, nearest_only,
-               stop_slack_m, dist, touched, state, q_dist, q_idx):  # pragma: no cover
+               stop_slack_m, dist, touched, state, q_dist, q_idx, settled=None):  # pragma: no cover
     """:func:`dijkstra` over the whole block grid, in place, touching only what it reaches.
 
     A block may be entered when it has ``BF_TRAV`` in ``bflags``, or ``escape_bit`` from a
@@ -125,7 +125,10 @@ def plan_field(bflags, escape_bit, start_r, start_c, resolution_m, escape_m, f_r
     distances and the smaller head is the next block. ``q_dist``, ``q_idx`` ``(2, cap)`` (entries
     ``(row << 32) | col``)
     (``cap`` a power of two) hold the queues as rings; returns False, with everything
-    reset, when they overflow (the caller grows them and calls again).
+    reset, when they overflow (the caller grows them and calls again). ``settled`` (int64, at
+    least one more than the frontier cells), when given, receives the targets the search
+    settled: their number in ``settled[0]``, their flat block indices after it (for
+    :func:`frontier_distances_boxed`).
     """
     inf = np.inf
     nbr, nbc = dist.shape
@@ -233,8 +236,15 @@ def plan_field(bflags, escape_bit, start_r, start_c, resolution_m, escape_m, f_r
         j = touched[i]
         if overflow or (stop_after > 0 and dflat[j] > stop_dist):
             dflat[j] = inf
+    n_settled = 0
     for i in range(nt):
-        fflat[tlist[i]] &= ~np.uint8(BF_TARGET)
+        j = tlist[i]
+        fflat[j] &= ~np.uint8(BF_TARGET)
+        if settled is not None and dflat[j] < inf:
+            n_settled += 1
+            settled[n_settled] = j
+    if settled is not None:
+        settled[0] = n_settled
     state[0] = 0 if overflow else n_touched
     return not overflow
 
@@ -326,37 +336,37 @@ def frontier_distances_blocks(dist, bflags, rows, cols, starts, k):  # pragma: n
 
 
 @numba.njit(cache=True, nogil=True)
-def frontier_distances_boxed(dist, bflags, rows, cols, starts, k, boxes, touched, n_touched):  # pragma: no cover
+def frontier_distances_boxed(dist, bflags, rows, cols, starts, k, boxes, settled):  # pragma: no cover
     """:func:`frontier_distances_blocks` after :func:`plan_field`, reading only the groups that
     can meet the field: ``boxes`` [g, 4] bound each group's cells (row0, row1, col0, col1
-    half-open), ``touched[:n_touched]`` lists the blocks the field reached (``plan_field``'s
-    ``touched`` and ``state[0]``; every finite block of ``dist`` is among them). A group whose
-    blocks all lie outside the bounding box of the finite blocks gets inf and its first cell,
-    as :func:`frontier_distances_blocks` gives it, without a look at its cells (late in a
-    large building's run most frontiers are far beyond the field of a nearest-frontier
-    search)."""
+    half-open) and ``settled`` is ``plan_field``'s list of the targets it settled (count first).
+    A group cell's block with a finite distance is a settled target (every traversable block of
+    a frontier cell is a target, and only settled blocks keep a finite distance), so a group
+    whose box holds no settled target gets inf and its first cell, as
+    :func:`frontier_distances_blocks` gives it, without a look at its cells. A nearest-frontier
+    search settles a handful of targets: most groups are not read at all."""
     nbr, nbc = dist.shape
-    fr0 = nbr
-    fr1 = -1
-    fc0 = nbc
-    fc1 = -1
-    for i in range(n_touched):
-        j = touched[i]
-        r = j // nbc
-        c = j - r * nbc
-        if dist[r, c] < np.inf:
-            fr0 = min(fr0, r)
-            fr1 = max(fr1, r)
-            fc0 = min(fc0, c)
-            fc1 = max(fc1, c)
+    n_settled = settled[0]
+    shift = _block_shift(k)
     g = starts.shape[0] - 1
     out = np.full(g, np.inf)
     arg = np.empty(g, np.int64)
-    shift = _block_shift(k)
     for i in range(g):
         arg[i] = starts[i]
-        if (_to_block(boxes[i, 0], k, shift) > fr1 or _to_block(boxes[i, 1] - 1, k, shift) < fr0
-                or _to_block(boxes[i, 2], k, shift) > fc1 or _to_block(boxes[i, 3] - 1, k, shift) < fc0):
+        if n_settled == 0:
+            continue
+        b_r0 = _to_block(boxes[i, 0], k, shift)
+        b_r1 = _to_block(boxes[i, 1] - 1, k, shift)
+        b_c0 = _to_block(boxes[i, 2], k, shift)
+        b_c1 = _to_block(boxes[i, 3] - 1, k, shift)
+        meets = False
+        for t in range(1, n_settled + 1):
+            br = settled[t] // nbc
+            bc = settled[t] - br * nbc
+            if b_r0 <= br <= b_r1 and b_c0 <= bc <= b_c1:
+                meets = True
+                break
+        if not meets:
             continue
         for j in range(starts[i], starts[i + 1]):
             br = _to_block(rows[j], k, shift)
