@@ -27,7 +27,15 @@ import numpy as np
 from mapcomplete.sim.kernels._cache import KERNEL_SOURCES, share_source_stamp
 from mapcomplete.sim.kernels.common import FREE, FRONTIER_TILE, OCCUPIED, UNKNOWN
 from mapcomplete.sim.kernels.frontiers import _grow_group8
-from mapcomplete.sim.kernels.mapping import ST_C0, ST_C1, ST_CHANGED, ST_KNOWN, ST_KNOWN_TRUTH_FREE, ST_R0, ST_R1
+from mapcomplete.sim.kernels.mapping import (
+    ST_C0,
+    ST_C1,
+    ST_CHANGED,
+    ST_KNOWN,
+    ST_KNOWN_TRUTH_FREE,
+    ST_R0,
+    ST_R1,
+)
 from mapcomplete.sim.kernels.raycast import _dda_start
 
 

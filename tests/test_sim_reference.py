@@ -392,7 +392,8 @@ def test_truth_blocked_mask_equals_the_distance_transform_rule(radius_m: float) 
     is the rule it replaced, a float32 Euclidean clearance compared with the limit."""
     from scipy import ndimage
 
-    from mapcomplete.sim.explorer import _COLLISION_CLEARANCE, _truth_blocked
+    from mapcomplete.sim.explorer import _COLLISION_CLEARANCE
+    from mapcomplete.sim.planning import truth_blocked
 
     rng = np.random.default_rng(int(radius_m * 100))
     cells = np.full((70, 90), F, np.uint8)
@@ -404,6 +405,6 @@ def test_truth_blocked_mask_equals_the_distance_transform_rule(radius_m: float) 
     limit = _COLLISION_CLEARANCE * radius_m
     clearance = (ndimage.distance_transform_edt(cells != O) * 0.05).astype(np.float32)
     want = np.array([[clearance[r, c] < limit for c in range(cells.shape[1])] for r in range(cells.shape[0])])
-    got = _truth_blocked(env, limit)
+    got = truth_blocked(env, limit)
     assert np.array_equal(got, want)
-    assert _truth_blocked(env, limit) is got  # cached
+    assert truth_blocked(env, limit) is got  # cached

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import math
 import time
-import weakref
 from typing import Any
 
 import numpy as np
@@ -53,7 +52,7 @@ from mapcomplete.sim.kernels.planning import (
     targets_unreachable,
 )
 from mapcomplete.sim.observation import Observation
-from mapcomplete.sim.planning import disc_offsets
+from mapcomplete.sim.planning import disc_offsets, truth_blocked
 from mapcomplete.sim.snapshot import PackedCells
 from mapcomplete.sim.strategies import Strategy, make_strategy
 
@@ -68,41 +67,6 @@ _COLLISION_CLEARANCE = 0.3
 _SHORTCUT_LOOKAHEAD = 80
 #: blocks the targets' side search of :func:`targets_unreachable` may visit before giving up
 _PROOF_MAX_VISITS = 250_000
-
-_TRUTH_BLOCKED: weakref.WeakKeyDictionary[Environment, dict[float, NDArray[np.bool_]]] = weakref.WeakKeyDictionary()
-
-
-def _truth_blocked(env: Environment, limit_m: float) -> NDArray[np.bool_]:
-    """Cells closer than ``limit_m`` to an OCCUPIED cell of the full map (cached per environment).
-
-    Exactly ``clearance < limit_m`` for the clearance the explorer used before, the Euclidean
-    distance transform ``float32(distance_cells * resolution_m)``: that value grows with the
-    distance, so the mask is the union of the obstacles shifted by every offset whose own
-    value is below ``limit_m`` (a handful of offsets: 5 for the default 6 cm), without the
-    distance transform of the whole map (0.6 s and 29 MB for a 13,000 m² building)."""
-    per_env = _TRUTH_BLOCKED.setdefault(env, {})
-    cached = per_env.get(limit_m)
-    if cached is not None:
-        return cached
-    res = env.grid.resolution_m
-    occ = env.grid.cells == int(Cell.OCCUPIED)
-    rows, cols = occ.shape
-    blocked = np.zeros(occ.shape, np.bool_)
-    reach = int(math.ceil(limit_m / res)) + 1
-    for dr in range(-reach, reach + 1):
-        for dc in range(-reach, reach + 1):
-            # the very comparison the explorer made: a float32 clearance against the Python float
-            if not np.float32(math.sqrt(dr * dr + dc * dc) * res) < limit_m:
-                continue
-            # blocked[r, c] |= occ[r + dr, c + dc]
-            r0, r1 = max(0, -dr), min(rows, rows - dr)
-            c0, c1 = max(0, -dc), min(cols, cols - dc)
-            if r1 > r0 and c1 > c0:
-                blocked[r0:r1, c0:c1] |= occ[r0 + dr : r1 + dr, c0 + dc : c1 + dc]
-    blocked.setflags(write=False)
-    per_env[limit_m] = blocked
-    return blocked
-
 
 def _wrap(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
@@ -149,7 +113,7 @@ class ExplorationSim:
         self._bl_disc = disc_offsets(mot.blacklist_radius_m / self._res)
         self._k = max(1, int(round(mot.plan_resolution_m / self._res)))
         self._slow_window = int(math.ceil((mot.robot_radius_m + mot.slowdown_distance_m) / self._res))
-        self._blocked = _truth_blocked(env, _COLLISION_CLEARANCE * mot.robot_radius_m)
+        self._blocked = truth_blocked(env, _COLLISION_CLEARANCE * mot.robot_radius_m)
         mp = config.mapping
         self._pose_sigma = np.array([mp.pose_noise_xy_m, mp.pose_noise_xy_m, mp.pose_noise_yaw_rad])
         self._min_cells = config.frontiers.min_size_m / self._res - 1e-9

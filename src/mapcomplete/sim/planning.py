@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import math
+import weakref
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from mapcomplete._validation import check_2d, check_positive_finite
+from mapcomplete.envs import Environment
 from mapcomplete.errors import NoPathError, SimulationError
 from mapcomplete.grid import Cell, as_cells
 from mapcomplete.sim.kernels import planning as _kernels
@@ -89,3 +92,38 @@ def path_length_m(path: NDArray[np.int64], *, resolution_m: float) -> float:
         return 0.0
     d = np.diff(path.astype(np.float64), axis=0)
     return float(np.sqrt((d * d).sum(axis=1)).sum() * resolution_m)
+
+
+_TRUTH_BLOCKED: weakref.WeakKeyDictionary[Environment, dict[float, NDArray[np.bool_]]] = weakref.WeakKeyDictionary()
+
+
+def truth_blocked(env: Environment, limit_m: float) -> NDArray[np.bool_]:
+    """Cells closer than ``limit_m`` to an OCCUPIED cell of the full map (cached per environment).
+
+    Exactly ``clearance < limit_m`` for the clearance the explorer used before, the Euclidean
+    distance transform ``float32(distance_cells * resolution_m)``: that value grows with the
+    distance, so the mask is the union of the obstacles shifted by every offset whose own
+    value is below ``limit_m`` (a handful of offsets: 5 for the default 6 cm), without the
+    distance transform of the whole map (0.6 s and 29 MB for a 13,000 m² building)."""
+    per_env = _TRUTH_BLOCKED.setdefault(env, {})
+    cached = per_env.get(limit_m)
+    if cached is not None:
+        return cached
+    res = env.grid.resolution_m
+    occ = env.grid.cells == int(Cell.OCCUPIED)
+    rows, cols = occ.shape
+    blocked = np.zeros(occ.shape, np.bool_)
+    reach = int(math.ceil(limit_m / res)) + 1
+    for dr in range(-reach, reach + 1):
+        for dc in range(-reach, reach + 1):
+            # the very comparison the explorer made: a float32 clearance against the Python float
+            if not np.float32(math.sqrt(dr * dr + dc * dc) * res) < limit_m:
+                continue
+            # blocked[r, c] |= occ[r + dr, c + dc]
+            r0, r1 = max(0, -dr), min(rows, rows - dr)
+            c0, c1 = max(0, -dc), min(cols, cols - dc)
+            if r1 > r0 and c1 > c0:
+                blocked[r0:r1, c0:c1] |= occ[r0 + dr : r1 + dr, c0 + dc : c1 + dc]
+    blocked.setflags(write=False)
+    per_env[limit_m] = blocked
+    return blocked
