@@ -141,3 +141,37 @@ def test_a_map_v2_network_exports_and_its_estimator_computes_the_23_values(tmp_p
     np.testing.assert_array_equal(onnx_est.side_input(grids[0]), side_input(grids[0], "map-v2"))
     a, b = onnx_est.predict_many(grids), torch_est.predict_many(grids)
     np.testing.assert_allclose([p.p_explored for p in a], [p.p_explored for p in b], atol=1e-4)
+
+
+def test_predict_and_saliency_of_one_map_compute_its_statistics_once(tmp_path: Path,
+                                                                     monkeypatch: pytest.MonkeyPatch) -> None:
+    """The estimator keeps the side input of the latest grid (grids are immutable): the node's
+    predict + saliency on one map computes the map statistics once; another grid object, even
+    with the same cells, is computed again."""
+    import mapcomplete.model.infer as infer
+    from mapcomplete.model.saliency import saliency_heat
+
+    torch.manual_seed(4)
+    net = create_model("tiny", task="two-head", image_size=32, stats="map-v2", decision="stats").eval()
+    save_checkpoint(tmp_path / "model.pt", net)
+    export_onnx(tmp_path, tmp_path / "model.onnx")
+    est = CompletenessEstimator.load(tmp_path, backend="onnx", calibration=False)
+    calls: list[int] = []
+    real = infer.side_input
+
+    def counted(grid, stats):  # type: ignore[no-untyped-def]
+        calls.append(1)
+        return real(grid, stats)
+
+    monkeypatch.setattr(infer, "side_input", counted)
+    grid = OccupancyGrid(building(), RES)
+    first = est.predict(grid)
+    heat = saliency_heat(est, grid)
+    assert len(calls) == 1 and heat[0].shape == grid.shape
+    assert est.predict(grid).p_explored == first.p_explored
+    assert len(calls) == 1
+    vec = est.side_input(grid)
+    vec[:] = -1.0  # a caller's copy: the kept values stay
+    np.testing.assert_array_equal(est.side_input(grid), side_input(grid, "map-v2"))
+    est.predict(OccupancyGrid(building(), RES))
+    assert len(calls) == 2

@@ -32,6 +32,7 @@ import math
 import os
 import threading
 import time
+import weakref
 from collections.abc import Iterable, Sequence
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
@@ -214,6 +215,9 @@ class CompletenessEstimator:
         #: Whether the ONNX model has the ``class_maps`` output (CAM saliency without torch).
         self.has_class_maps = False
         self._predict_outputs: list[str] = ["p_explored"]
+        # the side input of the latest OccupancyGrid (grids are immutable): predict() and the
+        # saliency of the same map compute the statistics once
+        self._last_side: tuple[weakref.ref[OccupancyGrid], NDArray[np.float32]] | None = None
 
     # ------------------------------------------------------------------ loading
     @classmethod
@@ -389,13 +393,21 @@ class CompletenessEstimator:
 
     def side_input(self, grid: OccupancyGrid | NDArray[np.uint8]) -> NDArray[np.float32]:
         """The model's side input ``[K]`` of ``grid`` (``[0]`` for an image-only model). The map
-        statistics are in metres, so a model that takes them needs an :class:`OccupancyGrid`."""
+        statistics are in metres, so a model that takes them needs an :class:`OccupancyGrid`.
+        The values of the latest grid are kept (a weak reference to it: grids are immutable), so
+        :meth:`predict` and the saliency of the same map compute them once (16 ms median, up to
+        0.2 s on a large real map)."""
         if not self.n_stats:
             return np.zeros(0, np.float32)
         if not isinstance(grid, OccupancyGrid):
             raise ModelError(f"{self.model_name}: the model takes the {self.stats!r} map statistics (metres); "
                              "pass an OccupancyGrid with its resolution, not a bare cell array")
-        return side_input(grid, self.stats)
+        last = self._last_side
+        if last is not None and last[0]() is grid:
+            return last[1].copy()
+        vec = side_input(grid, self.stats)
+        self._last_side = (weakref.ref(grid), vec.copy())
+        return vec
 
     def _check_stats(self, stats: Any, batch: int) -> NDArray[np.float32] | None:
         if not self.n_stats:

@@ -345,7 +345,9 @@ def saliency_heat(
         if getattr(net, "n_stats", 0):
             import torch
 
-            stats = torch.from_numpy(side_input(g, net.config.stats)[None]).to(x.device, x.dtype)
+            # an estimator keeps the latest grid's values (computed once with its predict)
+            vec = model.side_input(g) if callable(getattr(model, "side_input", None)) else side_input(g, net.config.stats)
+            stats = torch.from_numpy(vec[None]).to(x.device, x.dtype)
         cam, logits = grad_cam(net, x, target=target, stats=stats)
         z = logits.astype(np.float64)
         z = z - z.max()
