@@ -29,6 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mapcomplete._io import atomic_write_bytes, atomic_write_json
+from mapcomplete._validation import check_int_at_least
 from mapcomplete.dataset.labels import label_snapshot
 from mapcomplete.envs import Environment, builtin_environment, load_environment
 from mapcomplete.errors import ConfigError
@@ -120,8 +121,7 @@ def run_demo(
     """
     from mapcomplete.model.infer import CompletenessEstimator
 
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise ConfigError(f"seed: expected an integer >= 0, got {seed!r}")
+    seed = check_int_at_least("seed", seed, 0, exc=ConfigError)
     wall0 = time.perf_counter()
     environment = _resolve_env(env)
     estimator = CompletenessEstimator.load(model, threshold=threshold)

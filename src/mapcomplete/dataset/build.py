@@ -36,8 +36,6 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Literal
 
-import numpy as np
-
 from mapcomplete._validation import check_int_at_least, check_positive_finite
 from mapcomplete.dataset.backends import _run_dask, _run_local
 from mapcomplete.dataset.labels import LabelRule
@@ -189,8 +187,7 @@ def build_dataset(
     _check_protocol(protocol)
     n_runs = check_int_at_least("runs_per_env", runs_per_env, 1, exc=DatasetError)
     attempts = check_int_at_least("max_attempts", max_attempts, 1, exc=DatasetError)
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise DatasetError(f"seed: expected an integer >= 0, got {seed!r}")
+    seed = check_int_at_least("seed", seed, 0, exc=DatasetError)
     every_s = (
         DEFAULT_SNAPSHOT_EVERY_S[protocol]
         if snapshot_every_s is None

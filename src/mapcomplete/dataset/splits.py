@@ -11,6 +11,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from mapcomplete._validation import check_int_at_least
 from mapcomplete.errors import DatasetError
 
 __all__ = ["SPLIT_NAMES", "DEFAULT_SPLIT_FRACTIONS", "split_counts", "split_environments"]
@@ -81,8 +82,7 @@ def split_environments(
     if len(set(names)) != len(names):
         dup = sorted({n for n in names if names.count(n) > 1})
         raise DatasetError(f"env_names: duplicate environment names {dup}")
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise DatasetError(f"seed: expected an integer >= 0, got {seed!r}")
+    seed = check_int_at_least("seed", seed, 0, exc=DatasetError)
     counts = split_counts(len(names), fractions)
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), _SPLIT_STREAM]))
     perm = rng.permutation(len(names))

@@ -54,6 +54,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mapcomplete._io import atomic_write_json, atomic_write_text
+from mapcomplete._validation import check_int_at_least
 from mapcomplete._version import __version__
 from mapcomplete.dataset.labels import LabelRule
 from mapcomplete.dataset.store import DatasetStore
@@ -502,8 +503,7 @@ def run_real_benchmark(
     """
     import json
 
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ConfigError(f"seed: expected an integer >= 0, got {seed!r}")
+    seed = check_int_at_least("seed", seed, 0, exc=ConfigError)
     if isinstance(runs_per_env, bool) or not isinstance(runs_per_env, int) or runs_per_env < 1:
         raise ConfigError(f"runs_per_env: expected an integer >= 1, got {runs_per_env!r}")
     sets = get_setups(setups)

@@ -38,6 +38,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mapcomplete._io import StreamedArray, atomic_save_npz, atomic_write_json
+from mapcomplete._validation import check_int_at_least
 from mapcomplete._version import __version__
 from mapcomplete.envs import Environment
 from mapcomplete.errors import SimulationError
@@ -208,8 +209,7 @@ def run_exploration(
     if isinstance(snapshot_every_s, bool) or not isinstance(snapshot_every_s, (int, float)) \
             or not (snapshot_every_s > 0 and math.isfinite(snapshot_every_s)):
         raise SimulationError(f"snapshot_every_s: expected a positive number of seconds, got {snapshot_every_s!r}")
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise SimulationError(f"seed: expected an integer >= 0, got {seed!r}")
+    seed = check_int_at_least("seed", seed, 0, exc=SimulationError)
     wall0 = time.perf_counter()
     sim = ExplorationSim(env, config, strategy=strategy, strategy_kwargs=strategy_kwargs)
     cfg = sim.config
