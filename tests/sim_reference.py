@@ -13,7 +13,7 @@ allocations), kept here so that tests can keep checking them (``tests/test_sim.p
 * :func:`block_all` / :func:`block_any` — the planner's block masks computed from scratch
   instead of the incremental block counts;
 * :func:`frontier_distances`, :func:`shortcut_path` — over explicit masks of the known box
-  instead of the block flags (``frontier_distances_blocks``, ``shortcut_path_usable``).
+  instead of the block flags (``frontier_distances_boxed``, ``shortcut_path_usable``).
 """
 
 from __future__ import annotations

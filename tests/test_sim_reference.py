@@ -20,7 +20,6 @@ from mapcomplete.sim.kernels.frontiers import group_frontiers, group_frontiers_r
 from mapcomplete.sim.kernels.planning import (
     descend,
     dijkstra,
-    frontier_distances_blocks,
     frontier_distances_boxed,
     plan_field,
     shortcut_path_usable,
@@ -86,9 +85,7 @@ def test_plan_field_and_frontier_distances_equal_the_plain_dijkstra(seed: int) -
         stop_after = 1 if nearest_only else int(targets.sum())
         want = dijkstra(trav, escape, start[0], start[1], 0.1, escape_m, targets, stop_after, slack)
         assert np.array_equal(got, want), (seed, nearest_only, slack)
-        d_fast, a_fast = frontier_distances_blocks(got, bflags, f_rows, f_cols, starts, k)
         d_ref, a_ref = frontier_distances(want, trav, f_rows, f_cols, starts, 0, 0, k)
-        assert np.array_equal(d_fast, d_ref) and np.array_equal(a_fast, a_ref)
         # the explorer's: groups whose box holds no target the search settled are not read
         settled = np.full(n + 1, -7, np.int64)
         again = _plan(bflags.copy(), start, escape_m, f_rows, f_cols, k, nearest_only, slack, settled)
@@ -141,7 +138,7 @@ def _proof_case(seed: int) -> int:
         cap = 1 << 12
         assert plan_field(bflags, escape_bit, start[0], start[1], 0.1, escape_m, f_rows, f_cols, k, False, 0.0,
                           dist, touched, state, np.empty((2, cap)), np.empty((2, cap), np.int64))
-        d, _ = frontier_distances_blocks(dist, bflags, f_rows, f_cols, starts, k)
+        d, _ = frontier_distances(dist, (bflags & BF_TRAV) != 0, f_rows, f_cols, starts, 0, 0, k)
         if proven:
             assert not np.isfinite(d).any(), (seed, escape_bit)
             n_proven += 1

@@ -451,20 +451,7 @@ def select_groups(rows, cols, starts, min_cells, exclude, src, p_goal, reuse):  
                     ok = False
                     break
             if ok:
-                mr = 0.0
-                mc = 0.0
-                for j in range(a, b):
-                    mr += rows[j]
-                    mc += cols[j]
-                mr /= b - a
-                mc /= b - a
-                best = np.inf
-                bj = a
-                for j in range(a, b):
-                    d = (rows[j] - mr) ** 2 + (cols[j] - mc) ** 2
-                    if d < best:
-                        best = d
-                        bj = j
+                bj = _goal_index(rows, cols, a, b)
                 goal_in[i] = bj - a
             else:
                 goal_in[i] = -1
@@ -494,29 +481,33 @@ def select_groups(rows, cols, starts, min_cells, exclude, src, p_goal, reuse):  
     return f_rows, f_cols, f_starts, goals, picked, goal_in
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _goal_index(rows, cols, a, b):  # pragma: no cover
+    """Index in ``a:b`` of the first cell closest to the cells' centroid (the frontier's goal)."""
+    mr = 0.0
+    mc = 0.0
+    for k in range(a, b):
+        mr += rows[k]
+        mc += cols[k]
+    mr /= b - a
+    mc /= b - a
+    best = np.inf
+    bk = a
+    for k in range(a, b):
+        d = (rows[k] - mr) ** 2 + (cols[k] - mc) ** 2
+        if d < best:
+            best = d
+            bk = k
+    return bk
+
+
 @numba.njit(cache=True, nogil=True)
 def group_goals(rows, cols, starts):  # pragma: no cover
     """Per group: index (into ``rows``) of the cell closest to the group's centroid."""
     g = starts.shape[0] - 1
     out = np.empty(g, np.int64)
     for i in range(g):
-        a = starts[i]
-        b = starts[i + 1]
-        mr = 0.0
-        mc = 0.0
-        for k in range(a, b):
-            mr += rows[k]
-            mc += cols[k]
-        mr /= b - a
-        mc /= b - a
-        best = np.inf
-        bk = a
-        for k in range(a, b):
-            d = (rows[k] - mr) ** 2 + (cols[k] - mc) ** 2
-            if d < best:
-                best = d
-                bk = k
-        out[i] = bk
+        out[i] = _goal_index(rows, cols, starts[i], starts[i + 1])
     return out
 
 

@@ -14,7 +14,7 @@ import numpy as np
 from mapcomplete.sim.kernels._cache import share_source_stamp
 from mapcomplete.sim.kernels.common import BF_ESCAPE, BF_TARGET, BF_TRAV, OCCUPIED
 
-__all__ = ["dijkstra", "plan_field", "targets_unreachable", "frontier_distances_blocks", "frontier_distances_boxed", "descend", "shortcut_path_usable",
+__all__ = ["dijkstra", "plan_field", "targets_unreachable", "frontier_distances_boxed", "descend", "shortcut_path_usable",
            "path_waypoints", "leg_lengths", "nearest_occupied_cells"]
 
 _SQRT2 = math.sqrt(2.0)
@@ -315,35 +315,17 @@ def targets_unreachable(bflags, f_rows, f_cols, k, start_r, start_c, radius_bloc
 
 
 @numba.njit(cache=True, nogil=True)
-def frontier_distances_blocks(dist, bflags, rows, cols, starts, k):  # pragma: no cover
-    """Per frontier group: the smallest ``dist`` value over its cells' traversable (``BF_TRAV``)
-    blocks of ``k x k`` cells (inf if none) and the index (into ``rows``) of the cell that has
-    it (the reference ``frontier_distances`` of ``tests/sim_reference.py`` over the whole
-    block grid)."""
-    g = starts.shape[0] - 1
-    out = np.full(g, np.inf)
-    arg = np.empty(g, np.int64)
-    shift = _block_shift(k)
-    for i in range(g):
-        arg[i] = starts[i]
-        for j in range(starts[i], starts[i + 1]):
-            br = _to_block(rows[j], k, shift)
-            bc = _to_block(cols[j], k, shift)
-            if (bflags[br, bc] & BF_TRAV) and dist[br, bc] < out[i]:
-                out[i] = dist[br, bc]
-                arg[i] = j
-    return out, arg
-
-
-@numba.njit(cache=True, nogil=True)
 def frontier_distances_boxed(dist, bflags, rows, cols, starts, k, boxes, settled):  # pragma: no cover
-    """:func:`frontier_distances_blocks` after :func:`plan_field`, reading only the groups that
-    can meet the field: ``boxes`` [g, 4] bound each group's cells (row0, row1, col0, col1
+    """Per frontier group after :func:`plan_field`: the smallest ``dist`` value over its cells'
+    traversable (``BF_TRAV``) blocks of ``k x k`` cells (inf if none) and the index (into
+    ``rows``) of the cell that has it (the reference ``frontier_distances`` of
+    ``tests/sim_reference.py`` over the whole block grid), reading only the groups that can meet
+    the field: ``boxes`` [g, 4] bound each group's cells (row0, row1, col0, col1
     half-open) and ``settled`` is ``plan_field``'s list of the targets it settled (count first).
     A group cell's block with a finite distance is a settled target (every traversable block of
     a frontier cell is a target, and only settled blocks keep a finite distance), so a group
-    whose box holds no settled target gets inf and its first cell, as
-    :func:`frontier_distances_blocks` gives it, without a look at its cells. A nearest-frontier
+    whose box holds no settled target gets inf and its first cell, as the reference gives it,
+    without a look at its cells. A nearest-frontier
     search settles a handful of targets: most groups are not read at all."""
     nbr, nbc = dist.shape
     n_settled = settled[0]
