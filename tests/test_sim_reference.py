@@ -99,6 +99,26 @@ def test_plan_field_and_frontier_distances_equal_the_plain_dijkstra(seed: int) -
         assert np.array_equal(d_box, d_ref) and np.array_equal(a_box, a_ref)
 
 
+def test_frontier_distances_with_many_settled_targets_read_every_group() -> None:
+    """A search to every frontier settles more targets than the box check is worth: the groups
+    are read as the plain reference reads them, with the same result."""
+    rng = np.random.default_rng(11)
+    nb, k = (60, 60), 2
+    bflags = _random_blocks(rng, nb)
+    f_rows = np.sort(rng.integers(0, nb[0] * k, 400)).astype(np.int64)
+    f_cols = rng.integers(0, nb[1] * k, 400).astype(np.int64)
+    starts = np.arange(0, 401, 8, dtype=np.int64)
+    settled = np.empty(401, np.int64)
+    got = _plan(bflags.copy(), (30, 30), 0.35, f_rows, f_cols, k, False, 0.0, settled)
+    assert settled[0] > 64
+    boxes = np.array([[f_rows[a:b].min(), f_rows[a:b].max() + 1, f_cols[a:b].min(), f_cols[a:b].max() + 1]
+                      for a, b in zip(starts[:-1], starts[1:])], np.int64)
+    d_box, a_box = frontier_distances_boxed(got, bflags, f_rows, f_cols, starts, k, boxes, settled)
+    d_ref, a_ref = frontier_distances(got, (bflags & BF_TRAV) != 0, f_rows, f_cols, starts, 0, 0, k)
+    assert np.isfinite(d_ref).sum() > 10
+    assert np.array_equal(d_box, d_ref) and np.array_equal(a_box, a_ref)
+
+
 def test_the_targets_side_proof_of_unreachability_agrees_with_the_wavefront() -> None:
     """targets_unreachable (the explorer's shortcut at the end of an exploration, when only
     unreachable frontiers are left) says True only where the wavefront reaches no target, for

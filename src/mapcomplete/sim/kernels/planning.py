@@ -314,6 +314,10 @@ def targets_unreachable(bflags, f_rows, f_cols, k, start_r, start_c, radius_bloc
     return proven
 
 
+#: settled targets up to which frontier_distances_boxed checks group boxes against them
+_BOX_CHECK_MAX_TARGETS = 64
+
+
 @numba.njit(cache=True, nogil=True)
 def frontier_distances_boxed(dist, bflags, rows, cols, starts, k, boxes, settled):  # pragma: no cover
     """Per frontier group after :func:`plan_field`: the smallest ``dist`` value over its cells'
@@ -325,31 +329,36 @@ def frontier_distances_boxed(dist, bflags, rows, cols, starts, k, boxes, settled
     A group cell's block with a finite distance is a settled target (every traversable block of
     a frontier cell is a target, and only settled blocks keep a finite distance), so a group
     whose box holds no settled target gets inf and its first cell, as the reference gives it,
-    without a look at its cells. A nearest-frontier
-    search settles a handful of targets: most groups are not read at all."""
+    without a look at its cells. A nearest-frontier search settles a handful of targets: most
+    groups are not read at all (with more than ``_BOX_CHECK_MAX_TARGETS``, e.g. a search to every
+    frontier, every group is read)."""
     nbr, nbc = dist.shape
     n_settled = settled[0]
     shift = _block_shift(k)
     g = starts.shape[0] - 1
     out = np.full(g, np.inf)
     arg = np.empty(g, np.int64)
+    # with many settled targets (a search to every frontier, as the utility strategy's) checking
+    # each box against them costs more than reading the cells
+    check_boxes = n_settled <= _BOX_CHECK_MAX_TARGETS
     for i in range(g):
         arg[i] = starts[i]
         if n_settled == 0:
             continue
-        b_r0 = _to_block(boxes[i, 0], k, shift)
-        b_r1 = _to_block(boxes[i, 1] - 1, k, shift)
-        b_c0 = _to_block(boxes[i, 2], k, shift)
-        b_c1 = _to_block(boxes[i, 3] - 1, k, shift)
-        meets = False
-        for t in range(1, n_settled + 1):
-            br = settled[t] // nbc
-            bc = settled[t] - br * nbc
-            if b_r0 <= br <= b_r1 and b_c0 <= bc <= b_c1:
-                meets = True
-                break
-        if not meets:
-            continue
+        if check_boxes:
+            b_r0 = _to_block(boxes[i, 0], k, shift)
+            b_r1 = _to_block(boxes[i, 1] - 1, k, shift)
+            b_c0 = _to_block(boxes[i, 2], k, shift)
+            b_c1 = _to_block(boxes[i, 3] - 1, k, shift)
+            meets = False
+            for t in range(1, n_settled + 1):
+                br = settled[t] // nbc
+                bc = settled[t] - br * nbc
+                if b_r0 <= br <= b_r1 and b_c0 <= bc <= b_c1:
+                    meets = True
+                    break
+            if not meets:
+                continue
         for j in range(starts[i], starts[i + 1]):
             br = _to_block(rows[j], k, shift)
             bc = _to_block(cols[j], k, shift)
