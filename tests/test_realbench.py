@@ -347,3 +347,20 @@ def test_real_plan_gives_room_cases() -> None:
     assert cs.cases[0].explored
     assert cs.of_kind("room-missing") and all(not c.explored for c in cs.of_kind("room-missing"))
     assert cs.of_kind("corners") and all(c.explored for c in cs.of_kind("corners"))
+
+
+def test_set_ups_evaluated_on_two_processes_give_the_figures_of_one(realmaps: Path, tiny_model: Path,
+                                                                     tmp_path: Path) -> None:
+    """With a model file and more than one worker, the set-ups are evaluated in parallel processes
+    (each loads the model): the same figures and reports as one process."""
+    slow = RobotSetup("fast-short", "test: 360°, 4 m, 0.1 m cells", resolution_m=0.1, max_range_m=4.0, n_beams=90)
+    kw = {"splits": ["test"], "split_file": realmaps / "split.yaml", "runs_per_env": 1}
+    one = run_real_benchmark(str(tiny_model), realmaps, [FAST, slow], tmp_path / "one", 3, workers=1, **kw)
+    two = run_real_benchmark(str(tiny_model), realmaps, [FAST, slow], tmp_path / "two", 3, workers=2, **kw)
+    assert two["overall"] == one["overall"] and two["cases"] == one["cases"]
+    for name in ("fast", "fast-short"):
+        assert two["setups"][name]["overall"] == one["setups"][name]["overall"]
+        got, want = (json.loads((tmp_path / d / "reports" / name / "metrics.json").read_text()
+                                .replace(str(tmp_path / d), "OUT")) for d in ("two", "one"))
+        got.pop("timing_s"), want.pop("timing_s")  # wall times
+        assert got == want

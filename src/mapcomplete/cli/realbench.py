@@ -39,7 +39,7 @@ def register(sub: Any) -> None:
                    help="robot set-ups, comma-separated (default: all; --list-setups shows them)")
     p.add_argument("--runs-per-env", type=int, default=2, metavar="K", help="runs per map and set-up (default 2)")
     p.add_argument("--seed", type=int, default=0, help="base seed (default 0)")
-    p.add_argument("--workers", type=int, default=None, help="simulation processes (default: all CPUs)")
+    p.add_argument("--workers", type=int, default=None, help="simulation processes, and evaluation processes over the set-ups (default: all CPUs)")
     p.add_argument("--protocol", choices=("online", "batch"), default="online",
                    help="snapshot period of the runs: online 30 s (default), batch 600 s")
     p.add_argument("--plots", action="store_true", help="also write the evaluation's PNG plots per set-up")

@@ -471,6 +471,46 @@ def _cases_csv(rows: Sequence[dict[str, Any]]) -> str:
     return buf.getvalue()
 
 
+@dataclass(frozen=True)
+class _SetupTask:
+    """The evaluation of one set-up's runs (picklable: it may run in another process)."""
+
+    name: str
+    data_dir: str
+    report_dir: str
+    protocol: str
+    criteria: tuple[str, ...]
+    thetas: tuple[float, ...]
+    model_info: dict[str, Any]
+    plots: bool
+
+
+def _setup_store(data_dir: str) -> DatasetStore:
+    # each run is read once per stage: a small cache keeps six set-ups from holding GiBs
+    return DatasetStore(data_dir, cache_runs=2, cache_bytes=128 << 20)
+
+
+def _workers(workers: int | None) -> int:
+    return max(1, os.cpu_count() or 1) if workers is None else max(1, int(workers))
+
+
+def _evaluate_setup(args: tuple[_SetupTask, Any, int]) -> EvaluationResult | None:
+    """Evaluate one set-up and write its report; ``None`` when every run was rejected. The model is
+    a predictor, or (in a worker process) a model path that is loaded here."""
+    from mapcomplete.evaluation.report import write_report
+
+    task, model, batch_size = args
+    predictor = model if callable(model) and not isinstance(model, (str, os.PathLike)) else \
+        _resolve_model(model, batch_size)[0]
+    store = _setup_store(task.data_dir)
+    if not store.rows(None):
+        return None
+    res = evaluate_dataset(store, predictor, protocol=task.protocol, split=None, criteria=list(task.criteria),
+                           thetas=task.thetas, progress=False)
+    write_report(res, Path(task.report_dir), model=task.model_info, plots=task.plots)
+    return res
+
+
 def run_real_benchmark(
     model: Any,
     realmaps_dir: str | os.PathLike[str],
@@ -559,21 +599,29 @@ def run_real_benchmark(
     stores: dict[str, DatasetStore] = {}
     notes: list[str] = []
     t_eval = time.perf_counter()
-    for s in sets:
-        stage(f"evaluating set-up {s.name}")
-        # each run is read once per stage: a small cache keeps six set-ups from holding GiBs
-        store = DatasetStore(data.data_dirs[s.name], cache_runs=2, cache_bytes=128 << 20)
-        if not store.rows(None):
-            notes.append(f"set-up {s.name}: every run was rejected (A_T < 0.98 in all attempts); no figures")
-            continue
-        stores[s.name] = store
-        res = evaluate_dataset(store, predictor, protocol=protocol, split=None, criteria=list(criteria),
-                               thetas=thetas, progress=progress)
-        from mapcomplete.evaluation.report import write_report
+    tasks = [_SetupTask(s.name, str(data.data_dirs[s.name]), str(out / "reports" / s.name), protocol, tuple(criteria),
+                        tuple(thetas), model_info, plots) for s in sets]
+    n_proc = min(len(tasks), _workers(workers))
+    if n_proc > 1 and (model is None or isinstance(model, (str, os.PathLike))):
+        # one process per set-up at a time, each loading the model from its file
+        import multiprocessing
 
-        write_report(res, out / "reports" / s.name, model=model_info, plots=plots)
-        results[s.name] = res
-        notes.extend(f"set-up {s.name}: {n}" for n in res.notes)
+        stage(f"evaluating {len(tasks)} set-ups on {n_proc} processes")
+        ctx = multiprocessing.get_context("spawn")
+        with ctx.Pool(n_proc) as pool:
+            done = pool.map(_evaluate_setup, [(t, model, batch_size) for t in tasks], chunksize=1)
+    else:
+        done = []
+        for t in tasks:
+            stage(f"evaluating set-up {t.name}")
+            done.append(_evaluate_setup((t, predictor, batch_size)))
+    for t, res in zip(tasks, done):
+        if res is None:
+            notes.append(f"set-up {t.name}: every run was rejected (A_T < 0.98 in all attempts); no figures")
+            continue
+        stores[t.name] = _setup_store(t.data_dir)
+        results[t.name] = res
+        notes.extend(f"set-up {t.name}: {n}" for n in res.notes)
     eval_s = time.perf_counter() - t_eval
     every_s = PROTOCOL_SNAPSHOT_EVERY_S[protocol]
     present = [g for g in GROUPS if g in set(groups.values())] + sorted(set(groups.values()) - set(GROUPS))
