@@ -66,6 +66,7 @@ from mapcomplete.errors import DatasetError, MapCompleteError
 
 __all__ = [
     "PROTOCOLS",
+    "resolve_workers",
     "DEFAULT_SNAPSHOT_EVERY_S",
     "MIN_FINAL_AREA_FRACTION",
     "DEFAULT_MAX_ATTEMPTS",
@@ -134,6 +135,13 @@ def _sim_config_dict(sim_config: Any, max_time_s: float | None) -> dict[str, Any
     return _plain(cfg.to_dict())  # type: ignore[no-any-return]
 
 
+def resolve_workers(workers: int | None, *, exc: type[Exception] = DatasetError) -> int:
+    """Worker processes: ``workers`` (an integer >= 1), or with ``None`` the CPUs this process may use."""
+    if workers is None:
+        return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    return check_int_at_least("workers", workers, 1, exc=exc)
+
+
 def build_dataset(
     envs_dir: str | os.PathLike[str],
     out_dir: str | os.PathLike[str],
@@ -193,10 +201,7 @@ def build_dataset(
         if snapshot_every_s is None
         else check_positive_finite("snapshot_every_s", snapshot_every_s, exc=DatasetError)
     )
-    if workers is None:
-        n_workers = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-    else:
-        n_workers = check_int_at_least("workers", workers, 1, exc=DatasetError)
+    n_workers = resolve_workers(workers, exc=DatasetError)
     rule = label_rule if label_rule is not None else LabelRule()
     if not isinstance(rule, LabelRule):
         raise DatasetError(f"label_rule: expected a LabelRule, got {type(rule).__name__}")

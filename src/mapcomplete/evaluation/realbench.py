@@ -46,7 +46,7 @@ import os
 import time
 import zlib
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -56,6 +56,7 @@ from numpy.typing import NDArray
 from mapcomplete._io import atomic_write_json, atomic_write_text
 from mapcomplete._validation import check_int_at_least
 from mapcomplete._version import __version__
+from mapcomplete.dataset.build import resolve_workers
 from mapcomplete.dataset.labels import LabelRule
 from mapcomplete.dataset.store import DatasetStore
 from mapcomplete.envs import load_environment
@@ -483,15 +484,12 @@ class _SetupTask:
     thetas: tuple[float, ...]
     model_info: dict[str, Any]
     plots: bool
+    progress: bool = False
 
 
 def _setup_store(data_dir: str) -> DatasetStore:
     # each run is read once per stage: a small cache keeps six set-ups from holding GiBs
     return DatasetStore(data_dir, cache_runs=2, cache_bytes=128 << 20)
-
-
-def _workers(workers: int | None) -> int:
-    return max(1, os.cpu_count() or 1) if workers is None else max(1, int(workers))
 
 
 def _evaluate_setup(args: tuple[_SetupTask, Any, int]) -> EvaluationResult | None:
@@ -506,7 +504,7 @@ def _evaluate_setup(args: tuple[_SetupTask, Any, int]) -> EvaluationResult | Non
     if not store.rows(None):
         return None
     res = evaluate_dataset(store, predictor, protocol=task.protocol, split=None, criteria=list(task.criteria),
-                           thetas=task.thetas, progress=False)
+                           thetas=task.thetas, progress=task.progress)
     write_report(res, Path(task.report_dir), model=task.model_info, plots=task.plots)
     return res
 
@@ -544,8 +542,7 @@ def run_real_benchmark(
     import json
 
     seed = check_int_at_least("seed", seed, 0, exc=ConfigError)
-    if isinstance(runs_per_env, bool) or not isinstance(runs_per_env, int) or runs_per_env < 1:
-        raise ConfigError(f"runs_per_env: expected an integer >= 1, got {runs_per_env!r}")
+    runs_per_env = check_int_at_least("runs_per_env", runs_per_env, 1, exc=ConfigError)
     sets = get_setups(setups)
     chosen = _select(realmaps_dir, splits, split_file, maps)
     opts = case_options if case_options is not None else CaseOptions()
@@ -601,7 +598,7 @@ def run_real_benchmark(
     t_eval = time.perf_counter()
     tasks = [_SetupTask(s.name, str(data.data_dirs[s.name]), str(out / "reports" / s.name), protocol, tuple(criteria),
                         tuple(thetas), model_info, plots) for s in sets]
-    n_proc = min(len(tasks), _workers(workers))
+    n_proc = min(len(tasks), resolve_workers(workers, exc=ConfigError))
     if n_proc > 1 and (model is None or isinstance(model, (str, os.PathLike))):
         # one process per set-up at a time, each loading the model from its file
         import multiprocessing
@@ -614,7 +611,7 @@ def run_real_benchmark(
         done = []
         for t in tasks:
             stage(f"evaluating set-up {t.name}")
-            done.append(_evaluate_setup((t, predictor, batch_size)))
+            done.append(_evaluate_setup((replace(t, progress=progress), predictor, batch_size)))
     for t, res in zip(tasks, done):
         if res is None:
             notes.append(f"set-up {t.name}: every run was rejected (A_T < 0.98 in all attempts); no figures")
