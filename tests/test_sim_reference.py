@@ -47,20 +47,35 @@ def _random_blocks(rng: np.random.Generator, shape: tuple[int, int]) -> np.ndarr
 
 
 def _plan(bflags: np.ndarray, start: tuple[int, int], escape_m: float, f_rows: np.ndarray, f_cols: np.ndarray,
-          k: int, nearest_only: bool, slack_m: float, settled: np.ndarray | None = None) -> np.ndarray:
+          k: int, nearest_only: bool, slack_m: float, settled: np.ndarray | None = None,
+          tcount: np.ndarray | None = None) -> np.ndarray:
     dist = np.full(bflags.shape, np.inf)
     touched = np.empty(bflags.size, np.int64)
     state = np.zeros(1, np.int64)
     cap = 1 << 4  # small rings: the overflow path (grow and search again) is taken too
     while True:
         q = (np.empty((2, cap)), np.empty((2, cap), np.int64))
-        ok = (plan_field(bflags, BF_ESCAPE, start[0], start[1], 0.1, escape_m, f_rows, f_cols, k, nearest_only,
-                         slack_m, dist, touched, state, *q) if settled is None else
-              plan_field(bflags, BF_ESCAPE, start[0], start[1], 0.1, escape_m, f_rows, f_cols, k, nearest_only,
-                         slack_m, dist, touched, state, *q, settled))
+        if tcount is not None:
+            # the targets from the counts: the frontier cells are not read
+            no_cells = np.zeros(0, np.int64)
+            ok = plan_field(bflags, BF_ESCAPE, start[0], start[1], 0.1, escape_m, no_cells, no_cells, k, nearest_only,
+                            slack_m, dist, touched, state, *q, settled, tcount)
+        elif settled is None:
+            ok = plan_field(bflags, BF_ESCAPE, start[0], start[1], 0.1, escape_m, f_rows, f_cols, k, nearest_only,
+                            slack_m, dist, touched, state, *q)
+        else:
+            ok = plan_field(bflags, BF_ESCAPE, start[0], start[1], 0.1, escape_m, f_rows, f_cols, k, nearest_only,
+                            slack_m, dist, touched, state, *q, settled)
         if ok:
             return dist
         cap *= 2
+
+
+def _counts(shape: tuple[int, int], f_rows: np.ndarray, f_cols: np.ndarray, k: int) -> np.ndarray:
+    """Frontier cells per block, counted from scratch."""
+    tcount = np.zeros(shape, np.uint16)
+    np.add.at(tcount, (f_rows // k, f_cols // k), 1)
+    return tcount
 
 
 @pytest.mark.parametrize("seed", range(6))
@@ -97,6 +112,21 @@ def test_plan_field_and_frontier_distances_equal_the_plain_dijkstra(seed: int) -
                           for a, b in zip(starts[:-1], starts[1:])], np.int64).reshape(-1, 4)
         d_box, a_box = frontier_distances_boxed(got, bflags, f_rows, f_cols, starts, k, boxes, settled)
         assert np.array_equal(d_box, d_ref) and np.array_equal(a_box, a_ref)
+        if nearest_only:
+            # the targets from per-block counts instead of the cells: the same field and settled set
+            settled_c = np.full(n + 1, -7, np.int64)
+            flags = bflags.copy()
+            by_count = _plan(flags, start, escape_m, f_rows, f_cols, k, True, slack, settled_c,
+                             _counts(nb, f_rows, f_cols, k))
+            assert np.array_equal(by_count, want) and np.array_equal(flags, bflags)
+            assert sorted(settled_c[1:int(settled_c[0]) + 1].tolist()) == want_set.tolist()
+
+
+def test_plan_field_with_counts_needs_a_nearest_search() -> None:
+    bflags = np.full((4, 4), BF_TRAV, np.uint8)
+    with pytest.raises(ValueError, match="nearest_only"):
+        _plan(bflags, (0, 0), 0.0, np.zeros(0, np.int64), np.zeros(0, np.int64), 2, False, 0.0,
+              np.zeros(3, np.int64), np.ones((4, 4), np.uint16))
 
 
 def test_frontier_distances_with_many_settled_targets_read_every_group() -> None:
@@ -425,3 +455,61 @@ def test_truth_blocked_mask_equals_the_distance_transform_rule(radius_m: float) 
     got = truth_blocked(env, limit)
     assert np.array_equal(got, want)
     assert truth_blocked(env, limit) is got  # cached
+
+
+def test_target_counts_equal_a_recount_of_the_selected_groups_at_every_goal_selection(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The per-block counts of selected frontier cells, updated from one grouping to the next
+    (only the groups that appeared, went or changed their verdict), equal a count from scratch
+    of the selected groups' cells at every goal selection of a whole run with blacklisted goals."""
+    import mapcomplete.sim.explorer as explorer
+    from mapcomplete.envs.generate import generate_environment
+    from mapcomplete.sim.kernels.frontiers import update_target_counts
+
+    calls = {"n": 0, "changed_verdict": 0, "kept": 0}
+
+    def checked(tcount, k, p_rows, p_cols, p_starts, p_goal, rows, cols, starts, goal_in, src):  # type: ignore[no-untyped-def]
+        update_target_counts(tcount, k, p_rows, p_cols, p_starts, p_goal, rows, cols, starts, goal_in, src)
+        sel = np.zeros(rows.shape[0], np.bool_)
+        for i in np.flatnonzero(goal_in >= 0):
+            sel[starts[i]:starts[i + 1]] = True
+        assert np.array_equal(tcount, _counts(tcount.shape, rows[sel], cols[sel], k)), calls["n"]
+        kept = src >= 0
+        calls["n"] += 1
+        calls["kept"] += int(kept.any())
+        calls["changed_verdict"] += int(((p_goal[src[kept]] >= 0) != (goal_in[kept] >= 0)).any())
+        return None
+
+    monkeypatch.setattr(explorer, "update_target_counts", checked)
+    env = generate_environment(family="office", size="medium", rng=np.random.default_rng(1))
+    sim = ExplorationSim(env)
+    sim.reset(seed=3)
+    while not sim.terminated and sim.time_s < 1500.0:
+        sim.advance()
+    assert calls["n"] > 10 and calls["kept"] > 5 and sim.counters["blacklisted"] > 0
+
+
+def test_target_counts_follow_kept_groups_that_change_their_verdict() -> None:
+    """Written-out case, blocks of 2 x 2 cells: previous groups A (selected), B (not), D
+    (selected); now A is kept but no longer selected, B kept and now selected, D gone, C new
+    and selected."""
+    from mapcomplete.sim.kernels.frontiers import update_target_counts
+
+    a = [(0, 0), (0, 1), (1, 1)]  # block (0, 0) x3
+    b = [(0, 4), (2, 4)]  # blocks (0, 2), (1, 2)
+    d = [(3, 0)]  # block (1, 0)
+    c = [(2, 2), (3, 3)]  # block (1, 1) x2
+
+    def flat(groups: list[list[tuple[int, int]]]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        cells = [rc for g in groups for rc in g]
+        starts = np.cumsum([0] + [len(g) for g in groups]).astype(np.int64)
+        return (np.array([r for r, _ in cells], np.int64), np.array([c_ for _, c_ in cells], np.int64), starts)
+
+    tcount = np.zeros((2, 3), np.uint16)
+    tcount[0, 0], tcount[1, 0] = 3, 1  # A and D counted
+    p_rows, p_cols, p_starts = flat([a, b, d])
+    rows, cols, starts = flat([a, b, c])
+    update_target_counts(tcount, 2, p_rows, p_cols, p_starts, np.array([0, -1, 0], np.int64), rows, cols, starts,
+                         np.array([-1, 1, 0], np.int64), np.array([0, 1, -1], np.int64))
+    assert tcount.tolist() == [[0, 0, 1], [0, 2, 1]]

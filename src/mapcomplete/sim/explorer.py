@@ -30,7 +30,7 @@ from mapcomplete.grid import Cell, OccupancyGrid, Pose2D
 from mapcomplete.sim.config import SimConfig
 from mapcomplete.sim.frontiers import _NO_FRONTIERS, Frontier, _FrontierSet
 from mapcomplete.sim.kernels.common import BF_ESCAPE, BF_FREE, FRONTIER_TILE
-from mapcomplete.sim.kernels.frontiers import regroup_frontiers, select_groups
+from mapcomplete.sim.kernels.frontiers import regroup_frontiers, select_groups, update_target_counts
 from mapcomplete.sim.kernels.mapping import (
     N_STATS,
     ST_C0,
@@ -268,6 +268,9 @@ class ExplorationSim:
         # planner: flat views of the block counts, the distance field (inf where not reached by
         # the latest search) and the search's scratch arrays, all over the whole block grid
         self._bflags = np.zeros(nb, np.uint8)  # BF_* bits of every block, kept with the counts
+        # cells of the selected frontier groups per block, kept with the selection: the
+        # nearest-frontier wavefront's targets without a pass over every frontier cell
+        self._tcount = np.zeros(nb, np.uint16)
         self._dist = np.full(nb, np.inf)
         self._queue_dist = np.empty((2, 1 << 14))
         self._queue_idx = np.empty((2, 1 << 14), np.int64)
@@ -559,12 +562,16 @@ class ExplorationSim:
         c0 = (max(0, int(st[ST_C0]) - 1) // k) * k
         r1, c1 = min(rows, int(st[ST_R1]) + 1), min(cols, int(st[ST_C1]) + 1)
         t0 = time.perf_counter()
+        p_rows, p_cols, p_starts, _ = self._groups
+        p_goal = self._goal_in
         g_rows, g_cols, g_starts, g_box, g_src = regroup_frontiers(self._front, self._ftile, self._frow, self._fdirty,
                                                                    r0, r1, c0, c1, *self._groups)
         self._groups = (g_rows, g_cols, g_starts, g_box)
         f_rows, f_cols, f_starts, f_goals, picked, self._goal_in = select_groups(
             g_rows, g_cols, g_starts, self._min_cells, self._bl_mask, g_src, self._goal_in, not self._bl_changed)
         self._bl_changed = False
+        update_target_counts(self._tcount, k, p_rows, p_cols, p_starts, p_goal, g_rows, g_cols, g_starts,
+                             self._goal_in, g_src)
         fset = _FrontierSet(f_rows, f_cols, f_starts, f_goals, self._res, boxes=g_box[picked])
         self._fset = fset
         self._timing["frontier_s"] += time.perf_counter() - t0
@@ -660,9 +667,10 @@ class ExplorationSim:
         growing the queues when they overflow."""
         if self._settled.shape[0] < f_rows.shape[0] + 1:
             self._settled = np.empty(2 * f_rows.shape[0] + 1, np.int64)
+        tcount = self._tcount if nearest_only else None
         while not plan_field(self._bflags, escape_bit, start_r, start_c, step_m, escape_m, f_rows, f_cols, self._k,
                                nearest_only, slack_m, self._dist, self._touched, self._plan_state,
-                               self._queue_dist, self._queue_idx, self._settled):
+                               self._queue_dist, self._queue_idx, self._settled, tcount):
             cap = 2 * self._queue_dist.shape[1]
             self._queue_dist = np.empty((2, cap))
             self._queue_idx = np.empty((2, cap), np.int64)

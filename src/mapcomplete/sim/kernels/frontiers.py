@@ -10,7 +10,7 @@ from mapcomplete.sim.kernels._cache import share_source_stamp
 from mapcomplete.sim.kernels.common import FREE, FRONTIER_TILE, UNKNOWN
 
 __all__ = ["frontier_mask", "group_frontiers", "group_frontiers_rows", "regroup_frontiers", "select_groups", "update_frontiers",
-           "group_goals"]
+           "group_goals", "update_target_counts"]
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
@@ -509,6 +509,35 @@ def group_goals(rows, cols, starts):  # pragma: no cover
     for i in range(g):
         out[i] = _goal_index(rows, cols, starts[i], starts[i + 1])
     return out
+
+
+@numba.njit(cache=True, nogil=True)
+def update_target_counts(tcount, k, p_rows, p_cols, p_starts, p_goal, rows, cols, starts, goal_in, src):  # pragma: no cover
+    """Keep ``tcount`` (block grid of ``k x k`` cells) equal to the number of cells of the
+    selected groups in each block, from one grouping to the next: the previous groups
+    ``p_rows, p_cols, p_starts`` with their selection ``p_goal`` (:func:`select_groups`'
+    ``goal_in_group``: -1 for a group not selected), the new ones ``rows, cols, starts`` with
+    ``goal_in`` and ``src`` (:func:`regroup_frontiers`: the previous group a new one was kept
+    from unchanged, -1 for a regrouped one). Touches only the cells of groups that appeared,
+    went or changed their selection; a group kept and selected both times costs nothing."""
+    n_prev = p_starts.shape[0] - 1
+    g = starts.shape[0] - 1
+    kept = np.zeros(n_prev, np.bool_)
+    for i in range(g):
+        s = src[i]
+        was = False
+        if s >= 0:
+            kept[s] = True
+            was = p_goal[s] >= 0
+        now = goal_in[i] >= 0
+        if now != was:
+            delta = 1 if now else -1
+            for j in range(starts[i], starts[i + 1]):
+                tcount[rows[j] // k, cols[j] // k] += delta
+    for gp in range(n_prev):
+        if not kept[gp] and p_goal[gp] >= 0:
+            for j in range(p_starts[gp], p_starts[gp + 1]):
+                tcount[p_rows[j] // k, p_cols[j] // k] -= 1
 
 
 share_source_stamp(globals())

@@ -105,7 +105,7 @@ def dijkstra(trav, escape, start_r, start_c, resolution_m, escape_m, targets, st
 
 @numba.njit(cache=True, nogil=True)
 def plan_field(bflags, escape_bit, start_r, start_c, resolution_m, escape_m, f_rows, f_cols, k, nearest_only,
-               stop_slack_m, dist, touched, state, q_dist, q_idx, settled=None):  # pragma: no cover
+               stop_slack_m, dist, touched, state, q_dist, q_idx, settled=None, tcount=None):  # pragma: no cover
     """:func:`dijkstra` over the whole block grid, in place, touching only what it reaches.
 
     A block may be entered when it has ``BF_TRAV`` in ``bflags``, or ``escape_bit`` from a
@@ -129,6 +129,14 @@ def plan_field(bflags, escape_bit, start_r, start_c, resolution_m, escape_m, f_r
     least one more than the frontier cells), when given, receives the targets the search
     settled: their number in ``settled[0]``, their flat block indices after it (for
     :func:`frontier_distances_boxed`).
+
+    ``tcount`` (uint16, block grid), when given, replaces the marking: a block is a target when
+    it is ``BF_TRAV`` and ``tcount`` > 0 there (the selected frontier cells it holds, kept up to
+    date between searches by :func:`~mapcomplete.sim.kernels.frontiers.update_target_counts`),
+    and ``f_rows, f_cols`` are not read. Marking them cost a pass over every frontier cell per
+    search (tens of thousands in a large building, most of a short search's time). Only with
+    ``nearest_only`` (a search to every target needs their number); the settled targets are
+    listed in the order they settle, the same set.
     """
     inf = np.inf
     nbr, nbc = dist.shape
@@ -140,16 +148,23 @@ def plan_field(bflags, escape_bit, start_r, start_c, resolution_m, escape_m, f_r
         dflat[touched[i]] = inf
     state[0] = 0
     nt = 0
-    tlist = np.empty(f_rows.shape[0], np.int64)
-    shift = _block_shift(k)
-    for j in range(f_rows.shape[0]):
-        br = _to_block(f_rows[j], k, shift)
-        bc = _to_block(f_cols[j], k, shift)
-        fl = bflags[br, bc]
-        if (fl & BF_TRAV) and not (fl & BF_TARGET):
-            bflags[br, bc] = fl | BF_TARGET
-            tlist[nt] = br * nbc + bc
-            nt += 1
+    n_settled = 0
+    if tcount is None:
+        tlist = np.empty(f_rows.shape[0], np.int64)
+        shift = _block_shift(k)
+        for j in range(f_rows.shape[0]):
+            br = _to_block(f_rows[j], k, shift)
+            bc = _to_block(f_cols[j], k, shift)
+            fl = bflags[br, bc]
+            if (fl & BF_TRAV) and not (fl & BF_TARGET):
+                bflags[br, bc] = fl | BF_TARGET
+                tlist[nt] = br * nbc + bc
+                nt += 1
+    else:
+        if not nearest_only:
+            raise ValueError("plan_field: tcount needs nearest_only")
+        tlist = np.empty(0, np.int64)
+        tflat = tcount.reshape(-1)
     stop_after = 1 if nearest_only else nt
     step = resolution_m
     diag = resolution_m * _SQRT2
@@ -186,7 +201,15 @@ def plan_field(bflags, escape_bit, start_r, start_c, resolution_m, escape_m, f_r
             continue  # superseded by a shorter entry, already settled
         if d > stop_dist:
             break
-        if bflags[r, c] & BF_TARGET:
+        if tcount is None:
+            is_target = (bflags[r, c] & BF_TARGET) != 0
+        else:
+            j = r * nbc + c
+            is_target = tflat[j] != 0 and (bflags[r, c] & trav_bit) != 0
+            if is_target and settled is not None:
+                n_settled += 1
+                settled[n_settled] = j
+        if is_target:
             settled_targets += 1
             if stop_after > 0 and settled_targets == stop_after:
                 stop_dist = d + stop_slack_m
@@ -236,7 +259,8 @@ def plan_field(bflags, escape_bit, start_r, start_c, resolution_m, escape_m, f_r
         j = touched[i]
         if overflow or (stop_after > 0 and dflat[j] > stop_dist):
             dflat[j] = inf
-    n_settled = 0
+    if overflow:
+        n_settled = 0
     for i in range(nt):
         j = tlist[i]
         fflat[j] &= ~np.uint8(BF_TARGET)
