@@ -421,3 +421,34 @@ def test_the_exit_code_of_a_dead_worker_is_read_again_while_another_thread_reaps
     assert _exit_code(late) == -9 and late.reads == 4
     alive = Reaped(10**9, None)
     assert _exit_code(alive, timeout_s=0.05) is None and alive.reads >= 2
+
+
+def test_random_starts_are_drawn_per_run_from_its_seed_and_recorded(
+    reference: Path, envs_dir: Path, tmp_path: Path
+) -> None:
+    """``start="random"``: each run starts at a pose drawn from its own seed among the reachable
+    robot centres; the pose is in the run file, the mode in the parameters, and the same seed
+    draws the same poses (the default build keeps the environments' starts and its parameters)."""
+    out = tmp_path / "rand"
+    _build(envs_dir, out, start="random")
+    assert read_metadata(out)["params"]["start"] == "random"
+    assert "start" not in read_metadata(reference)["params"]
+    poses = []
+    for f in _run_files(out):
+        run = read_run(f)
+        env = load_environment(envs_dir / f"{run.env}.yaml")
+        x, y, _ = run.extra["start"]
+        assert run.extra["start_mode"] == "random"
+        assert (x, y) != (env.start.x, env.start.y)
+        r, c = (int(v) for v in env.grid.world_to_cell(x, y))
+        assert env.grid.cells[r, c] == int(Cell.FREE)
+        np.testing.assert_allclose(run.poses[0, :2], (x, y), atol=0.5)  # the first map is taken there
+        poses.append((x, y))
+    assert len(set(poses)) == len(poses)  # one pose per run
+    for f in _run_files(reference):
+        assert "start" not in read_run(f).extra
+    again = tmp_path / "rand2"
+    _build(envs_dir, again, start="random")
+    _same_run_files(out, again)
+    with pytest.raises(DatasetError, match="start: expected one of env, random"):
+        _build(envs_dir, tmp_path / "bad", start="anywhere")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -23,7 +24,7 @@ from mapcomplete.envs import (
 from mapcomplete.envs.environment import Environment
 from mapcomplete.envs.reachability import disc_dilate, disc_erode, disc_structure
 from mapcomplete.errors import ConfigError, RegistryError
-from mapcomplete.grid import Cell
+from mapcomplete.grid import Cell, OccupancyGrid, Pose2D
 
 FOUR = np.array([[0, 1, 0], [1, 1, 1], [0, 1, 0]], bool)
 RES = 0.1
@@ -241,3 +242,39 @@ def test_split_polygon_halves_tile_the_whole(n: int, cx: float, cy: float, radiu
     # matplotlib's boundary convention differs on edges: compare away from them
     assert (whole != ref).sum() <= 4 * n
 
+
+
+def test_sample_start_draws_reachable_robot_centres_only() -> None:
+    """Two rooms joined by a door and a closed pocket: every drawn start is a valid centre of
+    the robot's disc in the start's component (never in the pocket, never by a wall); the same
+    seed draws the same poses; an environment whose own start is no valid centre is refused."""
+    from mapcomplete.envs import sample_start
+    from mapcomplete.errors import FloorPlanError
+
+    o, f = int(Cell.OCCUPIED), int(Cell.FREE)
+    cells = np.full((20, 30), o, np.uint8)
+    cells[1:19, 1:12] = f  # room A
+    cells[1:19, 13:20] = f  # room B
+    cells[6:14, 12] = f  # the door between them (0.8 m)
+    cells[1:19, 22:29] = f  # a pocket behind a wall, not reachable
+    grid = OccupancyGrid(cells, 0.1)
+    x, y = grid.cell_to_world(5, 5)
+    env = Environment(name="two", grid=grid, start=Pose2D(float(x), float(y), 0.0))
+    valid = disc_erode(cells == f, 2.0)
+    seen = set()
+    for pose in (sample_start(env, rng=np.random.default_rng(s), robot_radius_m=0.2) for s in range(200)):
+        r, c = (int(v) for v in grid.world_to_cell(pose.x, pose.y))
+        assert valid[r, c] and c < 21, (r, c)
+        assert -math.pi <= pose.yaw < math.pi
+        seen.add(c > 12)
+    assert seen == {False, True}  # both rooms
+    a = [sample_start(env, rng=np.random.default_rng(7), robot_radius_m=0.2) for _ in range(2)]
+    assert a[0] == a[1]
+    x, y = grid.cell_to_world(1, 1)  # in a corner: the robot's disc does not fit
+    corner = Environment(name="corner", grid=grid, start=Pose2D(float(x), float(y), 0.0))
+    with pytest.raises(FloorPlanError, match="environment corner: start cell"):
+        sample_start(corner, rng=np.random.default_rng(0), robot_radius_m=0.2)
+    with pytest.raises(FloorPlanError, match="robot_radius_m"):
+        sample_start(env, rng=np.random.default_rng(0), robot_radius_m=-1.0)
+    with pytest.raises(TypeError, match="Generator"):
+        sample_start(env, rng=7, robot_radius_m=0.2)  # type: ignore[arg-type]

@@ -16,7 +16,7 @@ from mapcomplete.cli.main import main
 from mapcomplete.dataset.store import DatasetStore
 from mapcomplete.envs import Environment
 from mapcomplete.envs.realmaps import RealMap
-from mapcomplete.errors import DatasetError, EvaluationError, RegistryError
+from mapcomplete.errors import ConfigError, DatasetError, EvaluationError, RegistryError
 from mapcomplete.evaluation.realbench import (
     BENCH_CRITERIA,
     DEFAULT_SETUPS,
@@ -125,17 +125,22 @@ def test_incomplete_base_is_completed_from_the_environment() -> None:
 # ------------------------------------------------------------------ set-ups, coarsening
 def test_setup_registry_covers_the_robots_and_names_the_valid_ones() -> None:
     sets = get_setups(None)
-    assert [s.name for s in sets] == list(DEFAULT_SETUPS) and set(DEFAULT_SETUPS) == set(SETUPS.names())
+    assert [s.name for s in sets] == list(DEFAULT_SETUPS)
+    # every registered set-up runs by default but the random starts, which are named
+    assert set(DEFAULT_SETUPS) == set(SETUPS.names()) - {"random-start"}
+    assert SETUPS.get("random-start").start == "random" and all(s.start == "env" for s in sets)
     assert min(s.max_range_m for s in sets) == 5.0 and max(s.max_range_m for s in sets) == 30.0
     assert {s.fov_deg for s in sets} == {180.0, 270.0, 360.0}
     assert {s.resolution_m for s in sets} == {0.05, 0.1}
     assert {s.strategy for s in sets} == {"nearest", "utility"}
     assert [s.name for s in get_setups("reference, coarse")] == ["reference", "coarse"]
     with pytest.raises(RegistryError, match=r"unknown robot set-up 'bogus'; valid names: coarse, coarse-utility, "
-                                            r"front-180, long-range-270, reference, short-range"):
+                                            r"front-180, long-range-270, random-start, reference, short-range"):
         get_setups("reference,bogus")
     with pytest.raises(RegistryError, match="unknown exploration strategy 'spiral'"):
         RobotSetup("x", "x", strategy="spiral")
+    with pytest.raises(ConfigError, match="start must be one of env, random, got 'dock'"):
+        RobotSetup("x", "x", start="dock")
     s = SETUPS.get("front-180").sim_config()
     assert s["lidar"]["fov_rad"] == pytest.approx(math.pi) and s["lidar"]["n_beams"] == 180
 

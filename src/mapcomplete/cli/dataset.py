@@ -42,6 +42,9 @@ def register(sub: Any) -> None:
     b.add_argument("--idle-snapshots", action="store_true",
                    help="also keep the maps of the idle period between the end of exploration and T "
                         "(for evaluating criteria such as 'frontiers' that fire there)")
+    b.add_argument("--start", choices=("env", "random"), default="env",
+                   help="each run's start pose: the environment's own (default), or drawn per run from "
+                        "its seed among the robot centres reachable from it")
     b.add_argument("--sim-config", default=None, metavar="FILE",
                    help="YAML/JSON file of simulator parameters (SimConfig.to_dict() layout)")
     b.add_argument("--alpha", type=float, default=None, help="label rule: A_t threshold (default 0.7)")
@@ -138,6 +141,7 @@ def run_build(args: argparse.Namespace) -> int:
         workers=args.workers,
         seed=args.seed,
         idle_snapshots=args.idle_snapshots,
+        start=args.start,
         sim_config=_load_sim_config(args.sim_config) if args.sim_config else None,
         max_time_s=args.max_time,
         label_rule=LabelRule(**rule_kw),

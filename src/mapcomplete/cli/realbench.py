@@ -36,7 +36,7 @@ def register(sub: Any) -> None:
                    help="model file (.onnx/.pt) or directory (default: the shipped model)")
     p.add_argument("--out", metavar="DIR", default=None, help="output folder (resumable)")
     p.add_argument("--setups", default=None, metavar="A,B,...",
-                   help="robot set-ups, comma-separated (default: all; --list-setups shows them)")
+                   help="robot set-ups, comma-separated (default: the six of the published figures, all but random-start; --list-setups shows them)")
     p.add_argument("--runs-per-env", type=int, default=2, metavar="K", help="runs per map and set-up (default 2)")
     p.add_argument("--seed", type=int, default=0, help="base seed (default 0)")
     p.add_argument("--workers", type=int, default=None, help="simulation processes, and evaluation processes over the set-ups (default: all CPUs)")

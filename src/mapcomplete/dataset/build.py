@@ -61,7 +61,7 @@ from mapcomplete.dataset.runs import (
     run_seed,
 )
 from mapcomplete.dataset.splits import DEFAULT_SPLIT_FRACTIONS, split_environments
-from mapcomplete.envs import list_environments, load_environment
+from mapcomplete.envs import START_MODES, list_environments, load_environment
 from mapcomplete.errors import DatasetError, MapCompleteError
 
 __all__ = [
@@ -162,6 +162,7 @@ def build_dataset(
     on_run_done: Callable[[RunOutcome], None] | None = None,
     idle_snapshots: bool = False,
     env_splits: dict[str, str] | None = None,
+    start: str = "env",
 ) -> BuildReport:
     """Build (or finish building) a data set in ``out_dir`` from the environments in ``envs_dir``.
 
@@ -189,10 +190,15 @@ def build_dataset(
         env_splits: a fixed split (``"train"``, ``"val"`` or ``"test"``) for every environment,
             by name, instead of the seeded random one (e.g. the real-building split by
             building); ``split_fractions`` is then unused. Recorded in the parameters only when set.
+        start: each run's start pose: ``"env"`` the environment's own, ``"random"`` drawn per
+            attempt from its seed among the valid robot centres reachable from it
+            (:func:`mapcomplete.envs.sample_start`: more than one start per building).
     """
     envs_path = Path(envs_dir)
     out = Path(out_dir)
     _check_protocol(protocol)
+    if start not in START_MODES:
+        raise DatasetError(f"start: expected one of {', '.join(START_MODES)}, got {start!r}")
     n_runs = check_int_at_least("runs_per_env", runs_per_env, 1, exc=DatasetError)
     attempts = check_int_at_least("max_attempts", max_attempts, 1, exc=DatasetError)
     seed = check_int_at_least("seed", seed, 0, exc=DatasetError)
@@ -243,6 +249,7 @@ def build_dataset(
         "min_final_area_fraction": MIN_FINAL_AREA_FRACTION,
         **({"idle_snapshots": True} if idle_snapshots else {}),
         **({"env_splits": dict(sorted(splits.items()))} if env_splits is not None else {}),
+        **({"start": start} if start != "env" else {}),
         "environments": {
             e.name: {"file": p.name, "sha256": _file_sha256(_env_files(p))} for e, p in zip(envs, env_files)
         },
@@ -266,6 +273,7 @@ def build_dataset(
             strategy=strategy,
             max_attempts=attempts,
             idle_snapshots=bool(idle_snapshots),
+            start=start,
         )
         for e, p in zip(envs, env_files)
         for k in range(n_runs)

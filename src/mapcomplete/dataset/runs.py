@@ -12,6 +12,7 @@ book-keeping in :mod:`mapcomplete.dataset.resume`, the whole build in
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import logging
 import math
@@ -30,7 +31,7 @@ import numpy as np
 from mapcomplete._io import StreamedArray
 from mapcomplete.dataset.labels import LabelRule
 from mapcomplete.dataset.store import RunRecord, read_run_summary, run_path, write_run
-from mapcomplete.envs import Environment, load_environment
+from mapcomplete.envs import Environment, load_environment, sample_start
 from mapcomplete.errors import DatasetError
 
 __all__ = [
@@ -54,6 +55,8 @@ DEFAULT_MAX_ATTEMPTS = 5
 #: in this environment variable kills its own process (SIGKILL, as the OOM killer would).
 KILL_RUN_ENV = "MAPCOMPLETE_TEST_KILL_RUN"
 _TIME_TOL_S = 1e-6
+#: second entry of the seed sequence that draws a ``start="random"`` attempt's start pose
+_START_STREAM = 0x57A127
 #: Keys of the simulator's summary that differ between two identical runs (timings).
 _NONDETERMINISTIC_KEYS = re.compile(r"(^|_)wall(_|$)|speedup|elapsed|timestamp|hostname|(^|_)pid$")
 
@@ -181,6 +184,9 @@ class RunTask:
     max_attempts: int = DEFAULT_MAX_ATTEMPTS
     min_final_area_fraction: float = MIN_FINAL_AREA_FRACTION
     idle_snapshots: bool = False
+    #: the start pose of every attempt: the environment's (``"env"``) or drawn from the
+    #: attempt's seed (``"random"``, :func:`mapcomplete.envs.sample_start`)
+    start: str = "env"
 
     @property
     def rel_path(self) -> str:
@@ -263,7 +269,13 @@ def build_run(task: RunTask) -> RunOutcome:
     for attempt in range(task.max_attempts):
         record = None  # a replaced attempt's snapshots are not kept while the next one runs
         seed = run_seed(task.seed, task.env_name, task.run, attempt)
-        run = run_exploration(env, config, seed=seed, snapshot_every_s=every_s, strategy=task.strategy,
+        run_env = env
+        if task.start == "random":
+            # its own stream of the attempt's seed: the simulator's draws stay those of the seed
+            pose = sample_start(env, rng=np.random.default_rng([seed, _START_STREAM]),
+                                robot_radius_m=config.motion.robot_radius_m)
+            run_env = dataclasses.replace(env, start=pose)
+        run = run_exploration(run_env, config, seed=seed, snapshot_every_s=every_s, strategy=task.strategy,
                               stop_at_baseline=True)
         summary = dict(run.summary)
         if not run.snapshots:
@@ -302,6 +314,7 @@ def build_run(task: RunTask) -> RunOutcome:
             "summary": _clean_summary(summary),
             "discarded": list(discarded),
             "rejected": False,
+            **({"start": list(run_env.start.as_tuple()), "start_mode": task.start} if task.start != "env" else {}),
         }
         record = RunRecord(
             env=task.env_name,

@@ -14,6 +14,7 @@ from mapcomplete.envs.generate import (
     generate_environment,
     generate_environments,
 )
+from mapcomplete.envs.starts import START_MODES, sample_start
 
 __all__ = [
     "Environment",
@@ -27,4 +28,6 @@ __all__ = [
     "generate_environment",
     "generate_environments",
     "builtin_environment",
+    "START_MODES",
+    "sample_start",
 ]

@@ -31,7 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mapcomplete._registry import Registry
-from mapcomplete.envs import Environment, save_environment
+from mapcomplete.envs import START_MODES, Environment, save_environment
 from mapcomplete.envs.realmaps import RealMap, load_realmaps_split, select_real_maps
 from mapcomplete.errors import ConfigError, EvaluationError, FloorPlanError, MapCompleteError
 from mapcomplete.grid import CELL_DTYPE, Cell, OccupancyGrid, Pose2D
@@ -100,6 +100,9 @@ class RobotSetup:
     fov_deg: float = 360.0
     n_beams: int = 360
     strategy: str = "nearest"
+    #: where each run starts: the imported floor's own start (its most open spot, ``"env"``) or a
+    #: pose drawn per run among the reachable robot centres (``"random"``)
+    start: str = "env"
 
     def __post_init__(self) -> None:
         from mapcomplete.sim import SimConfig
@@ -114,6 +117,9 @@ class RobotSetup:
         if not (isinstance(self.fov_deg, (int, float)) and 0 < self.fov_deg <= 360):
             raise ConfigError(f"robot set-up {self.name}: fov_deg must lie in (0, 360], got {self.fov_deg!r}")
         STRATEGIES.get(self.strategy)  # unknown names list the valid ones
+        if self.start not in START_MODES:
+            raise ConfigError(f"robot set-up {self.name}: start must be one of {', '.join(START_MODES)}, "
+                              f"got {self.start!r}")
         if self.strategy == "saliency":
             raise ConfigError(f"robot set-up {self.name}: the saliency strategy needs a model's score "
                               "function and cannot run inside the data-set build")
@@ -144,10 +150,14 @@ for _s in (
     RobotSetup("long-range-270", "a long-range 270° lidar (Hokuyo UTM-30LX class: 30 m, 1080 beams), "
                "0.1 m cells, nearest frontier",
                resolution_m=0.1, max_range_m=30.0, fov_deg=270.0, n_beams=1080),
+    RobotSetup("random-start", "the reference robot (360°, 15 m, 0.05 m cells, nearest frontier) started at a "
+               "pose drawn per run anywhere in the reachable free space, not at the floor's most open spot",
+               start="random"),
 ):
     SETUPS.add(_s.name, _s)
 
-#: the set-ups run when none are named (every registered one)
+#: the set-ups run when none are named (every registered one but ``random-start``, which is
+#: named: the six set-ups of the published figures)
 DEFAULT_SETUPS: tuple[str, ...] = ("reference", "short-range", "front-180", "coarse", "coarse-utility",
                                    "long-range-270")
 
@@ -400,7 +410,7 @@ def build_real_data(
                                protocol=protocol,  # type: ignore[arg-type]
                                seed=seed, workers=workers, sim_config=cfg, strategy=s.strategy,
                                idle_snapshots=idle_snapshots, env_splits=env_splits, progress=progress,
-                               on_run_done=count)
+                               on_run_done=count, start=s.start)
         data_dirs[s.name] = out / "data" / s.name
         b = report.to_dict()
         b["cpu_time_s"] = cpu[0]
