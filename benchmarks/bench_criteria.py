@@ -14,7 +14,8 @@ gives the calibrated p that ``sprt`` uses.
 Usage (the whole selection, one command)::
 
     python benchmarks/bench_criteria.py --data DATA_ONLINE [DATA2 ...] --model MODEL [--select-split val]
-        [--report-split test] [--max-mean-missed 0.005] [--max-worst-missed 0.03] [--out pick.json]
+        [--report-split test] [--max-mean-missed 0.005] [--max-worst-missed 0.03] [--guards 0,120,300]
+        [--out pick.json]
 
 Prints one JSON object (``pick``: the chosen spec, ``default_line``: the line to put in
 ``src/mapcomplete/stopping/defaults.py``).
@@ -73,13 +74,17 @@ def main() -> None:
     ap.add_argument("--report-split", default="test", help="split the pick is reported on once (default test)")
     ap.add_argument("--max-mean-missed", type=float, default=MAX_MEAN_MISSED)
     ap.add_argument("--max-worst-missed", type=float, default=MAX_WORST_MISSED)
+    ap.add_argument("--guards", default="0",
+                    help="run-start guards min_time_s to cross with every candidate, seconds, comma-separated "
+                         "(default 0: none; e.g. 0,60,120,300,600)")
     ap.add_argument("--out", default=None, help="also write the JSON here")
     args = ap.parse_args()
 
     t0 = time.perf_counter()
     est = CompletenessEstimator.load(args.model)
     predictor = estimator_predictor(est, batch_size=32)
-    specs = candidate_specs()
+    guards = [float(g) for g in args.guards.split(",")]
+    specs = candidate_specs(guards_s=guards)
     labels = {parse_criterion_spec(s).label: s for s in specs}
     sel_split: Any = tuple(args.select_split.split(",")) if "," in args.select_split else args.select_split
     sel_res = evaluate_all(args.data, predictor, sel_split, [*specs, "frontiers", "oracle"])
@@ -119,6 +124,7 @@ def main() -> None:
         "command": " ".join(["python", *sys.argv]),
         "rule": selection.rule,
         "select_split": args.select_split,
+        "guards_s": guards,
         "report_split": args.report_split,
         "n_candidates": len(specs),
         "select_counts": counts(sel_res),

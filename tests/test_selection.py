@@ -38,3 +38,9 @@ def test_candidates_parse_and_are_unique() -> None:
     assert len(specs) == 86 and len(set(labels)) == len(labels)
     assert [family_of(s) for s in specs[:1]] == ["cnn"] and family_of(labels[-1]) == "sprt"
     assert "cnn-conservative:theta=0.8:hold_s=30" in specs and "sprt:threshold=3:p0=0.5" in specs
+    guarded = candidate_specs(guards_s=(0, 300))
+    assert len(guarded) == 172 and guarded[:2] == ["cnn:theta=0.5", "cnn:theta=0.5:min_time_s=300"]
+    assert guarded[::2] == specs
+    assert parse_criterion_spec(guarded[-1]).min_time_s == 300.0
+    with pytest.raises(EvaluationError, match="guards_s"):
+        candidate_specs(guards_s=(0, -5))

@@ -112,7 +112,7 @@ def test_parse_spec_and_label() -> None:
 
 def test_criterion_params_defaults() -> None:
     assert criterion_params("baseline") == {"window_s": 600.0, "threshold": 1.0, "norm": "l2"}
-    assert criterion_params("cnn") == {"theta": 0.5}
+    assert criterion_params("cnn") == {"theta": 0.5, "min_time_s": 0.0}
 
 
 # ------------------------------------------------------------------ inputs
@@ -390,3 +390,27 @@ def test_model_criteria_never_stop_on_a_map_the_model_cannot_judge() -> None:
     assert first_stop(create_criterion("time-budget", budget_s=1.0), [obs(0, 1.0, False), obs(1, 1.0, False)]) == 1
     with pytest.raises(EvaluationError, match="judgeable"):
         CriterionInput(time_s=0.0, grid=g, judgeable=1)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("spec", ["cnn:theta=0.5", "cnn-conservative:theta=0.5:hold_s=30", "sprt:threshold=1"])
+def test_run_start_guard_holds_every_model_criterion_back_until_min_time_s(spec: str) -> None:
+    """Every map says explored from the first one: without the guard the criterion stops early;
+    with ``min_time_s=90`` not before 90 s (its streak or evidence went on meanwhile), and a
+    held-back stop is not latched."""
+    times = [0.0, 30.0, 60.0, 90.0, 120.0]
+    inputs = seq(times, p=[0.999] * 5)
+    plain = parse_criterion_spec(spec)
+    i_plain = first_stop(plain, inputs)
+    assert i_plain is not None and times[i_plain] < 90.0
+    guarded = parse_criterion_spec(spec + ":min_time_s=90")
+    assert guarded.min_time_s == 90.0 and guarded.params["min_time_s"] == 90.0 and "min_time_s=90" in guarded.label
+    assert first_stop(guarded, inputs) == times.index(90.0)
+    guarded.reset()
+    assert [guarded.observe(x) for x in inputs] == [False, False, False, True, True]
+    assert "min_time_s" not in plain.params  # specs without the guard keep their labels
+
+
+def test_run_start_guard_refuses_negative_or_non_numeric_times() -> None:
+    for bad in (-1.0, math.inf, True, "60"):
+        with pytest.raises(ConfigError, match="min_time_s: expected seconds >= 0"):
+            create_criterion("cnn", min_time_s=bad)

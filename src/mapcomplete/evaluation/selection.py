@@ -14,7 +14,7 @@ figures on **validation runs only**:
 
 The candidate grid, :func:`candidate_specs`, covers the per-map rule ``cnn`` (θ), the hold rule
 ``cnn-conservative`` (θ × ``hold_s``) and the sequential test ``sprt`` (threshold × p0 ×
-decay_growth).
+decay_growth), each optionally with run-start guards (``min_time_s``: no stop before then).
 """
 
 from __future__ import annotations
@@ -46,16 +46,23 @@ _SPRT_P0 = (0.5, 0.8, 0.9)
 _SPRT_DECAY: tuple[float | None, ...] = (None, 0.01, 0.03)
 
 
-def candidate_specs() -> list[str]:
-    """The candidates, simplest first: ``cnn`` θ, then the hold rule, then ``sprt`` (86 specs)."""
-    out = [f"cnn:theta={t:g}" for t in _CNN_THETAS]
-    out += [f"cnn-conservative:theta={t:g}:hold_s={h:g}" for t in _HOLD_THETAS for h in _HOLD_S]
+def candidate_specs(*, guards_s: Sequence[float] = (0.0,)) -> list[str]:
+    """The candidates, simplest first: ``cnn`` θ, then the hold rule, then ``sprt`` (86 specs).
+
+    ``guards_s``: each candidate once per run-start guard ``min_time_s`` (no stop before that
+    many seconds; 0 is the candidate itself, written without it), guards in the given order
+    within each candidate: ``(0, 120)`` gives 172 specs."""
+    guards = [float(g) for g in guards_s]
+    if not guards or any(not (g >= 0.0) or g != g or g == float("inf") for g in guards) or len(set(guards)) != len(guards):
+        raise EvaluationError(f"guards_s: expected distinct seconds >= 0, got {list(guards_s)!r}")
+    base = [f"cnn:theta={t:g}" for t in _CNN_THETAS]
+    base += [f"cnn-conservative:theta={t:g}:hold_s={h:g}" for t in _HOLD_THETAS for h in _HOLD_S]
     for a in _SPRT_THRESHOLDS:
         for p0 in _SPRT_P0:
             for d in _SPRT_DECAY:
                 spec = f"sprt:threshold={a:g}:p0={p0:g}"
-                out.append(spec if d is None else f"{spec}:decay_growth={d:g}")
-    return out
+                base.append(spec if d is None else f"{spec}:decay_growth={d:g}")
+    return [spec if g == 0.0 else f"{spec}:min_time_s={g:g}" for spec in base for g in guards]
 
 
 def family_of(spec_or_name: str) -> str:

@@ -161,6 +161,15 @@ class Criterion(abc.ABC):
     name: ClassVar[str] = "criterion"
     needs_model: ClassVar[bool] = False
     uses_truth: ClassVar[bool] = False
+    #: no stop before this exploration time (s); the criteria that take ``min_time_s`` set it
+    #: (:meth:`_set_min_time`) — they keep observing (a streak or the evidence goes on) but
+    #: answer ``False`` until then
+    min_time_s: float = 0.0
+
+    def _set_min_time(self, value: Any) -> None:
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+            raise ConfigError(f"criterion {self.name!r}: min_time_s: expected seconds >= 0, got {value!r}")
+        self.min_time_s = float(value)
 
     def __init__(self) -> None:
         # Subclasses set their parameters first, then call this (it clears the run state).
@@ -228,7 +237,9 @@ class Criterion(abc.ABC):
         if self.needs_model and not obs.judgeable:
             self._observe_unjudgeable(obs)
             return False
-        self._stopped = bool(self._observe(obs))
+        fired = bool(self._observe(obs))
+        # the run-start guard: a stop it holds back is not latched, the next map decides again
+        self._stopped = fired and obs.time_s + 1e-6 >= self.min_time_s
         return self._stopped
 
     # ------------------------------------------------------------ subclasses

@@ -48,6 +48,12 @@ __all__ = [
 _TIME_TOL_S = 1e-6
 
 
+def _guard(c: Criterion) -> dict[str, Any]:
+    """``{"min_time_s": ...}`` when the run-start guard is on, else nothing (labels and specs of
+    criteria without it stay as they were)."""
+    return {"min_time_s": c.min_time_s} if c.min_time_s > 0 else {}
+
+
 def _theta(name: str, theta: Any) -> float:
     v = check_fraction(f"criterion {name!r}: theta", theta, exc=ConfigError)
     if v <= 0.0:
@@ -65,13 +71,14 @@ class CnnCriterion(Criterion):
     name = "cnn"
     needs_model = True
 
-    def __init__(self, *, theta: float = 0.5) -> None:
+    def __init__(self, *, theta: float = 0.5, min_time_s: float = 0.0) -> None:
         self.theta = _theta(self.name, theta)
+        self._set_min_time(min_time_s)
         super().__init__()
 
     @property
     def params(self) -> dict[str, Any]:
-        return {"theta": self.theta}
+        return {"theta": self.theta, **_guard(self)}
 
     def _observe(self, obs: CriterionInput) -> bool:
         assert obs.p_explored is not None  # checked by Criterion.observe (needs_model)
@@ -102,8 +109,10 @@ class ConservativeCnnCriterion(Criterion):
         area_threshold: float | None = None,
         combine: str = "and",
         hold_s: float | None = None,
+        min_time_s: float = 0.0,
     ) -> None:
         self.theta = _theta(self.name, theta)
+        self._set_min_time(min_time_s)
         self.k = check_int_at_least(f"criterion {self.name!r}: k", k, 1, exc=ConfigError)
         if hold_s is not None and (isinstance(hold_s, bool) or not isinstance(hold_s, (int, float))
                                    or not math.isfinite(hold_s) or hold_s < 0):
@@ -125,7 +134,7 @@ class ConservativeCnnCriterion(Criterion):
                                "combine": self.combine}
         if self.hold_s is not None:
             out["hold_s"] = self.hold_s
-        return out
+        return {**out, **_guard(self)}
 
     def _reset_state(self) -> None:
         self._run = 0

@@ -110,7 +110,9 @@ class SprtCriterion(Criterion):
         corr_s: float = 60.0,
         decay_growth: float | None = None,
         p_clip: float = 0.99,
+        min_time_s: float = 0.0,
     ) -> None:
+        self._set_min_time(min_time_s)
         self.threshold = check_positive_finite("criterion 'sprt': threshold", threshold, exc=ConfigError)
         self.p0 = _open_fraction("p0", p0)
         self.corr_s = check_positive_finite("criterion 'sprt': corr_s", corr_s, exc=ConfigError)
@@ -124,8 +126,11 @@ class SprtCriterion(Criterion):
 
     @property
     def params(self) -> dict[str, Any]:
-        return {"threshold": self.threshold, "p0": self.p0, "corr_s": self.corr_s,
-                "decay_growth": self.decay_growth, "p_clip": self.p_clip}
+        out: dict[str, Any] = {"threshold": self.threshold, "p0": self.p0, "corr_s": self.corr_s,
+                               "decay_growth": self.decay_growth, "p_clip": self.p_clip}
+        if self.min_time_s > 0:
+            out["min_time_s"] = self.min_time_s
+        return out
 
     @property
     def llr(self) -> float:
