@@ -292,6 +292,17 @@ def test_row_grouping_equals_the_tiled_and_the_plain_grouping(sim: ExplorationSi
     assert groups == plain
 
 
+def _explore(family: str, size: str, env_seed: int, until_s: float = 1500.0) -> ExplorationSim:
+    """A run (seed 3) of a generated building, to ``until_s`` or its end."""
+    from mapcomplete.envs.generate import generate_environment
+
+    sim = ExplorationSim(generate_environment(family=family, size=size, rng=np.random.default_rng(env_seed)))
+    sim.reset(seed=3)
+    while not sim.terminated and sim.time_s < until_s:
+        sim.advance()
+    return sim
+
+
 @pytest.mark.parametrize(("family", "size", "env_seed"), [("office", "medium", 1), ("house", "small", 0)])
 def test_incremental_regrouping_equals_the_whole_grouping_at_every_goal_selection(
     family: str, size: str, env_seed: int, monkeypatch: pytest.MonkeyPatch
@@ -301,7 +312,6 @@ def test_incremental_regrouping_equals_the_whole_grouping_at_every_goal_selectio
     group_frontiers_tiled, in the same order, at every goal selection of whole runs, and leaves
     the mask and its counts as they were."""
     import mapcomplete.sim.explorer as explorer
-    from mapcomplete.envs.generate import generate_environment
 
     real = explorer.regroup_frontiers
     calls = [0]
@@ -324,11 +334,7 @@ def test_incremental_regrouping_equals_the_whole_grouping_at_every_goal_selectio
         return got
 
     monkeypatch.setattr(explorer, "regroup_frontiers", checked)
-    env = generate_environment(family=family, size=size, rng=np.random.default_rng(env_seed))
-    sim = ExplorationSim(env)
-    sim.reset(seed=3)
-    while not sim.terminated and sim.time_s < 1500.0:
-        sim.advance()
+    _explore(family, size, env_seed)
     assert calls[0] > 10
 
 
@@ -337,7 +343,6 @@ def test_select_groups_reuse_equals_a_fresh_selection_at_every_goal_selection(mo
     gives what a selection from scratch gives, at every goal selection of a whole run (with
     blacklisted goals: the reuse is switched off after each)."""
     import mapcomplete.sim.explorer as explorer
-    from mapcomplete.envs.generate import generate_environment
     from mapcomplete.sim.kernels.frontiers import select_groups
 
     calls = {"n": 0, "reused": 0}
@@ -351,11 +356,7 @@ def test_select_groups_reuse_equals_a_fresh_selection_at_every_goal_selection(mo
         return got
 
     monkeypatch.setattr(explorer, "select_groups", checked)
-    env = generate_environment(family="office", size="medium", rng=np.random.default_rng(1))
-    sim = ExplorationSim(env)
-    sim.reset(seed=3)
-    while not sim.terminated and sim.time_s < 1500.0:
-        sim.advance()
+    _explore("office", "medium", 1)
     assert calls["n"] > 10 and calls["reused"] > 5
 
 
@@ -464,10 +465,9 @@ def test_target_counts_equal_a_recount_of_the_selected_groups_at_every_goal_sele
     (only the groups that appeared, went or changed their verdict), equal a count from scratch
     of the selected groups' cells at every goal selection of a whole run with blacklisted goals."""
     import mapcomplete.sim.explorer as explorer
-    from mapcomplete.envs.generate import generate_environment
     from mapcomplete.sim.kernels.frontiers import update_target_counts
 
-    calls = {"n": 0, "changed_verdict": 0, "kept": 0}
+    calls = {"n": 0, "kept": 0}
 
     def checked(tcount, k, p_rows, p_cols, p_starts, p_goal, rows, cols, starts, goal_in, src):  # type: ignore[no-untyped-def]
         update_target_counts(tcount, k, p_rows, p_cols, p_starts, p_goal, rows, cols, starts, goal_in, src)
@@ -475,18 +475,12 @@ def test_target_counts_equal_a_recount_of_the_selected_groups_at_every_goal_sele
         for i in np.flatnonzero(goal_in >= 0):
             sel[starts[i]:starts[i + 1]] = True
         assert np.array_equal(tcount, _counts(tcount.shape, rows[sel], cols[sel], k)), calls["n"]
-        kept = src >= 0
         calls["n"] += 1
-        calls["kept"] += int(kept.any())
-        calls["changed_verdict"] += int(((p_goal[src[kept]] >= 0) != (goal_in[kept] >= 0)).any())
+        calls["kept"] += int((src >= 0).any())
         return None
 
     monkeypatch.setattr(explorer, "update_target_counts", checked)
-    env = generate_environment(family="office", size="medium", rng=np.random.default_rng(1))
-    sim = ExplorationSim(env)
-    sim.reset(seed=3)
-    while not sim.terminated and sim.time_s < 1500.0:
-        sim.advance()
+    sim = _explore("office", "medium", 1)
     assert calls["n"] > 10 and calls["kept"] > 5 and sim.counters["blacklisted"] > 0
 
 
