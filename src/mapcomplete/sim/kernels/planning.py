@@ -186,74 +186,71 @@ def plan_field(bflags, escape_bit, start_r, start_c, resolution_m, escape_m, f_r
     overflow = False
     trav_bit = np.uint8(BF_TRAV)
     esc_bit = np.uint8(escape_bit)
+    row = np.int64(1) << 32  # one row down, in a queue entry
+    qd0 = q_dist[0]
+    qd1 = q_dist[1]
+    qi0 = q_idx[0]
+    qi1 = q_idx[1]
     while h0 < t0 or h1 < t1:
-        if h1 >= t1 or (h0 < t0 and q_dist[0, h0 & mask] <= q_dist[1, h1 & mask]):
-            d = q_dist[0, h0 & mask]
-            idx = q_idx[0, h0 & mask]
+        if h1 >= t1 or (h0 < t0 and qd0[h0 & mask] <= qd1[h1 & mask]):
+            d = qd0[h0 & mask]
+            e = qi0[h0 & mask]
             h0 += 1
         else:
-            d = q_dist[1, h1 & mask]
-            idx = q_idx[1, h1 & mask]
+            d = qd1[h1 & mask]
+            e = qi1[h1 & mask]
             h1 += 1
-        r = idx >> 32
-        c = idx & 0xFFFFFFFF
-        if d != dist[r, c]:
+        r = e >> 32
+        c = e & 0xFFFFFFFF
+        i = r * nbc + c
+        if d != dflat[i]:
             continue  # superseded by a shorter entry, already settled
         if d > stop_dist:
             break
         if tcount is None:
-            is_target = (bflags[r, c] & BF_TARGET) != 0
+            is_target = (fflat[i] & BF_TARGET) != 0
         else:
-            j = r * nbc + c
-            is_target = tflat[j] != 0 and (bflags[r, c] & trav_bit) != 0
+            is_target = tflat[i] != 0 and (fflat[i] & trav_bit) != 0
             if is_target and settled is not None:
                 n_settled += 1
-                settled[n_settled] = j
+                settled[n_settled] = i
         if is_target:
             settled_targets += 1
             if stop_after > 0 and settled_targets == stop_after:
                 stop_dist = d + stop_slack_m
-        m = trav_bit | esc_bit if d < escape_m else trav_bit
-        for dr in range(-1, 2):
-            for dc in range(-1, 2):
-                if dr == 0 and dc == 0:
-                    continue
-                rr = r + dr
-                cc = c + dc
-                if rr < 0 or rr >= nbr or cc < 0 or cc >= nbc:
-                    continue
-                if not (bflags[rr, cc] & m):
-                    continue
-                if dr != 0 and dc != 0:
-                    if not ((bflags[r + dr, c] & m) and (bflags[r, c + dc] & m)):
-                        continue
-                    nd = d + diag
-                else:
-                    nd = d + step
-                # settled blocks have dist <= d < nd: this skips them too
-                if nd < dist[rr, cc]:
-                    if dist[rr, cc] == inf:
-                        touched[n_touched] = rr * nbc + cc
-                        n_touched += 1
-                    dist[rr, cc] = nd
-                    if dr != 0 and dc != 0:
-                        if t1 - h1 == cap:
-                            overflow = True
-                            break
-                        q_dist[1, t1 & mask] = nd
-                        q_idx[1, t1 & mask] = (rr << 32) | cc
-                        t1 += 1
-                    else:
-                        if t0 - h0 == cap:
-                            overflow = True
-                            break
-                        q_dist[0, t0 & mask] = nd
-                        q_idx[0, t0 & mask] = (rr << 32) | cc
-                        t0 += 1
-            if overflow:
-                break
-        if overflow:
+        # a block pushes at most four entries on each queue: grow them (search again) first
+        if t0 - h0 > cap - 4 or t1 - h1 > cap - 4:
+            overflow = True
             break
+        m = trav_bit | esc_bit if d < escape_m else trav_bit
+        # the four side blocks: in the grid and enterable; a diagonal move needs both of its sides
+        e_n = r > 0 and (fflat[i - nbc] & m) != 0
+        e_s = r < nbr - 1 and (fflat[i + nbc] & m) != 0
+        e_w = c > 0 and (fflat[i - 1] & m) != 0
+        e_e = c < nbc - 1 and (fflat[i + 1] & m) != 0
+        # settled blocks have dist <= d < nd: the test skips them too
+        nd = d + step
+        for j, ok, entry in ((i - nbc, e_n, e - row), (i + nbc, e_s, e + row), (i - 1, e_w, e - 1),
+                             (i + 1, e_e, e + 1)):
+            if ok and nd < dflat[j]:
+                if dflat[j] == inf:
+                    touched[n_touched] = j
+                    n_touched += 1
+                dflat[j] = nd
+                qd0[t0 & mask] = nd
+                qi0[t0 & mask] = entry
+                t0 += 1
+        nd = d + diag
+        for j, ok, entry in ((i - nbc - 1, e_n and e_w, e - row - 1), (i - nbc + 1, e_n and e_e, e - row + 1),
+                             (i + nbc - 1, e_s and e_w, e + row - 1), (i + nbc + 1, e_s and e_e, e + row + 1)):
+            if ok and (fflat[j] & m) != 0 and nd < dflat[j]:
+                if dflat[j] == inf:
+                    touched[n_touched] = j
+                    n_touched += 1
+                dflat[j] = nd
+                qd1[t1 & mask] = nd
+                qi1[t1 & mask] = entry
+                t1 += 1
     # only settled blocks (D <= stop_dist) are exact: clear the rest when the search stopped early
     for i in range(n_touched):
         j = touched[i]
