@@ -63,7 +63,8 @@ _SLAM_SOURCES = ("radish_slam", "strands", "domestic")
 #: the recommended online setting: the project's default online criterion
 #: (:data:`mapcomplete.stopping.DEFAULT_ONLINE_CRITERION`)
 ONLINE_SETTING: str = DEFAULT_ONLINE_CRITERION
-#: the hold rule (θ = 0.8 held for 30 s), always reported (the default online setting since the map-v2 model)
+#: the hold rule (θ = 0.8 held for 30 s), always reported (the default online setting from the map-v2 model
+#: to 2026-12-21)
 HOLD_SETTING = "cnn-conservative:theta=0.8:hold_s=30"
 
 
