@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 
+from mapcomplete._validation import check_positive_finite
 from mapcomplete.envs.environment import Environment
 from mapcomplete.envs.reachability import radius_cells, reachable_free_space
 from mapcomplete.errors import FloorPlanError
@@ -34,13 +35,11 @@ def sample_start(env: Environment, *, rng: np.random.Generator, robot_radius_m: 
     """
     if not isinstance(rng, np.random.Generator):
         raise TypeError(f"rng: expected a numpy.random.Generator, got {type(rng).__name__}")
-    if isinstance(robot_radius_m, bool) or not (isinstance(robot_radius_m, (int, float))
-                                                and math.isfinite(robot_radius_m) and robot_radius_m > 0):
-        raise FloorPlanError(f"robot_radius_m: expected a radius > 0 m, got {robot_radius_m!r}")
+    radius_m = check_positive_finite("robot_radius_m", robot_radius_m, exc=FloorPlanError)
     grid = env.grid
     r, c = (int(v) for v in grid.world_to_cell(env.start.x, env.start.y))
     try:
-        reach = reachable_free_space(env.free_mask, (r, c), radius_cells(robot_radius_m, grid.resolution_m))
+        reach = reachable_free_space(env.free_mask, (r, c), radius_cells(radius_m, grid.resolution_m))
     except FloorPlanError as exc:
         raise FloorPlanError(f"environment {env.name}: {exc}") from None
     cells = np.flatnonzero(reach.centres.ravel())

@@ -19,6 +19,7 @@ decay_growth), each optionally with run-start guards (``min_time_s``: no stop be
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -53,7 +54,7 @@ def candidate_specs(*, guards_s: Sequence[float] = (0.0,)) -> list[str]:
     many seconds; 0 is the candidate itself, written without it), guards in the given order
     within each candidate: ``(0, 120)`` gives 172 specs."""
     guards = [float(g) for g in guards_s]
-    if not guards or any(not (g >= 0.0) or g != g or g == float("inf") for g in guards) or len(set(guards)) != len(guards):
+    if not guards or any(not math.isfinite(g) or g < 0.0 for g in guards) or len(set(guards)) != len(guards):
         raise EvaluationError(f"guards_s: expected distinct seconds >= 0, got {list(guards_s)!r}")
     base = [f"cnn:theta={t:g}" for t in _CNN_THETAS]
     base += [f"cnn-conservative:theta={t:g}:hold_s={h:g}" for t in _HOLD_THETAS for h in _HOLD_S]

@@ -37,6 +37,9 @@ __all__ = [
     "make_input",
 ]
 
+#: Tolerance on times (s) when comparing a snapshot time with a window, a budget or a guard.
+TIME_TOL_S = 1e-6
+
 #: ``predictor(grid) -> (p_explored, area_estimate)``: how a criterion's caller
 #: plugs in a completeness model without this layer importing torch. A third value, the
 #: calibrated p_explored (or None), may follow: ``(p_explored, area_estimate, p_calibrated)``.
@@ -166,6 +169,11 @@ class Criterion(abc.ABC):
     #: answer ``False`` until then
     min_time_s: float = 0.0
 
+    def _guard_params(self) -> dict[str, Any]:
+        """``{"min_time_s": ...}`` when the run-start guard is on, else nothing: for :attr:`params`
+        (labels and specs of criteria without the guard stay as they were)."""
+        return {"min_time_s": self.min_time_s} if self.min_time_s > 0 else {}
+
     def _set_min_time(self, value: Any) -> None:
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
             raise ConfigError(f"criterion {self.name!r}: min_time_s: expected seconds >= 0, got {value!r}")
@@ -239,7 +247,7 @@ class Criterion(abc.ABC):
             return False
         fired = bool(self._observe(obs))
         # the run-start guard: a stop it holds back is not latched, the next map decides again
-        self._stopped = fired and obs.time_s + 1e-6 >= self.min_time_s
+        self._stopped = fired and obs.time_s + TIME_TOL_S >= self.min_time_s
         return self._stopped
 
     # ------------------------------------------------------------ subclasses

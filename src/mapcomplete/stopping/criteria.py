@@ -26,7 +26,7 @@ from typing import Any
 from mapcomplete._validation import check_fraction, check_int_at_least, check_positive_finite
 from mapcomplete.errors import ConfigError, EvaluationError
 from mapcomplete.grid import Cell, OccupancyGrid
-from mapcomplete.stopping.base import CRITERIA, Criterion, CriterionInput
+from mapcomplete.stopping.base import CRITERIA, TIME_TOL_S, Criterion, CriterionInput
 from mapcomplete.stopping.mapdiff import (
     count_frontiers,
     known_area_m2,
@@ -43,15 +43,6 @@ __all__ = [
     "EntropyCriterion",
     "OracleCriterion",
 ]
-
-#: Tolerance on times (s) when comparing a snapshot time with a window or a budget.
-_TIME_TOL_S = 1e-6
-
-
-def _guard(c: Criterion) -> dict[str, Any]:
-    """``{"min_time_s": ...}`` when the run-start guard is on, else nothing (labels and specs of
-    criteria without it stay as they were)."""
-    return {"min_time_s": c.min_time_s} if c.min_time_s > 0 else {}
 
 
 def _theta(name: str, theta: Any) -> float:
@@ -78,7 +69,7 @@ class CnnCriterion(Criterion):
 
     @property
     def params(self) -> dict[str, Any]:
-        return {"theta": self.theta, **_guard(self)}
+        return {"theta": self.theta, **self._guard_params()}
 
     def _observe(self, obs: CriterionInput) -> bool:
         assert obs.p_explored is not None  # checked by Criterion.observe (needs_model)
@@ -134,7 +125,7 @@ class ConservativeCnnCriterion(Criterion):
                                "combine": self.combine}
         if self.hold_s is not None:
             out["hold_s"] = self.hold_s
-        return {**out, **_guard(self)}
+        return {**out, **self._guard_params()}
 
     def _reset_state(self) -> None:
         self._run = 0
@@ -173,7 +164,7 @@ class _WindowCriterion(Criterion):
 
     def _reference(self, time_s: float, value: Any) -> Any | None:
         """Push ``value``; return the value observed at or before ``time_s - window_s`` (None if none)."""
-        limit = time_s - self.window_s + _TIME_TOL_S
+        limit = time_s - self.window_s + TIME_TOL_S
         hist = self._history
         # Drop entries that an even later entry also precedes the limit: it is a better reference.
         while len(hist) >= 2 and hist[1][0] <= limit:
@@ -265,7 +256,7 @@ class TimeBudgetCriterion(Criterion):
         return {"budget_s": self.budget_s}
 
     def _observe(self, obs: CriterionInput) -> bool:
-        return obs.time_s >= self.budget_s - _TIME_TOL_S
+        return obs.time_s >= self.budget_s - TIME_TOL_S
 
 
 @CRITERIA.register("entropy")
@@ -332,4 +323,4 @@ class OracleCriterion(Criterion):
         t_bar = self._truth.t_bar_s
         if t_bar is None or math.isnan(t_bar):
             return False
-        return obs.time_s >= t_bar - _TIME_TOL_S
+        return obs.time_s >= t_bar - TIME_TOL_S

@@ -126,11 +126,8 @@ class SprtCriterion(Criterion):
 
     @property
     def params(self) -> dict[str, Any]:
-        out: dict[str, Any] = {"threshold": self.threshold, "p0": self.p0, "corr_s": self.corr_s,
-                               "decay_growth": self.decay_growth, "p_clip": self.p_clip}
-        if self.min_time_s > 0:
-            out["min_time_s"] = self.min_time_s
-        return out
+        return {"threshold": self.threshold, "p0": self.p0, "corr_s": self.corr_s,
+                "decay_growth": self.decay_growth, "p_clip": self.p_clip, **self._guard_params()}
 
     @property
     def llr(self) -> float:
