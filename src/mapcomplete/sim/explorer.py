@@ -570,8 +570,10 @@ class ExplorationSim:
         f_rows, f_cols, f_starts, f_goals, picked, self._goal_in = select_groups(
             g_rows, g_cols, g_starts, self._min_cells, self._bl_mask, g_src, self._goal_in, not self._bl_changed)
         self._bl_changed = False
-        update_target_counts(self._tcount, k, p_rows, p_cols, p_starts, p_goal, g_rows, g_cols, g_starts,
-                             self._goal_in, g_src)
+        nearest_only = bool(getattr(self.strategy, "nearest_only", False))
+        if nearest_only:  # only the nearest-frontier wavefront reads the counts
+            update_target_counts(self._tcount, k, p_rows, p_cols, p_starts, p_goal, g_rows, g_cols, g_starts,
+                                 self._goal_in, g_src)
         fset = _FrontierSet(f_rows, f_cols, f_starts, f_goals, self._res, boxes=g_box[picked])
         self._fset = fset
         self._timing["frontier_s"] += time.perf_counter() - t0
@@ -583,7 +585,6 @@ class ExplorationSim:
         # through its traversable blocks
         rr, rc = self._robot_rc()
         sb_r, sb_c = rr // k, rc // k
-        nearest_only = bool(getattr(self.strategy, "nearest_only", False))
         slack = float(getattr(self.strategy, "tie_tolerance_m", 0.0)) if nearest_only else 0.0
         step_m = self._res * k
         escape_m = mot.robot_radius_m + 2.0 * self._res * k
