@@ -142,7 +142,7 @@ def test_cli_refit_decision(tmp_path: Path, capsys: pytest.CaptureFixture[str]) 
     summary = json.loads(capsys.readouterr().out)
     assert summary["fit"]["n_maps"] == 24 and summary["fit"]["n_explored"] == 8
     assert [s["weight"] for s in summary["sources"]] == [1.0, 0.5]
-    assert (tmp_path / "cache.npz").is_file() and summary["every"] == 1
+    assert (tmp_path / "cache.npz").is_file() and [s["every"] for s in summary["sources"]] == [1, 1]
     rec = json.loads((out / "refit.json").read_text())
     assert rec["base_model_sha256"] and rec["stats"] == "map-v1" and rec["split"] == "train"
     assert (out / "config.yaml").read_text() == "model: tiny\n" and (out / "model.onnx").is_file()
@@ -165,6 +165,9 @@ def test_cli_refit_decision(tmp_path: Path, capsys: pytest.CaptureFixture[str]) 
     assert main(["refit-decision", "--model", str(base), "--data", str(data), "--weights", "1", "2",
                  "--out", str(tmp_path / "y")]) == 2
     assert "one weight per data set" in capsys.readouterr().err
+    assert main(["refit-decision", "--model", str(base), "--data", str(data), "--every", "1", "2", "3",
+                 "--out", str(tmp_path / "z")]) == 2
+    assert "--every: expected one value or one per data set (1), got 3" in capsys.readouterr().err
 
 
 def test_stats_cache_and_stride(tmp_path: Path) -> None:

@@ -35,8 +35,9 @@ def register(sub: Any) -> None:
     p.add_argument("--weights", nargs="+", type=float, default=None, metavar="W",
                    help="one weight per data set for its maps in the loss (default 1 each)")
     p.add_argument("--split", default="train", help="split(s) to fit on, comma-separated (default train)")
-    p.add_argument("--every", type=int, default=1, metavar="K",
-                   help="use every K-th map of each run (default 1: all; online maps 30 s apart are near copies)")
+    p.add_argument("--every", type=int, nargs="+", default=[1], metavar="K",
+                   help="use every K-th map of each run (default 1: all; online maps 30 s apart are near copies); "
+                        "one value for all data sets or one per data set (e.g. 4 for runs, 1 for case maps)")
     p.add_argument("--stats-cache", default=None, metavar="FILE.npz",
                    help="reuse and keep the maps' statistics in this file (repeated refits compute them once)")
     p.add_argument("--l2", type=float, default=1e-4, help="L2 penalty on the decision's weights (default 1e-4)")
@@ -75,14 +76,17 @@ def run(args: argparse.Namespace) -> int:
                           "network with decision 'stats'")
     net, ckpt = load_checkpoint(paths[0])
     split: Any = tuple(s.strip() for s in args.split.split(",")) if "," in args.split else args.split
-    if args.every < 1:
-        raise ConfigError(f"--every: expected an integer >= 1, got {args.every}")
+    every = args.every * len(args.data) if len(args.every) == 1 else args.every
+    if len(every) != len(args.data):
+        raise ConfigError(f"--every: expected one value or one per data set ({len(args.data)}), got {len(every)}")
+    if any(k < 1 for k in every):
+        raise ConfigError(f"--every: expected integers >= 1, got {every}")
     cache = StatsCache(args.stats_cache) if args.stats_cache else None
     tables, sources = [], []
-    for d, w in zip(args.data, weights):
+    for d, w, k in zip(args.data, weights, every):
         store = DatasetStore(d)
         try:
-            t = collect_stats(store, split, stats=net.config.stats, every=args.every, cache=cache)
+            t = collect_stats(store, split, stats=net.config.stats, every=k, cache=cache)
         finally:
             if cache is not None:
                 cache.save()
@@ -90,7 +94,7 @@ def run(args: argparse.Namespace) -> int:
             have = ", ".join(store.splits()) or "(none)"
             raise ConfigError(f"{store.path}: no map in split {args.split!r}; splits in the data set: {have}")
         tables.append((t, w))
-        sources.append({"data": str(store.path), "weight": float(w), "n_maps": len(t),
+        sources.append({"data": str(store.path), "weight": float(w), "every": int(k), "n_maps": len(t),
                         "n_explored": int(t.explored.sum()), "n_envs": len(set(t.env)), "n_skipped_maps": t.n_skipped})
     x = np.concatenate([t.stats for t, _ in tables])
     y = np.concatenate([t.explored for t, _ in tables])
@@ -98,7 +102,7 @@ def run(args: argparse.Namespace) -> int:
     new, fit = refit_decision(net, x, y, sample_weight=sw, l2=args.l2)
     out.mkdir(parents=True, exist_ok=True)
     record = {"base_model": str(base), "base_model_sha256": model_fingerprint(base), "split": args.split,
-              "every": int(args.every), "l2": float(args.l2), "stats": net.config.stats, "sources": sources, "fit": fit.to_dict()}
+              "l2": float(args.l2), "stats": net.config.stats, "sources": sources, "fit": fit.to_dict()}
     # the base's training record stays; its metrics no longer describe this decision
     keep = {k: v for k, v in ckpt.items() if k in ("train_config", "epoch", "threshold")}
     save_checkpoint(out / "model.pt", new, **keep, decision_refit=record)
