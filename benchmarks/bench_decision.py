@@ -53,11 +53,17 @@ def _run_stats(args: tuple[str, str, str]) -> dict[str, Any]:
 
 
 def fill_cache(cache: Any, data: list[str], split: Any, stats: str, workers: int) -> None:
+    from mapcomplete.model.decision import map_key
+
+    t0 = time.perf_counter()
     jobs = []
     for d in data:
-        store = DatasetStore(d)
-        jobs += [(d, f, stats) for f in sorted({r.file for r in store.rows(split)})]
-    t0 = time.perf_counter()
+        store = DatasetStore(d, cache_runs=1)
+        for f in sorted({r.file for r in store.rows(split)}):
+            rec = store.run(f)
+            grids = (rec.grid(i) for i in range(rec.n_snapshots))
+            if any(g.known_mask.any() and not cache.has(map_key(g, stats)) for g in grids):
+                jobs.append((d, f, stats))
     if workers <= 1:
         for j in jobs:
             cache.update(_run_stats(j))
@@ -150,7 +156,7 @@ def main() -> None:
     out["wall_s"] = round(time.perf_counter() - t0, 1)
     if args.out:
         atomic_write_json(args.out, out)
-    emit(out)
+    emit("decision", out)
 
 
 def case_figures(bench: Path, split: str, setups: list[str], predictor: Any) -> dict[str, Any]:

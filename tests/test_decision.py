@@ -184,6 +184,7 @@ def test_stats_cache_and_stride(tmp_path: Path) -> None:
     assert len(again) == 5
     np.testing.assert_array_equal(collect_stats(store, "train", stats="map-v1", cache=again).stats, t.stats)
     g = room_grids()[0]
+    assert again.has(map_key(g, "map-v1")) and not again.has(map_key(g, "map-v2"))
     assert map_key(g, "map-v1") != map_key(g, "map-v2")
     assert map_key(g, "map-v1") != map_key(OccupancyGrid(g.cells, 0.25), "map-v1")
     with pytest.raises(Exception, match="every: expected an integer >= 1"):

@@ -74,6 +74,10 @@ class StatsCache:
     def __len__(self) -> int:
         return len(self._values)
 
+    def has(self, key: str) -> bool:
+        """Whether the vector of the map with :func:`map_key` ``key`` is cached."""
+        return key in self._values
+
     def get(self, grid: OccupancyGrid, stats: str) -> NDArray[np.float32]:
         """The ``stats`` side input of ``grid``, computed once."""
         key = map_key(grid, stats)
