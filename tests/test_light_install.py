@@ -96,12 +96,15 @@ import sys
 from mapcomplete.cli.main import main
 codes = [main(["train", "--config", "c.yaml", "--data", "d", "--out", {str(tmp_path / "m")!r}]),
          main(["export", {str(tmp_path)!r}, "--out", {str(tmp_path / "x.onnx")!r}]),
-         main(["predict", {str(_room(tmp_path / "r.npz"))!r}, "--backend", "torch"])]
+         main(["predict", {str(_room(tmp_path / "r.npz"))!r}, "--backend", "torch"]),
+         main(["refit-decision", "--data", "d", "--out", {str(tmp_path / "n")!r}])]
 print(codes)
 """
     proc = run_without(TRAIN_EXTRA, code)
-    assert proc.stdout.strip() == "[2, 2, 2]", proc.stderr
+    assert proc.stdout.strip() == "[2, 2, 2, 2]", proc.stderr
     lines = proc.stderr.strip().splitlines()
+    assert lines[3].startswith("error: mapcomplete refit-decision needs torch") and not (tmp_path / "n").exists()
+    lines = lines[:3]
     assert len(lines) == 3 and all(line.startswith("error: ") and "pip install 'mapcomplete[train]'" in line
                                    for line in lines), proc.stderr
     assert lines[0].startswith("error: mapcomplete train needs torch")
@@ -110,7 +113,7 @@ print(codes)
 
 
 #: The modules that need the train extra at import time (each imports torch at its top level).
-TRAIN_ONLY_MODULES = {"checkpoint", "data", "export", "nets", "side_input", "train"}
+TRAIN_ONLY_MODULES = {"checkpoint", "data", "decision", "export", "nets", "side_input", "train"}
 
 
 def test_only_train_modules_import_torch_at_their_top_level() -> None:
