@@ -283,7 +283,7 @@ def refit_decision(
         return loss
 
     opt.step(closure)
-    iterations = int(opt.state[opt._params[0]].get("n_iter", 0))
+    iterations = int(opt.state[params[0]].get("n_iter", 0))
     for p in params:
         p.requires_grad_(False)
     with torch.no_grad():
