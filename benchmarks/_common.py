@@ -9,7 +9,7 @@ import sys
 from importlib import metadata
 from typing import Any
 
-__all__ = ["machine_info", "emit"]
+__all__ = ["machine_info", "emit", "realbench_case_inputs"]
 
 _LIBS = ("numpy", "numba", "scipy", "scikit-learn", "torch", "timm", "onnxruntime", "mapcomplete")
 
@@ -34,3 +34,27 @@ def machine_info() -> dict[str, Any]:
 def emit(name: str, figures: dict[str, Any]) -> None:
     """Print ``{"benchmark": name, "machine": ..., **figures}`` as one JSON object."""
     print(json.dumps({"benchmark": name, "machine": machine_info(), **figures}, indent=2, sort_keys=True))
+
+
+def realbench_case_inputs(bench: Any, split: str, setups: str) -> dict[str, Any]:
+    """What the room-missing / corner cases of a ``mapcomplete realbench`` folder need, read from
+    its ``config.json``: ``data`` (RealData of ``split``'s maps, comma-separated splits allowed,
+    and of ``setups``), ``stores`` per set-up, ``seed`` and ``options`` (the benchmark's own)."""
+    from pathlib import Path
+
+    from mapcomplete.dataset.store import DatasetStore
+    from mapcomplete.envs.realmaps import select_real_maps
+    from mapcomplete.evaluation.realcases import CaseOptions
+    from mapcomplete.evaluation.realdata import RealData, get_setups
+
+    bench = Path(bench)
+    config = json.loads((bench / "config.json").read_text(encoding="utf-8"))
+    options = CaseOptions(**{k: tuple(v) if isinstance(v, list) else v for k, v in config["case_options"].items()})
+    split_file = config.get("split_file")
+    maps = [m for s in split.split(",") for m in select_real_maps(Path(config["realmaps"]), s, split_file=split_file)]
+    sets = get_setups(setups)
+    data = RealData(maps=maps, setups=sets,
+                    envs_dirs={s.resolution_m: bench / "envs" / f"res-{s.resolution_m:g}" for s in sets},
+                    data_dirs={s.name: bench / "data" / s.name for s in sets})
+    stores = {s.name: DatasetStore(data.data_dirs[s.name], cache_runs=2) for s in sets}
+    return {"data": data, "stores": stores, "seed": int(config["selection"]["seed"]), "options": options}

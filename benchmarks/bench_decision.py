@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import emit  # noqa: E402
+from _common import emit, realbench_case_inputs  # noqa: E402
 from mapcomplete._io import atomic_write_json  # noqa: E402
 from mapcomplete.dataset.store import DatasetStore  # noqa: E402
 from mapcomplete.evaluation import evaluate_dataset  # noqa: E402
@@ -39,17 +39,16 @@ from mapcomplete.stopping import DEFAULT_ONLINE_CRITERION, parse_criterion_spec 
 
 
 def _run_stats(args: tuple[str, str, str]) -> dict[str, Any]:
-    from mapcomplete.grid.stats import side_input
-    from mapcomplete.model.decision import map_key
+    from mapcomplete.model.decision import StatsCache
 
     data, file, stats = args
     rec = DatasetStore(data).run(file)
-    out = {}
+    cache = StatsCache()
     for i in range(rec.n_snapshots):
         g = rec.grid(i)
         if g.known_mask.any():
-            out[map_key(g, stats)] = np.asarray(side_input(g, stats), dtype=np.float32)
-    return out
+            cache.get(g, stats)
+    return cache.items()
 
 
 def fill_cache(cache: Any, data: list[str], split: Any, stats: str, workers: int) -> None:
@@ -160,32 +159,15 @@ def main() -> None:
 
 
 def case_figures(bench: Path, split: str, setups: list[str], predictor: Any) -> dict[str, Any]:
-    import json
-
     from mapcomplete.dataset.labels import LabelRule
-    from mapcomplete.envs.realmaps import select_real_maps
     from mapcomplete.evaluation.realbench import _case_figures, _run_cases
-    from mapcomplete.evaluation.realcases import CaseOptions
-    from mapcomplete.evaluation.realdata import RealData, get_setups
 
-    config = json.loads((bench / "config.json").read_text(encoding="utf-8"))
-    seed = int(config["selection"]["seed"])
-    options = CaseOptions(**{k: tuple(v) if isinstance(v, list) else v for k, v in config["case_options"].items()})
-    split_file = config.get("split_file")
-    maps = [m for s in split.split(",") for m in (select_real_maps(Path(config["realmaps"]), s, split_file=split_file)
-                                                  if split_file else select_real_maps(Path(config["realmaps"]), s))]
-    sets = get_setups(",".join(setups))
-    data = RealData(maps=maps, setups=sets,
-                    envs_dirs={s.resolution_m: bench / "envs" / f"res-{s.resolution_m:g}" for s in sets},
-                    data_dirs={s.name: bench / "data" / s.name for s in sets})
-    stores = {s.name: DatasetStore(data.data_dirs[s.name], cache_runs=2) for s in sets}
-
-    def batch(grids: Any) -> tuple[Any, ...]:
-        return predictor(list(grids))
-
-    rows, skipped = _run_cases(data, stores, batch, seed, options, LabelRule())
+    inputs = realbench_case_inputs(bench, split, ",".join(setups))
+    data = inputs["data"]
+    rows, skipped = _run_cases(data, inputs["stores"], lambda grids: predictor(list(grids)), inputs["seed"],
+                               inputs["options"], LabelRule())
     return {"pooled": _case_figures(rows), "skipped": skipped,
-            "per_setup": {s.name: _case_figures([r for r in rows if r["setup"] == s.name]) for s in sets}}
+            "per_setup": {s.name: _case_figures([r for r in rows if r["setup"] == s.name]) for s in data.setups}}
 
 
 if __name__ == "__main__":

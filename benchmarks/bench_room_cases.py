@@ -15,20 +15,15 @@ called explored (θ = 0.5), and pooled over the set-ups.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import emit  # noqa: E402
+from _common import emit, realbench_case_inputs  # noqa: E402
 from mapcomplete.dataset.labels import LabelRule  # noqa: E402
-from mapcomplete.dataset.store import DatasetStore  # noqa: E402
-from mapcomplete.envs.realmaps import select_real_maps  # noqa: E402
 from mapcomplete.evaluation.realbench import _case_figures, _run_cases  # noqa: E402
-from mapcomplete.evaluation.realcases import CaseOptions  # noqa: E402
-from mapcomplete.evaluation.realdata import RealData, get_setups  # noqa: E402
 from mapcomplete.evaluation.runner import estimator_predictor  # noqa: E402
 from mapcomplete.model.infer import CompletenessEstimator  # noqa: E402
 
@@ -41,15 +36,9 @@ def main() -> None:
     ap.add_argument("--model", nargs="+", required=True, metavar="NAME=PATH")
     args = ap.parse_args()
     bench = Path(args.bench)
-    config = json.loads((bench / "config.json").read_text(encoding="utf-8"))
-    seed = int(config["selection"]["seed"])
-    options = CaseOptions(**{k: tuple(v) if isinstance(v, list) else v for k, v in config["case_options"].items()})
-    maps = select_real_maps(Path(config["realmaps"]), args.split)
-    setups = get_setups(args.setups)
-    envs_dirs = {s.resolution_m: bench / "envs" / f"res-{s.resolution_m:g}" for s in setups}
-    data = RealData(maps=maps, setups=setups, envs_dirs=envs_dirs,
-                    data_dirs={s.name: bench / "data" / s.name for s in setups})
-    stores = {s.name: DatasetStore(data.data_dirs[s.name], cache_runs=2) for s in setups}
+    inputs = realbench_case_inputs(bench, args.split, args.setups)
+    data, stores, seed, options = inputs["data"], inputs["stores"], inputs["seed"], inputs["options"]
+    setups = data.setups
     out: dict[str, Any] = {"bench": str(bench), "split": args.split, "setups": [s.name for s in setups], "seed": seed,
                            "case_options": options.to_dict(), "models": {}}
     for spec in args.model:

@@ -168,6 +168,11 @@ def test_cli_refit_decision(tmp_path: Path, capsys: pytest.CaptureFixture[str]) 
     assert main(["refit-decision", "--model", str(base), "--data", str(data), "--every", "1", "2", "3",
                  "--out", str(tmp_path / "z")]) == 2
     assert "--every: expected one value or one per data set (1), got 3" in capsys.readouterr().err
+    # an output folder below a regular file is refused before any work
+    (tmp_path / "afile").write_text("x")
+    assert main(["refit-decision", "--model", str(base), "--data", str(data), "--out",
+                 str(tmp_path / "afile" / "m")]) == 2
+    assert "is a file, not a folder" in capsys.readouterr().err
 
 
 def test_stats_cache_and_stride(tmp_path: Path) -> None:

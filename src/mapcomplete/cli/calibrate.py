@@ -13,7 +13,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from mapcomplete.cli.common import print_json
+from mapcomplete.cli.common import parse_split, print_json
 from mapcomplete.errors import ConfigError, DatasetError, ModelError
 
 ORDER = 59
@@ -50,14 +50,11 @@ def collect_predictions(store: Any, estimator: Any, split: Any, *, batch_size: i
     ``area_estimate`` (or None), ``env``, ``run`` (one per map), and ``n_skipped``."""
     import numpy as np
 
-    rows = store.rows(split)
-    if not rows:
+    files = store.snapshots_by_file(split)
+    if not files:
         have = ", ".join(store.splits()) or "(none)"
         raise DatasetError(f"{store.path}: no map in split {split!r} to calibrate on; splits in the data set: {have}"
                            " (calibrate on a validation split the model was not trained on)")
-    files: dict[str, list[int]] = {}
-    for r in sorted(rows, key=lambda r: (r.env, r.run, r.snapshot)):
-        files.setdefault(r.file, []).append(r.snapshot)
     p: list[float] = []
     y: list[float] = []
     at: list[float] = []
@@ -115,7 +112,7 @@ def run(args: argparse.Namespace) -> int:
     target = Path(args.out) if args.out else calibration_path_for(args.model or DEFAULT_MODEL_DIR)
     if target.is_dir():
         raise ConfigError(f"--out {target}: is a directory; give the calibration file's path (e.g. {target / 'calibration.json'})")
-    split: Any = tuple(s.strip() for s in args.split.split(",")) if "," in args.split else args.split
+    split = parse_split(args.split)
     data = collect_predictions(store, estimator, split, batch_size=args.batch_size)
     envs = sorted(set(data["env"]))
     groups = data["env"] if len(envs) >= 2 else data["run"]

@@ -39,6 +39,11 @@ def load_map_arg(path: str, args: argparse.Namespace) -> OccupancyGrid:
     return load_map(path, resolution_m=args.resolution, threshold=args.occupied_thresh, negate=args.negate)
 
 
+def parse_split(text: str) -> str | tuple[str, ...]:
+    """A ``--split`` value: one split name, or several comma-separated (``train,val``)."""
+    return tuple(s.strip() for s in text.split(",")) if "," in text else text
+
+
 def print_json(obj: Any) -> None:
     sys.stdout.write(json.dumps(obj, indent=2, sort_keys=True) + "\n")
 

@@ -11,11 +11,10 @@ new model on a validation split (``mapcomplete calibrate``).
 from __future__ import annotations
 
 import argparse
-import shutil
 from pathlib import Path
 from typing import Any
 
-from mapcomplete.cli.common import print_json
+from mapcomplete.cli.common import ensure_output_dir, ensure_output_file, parse_split, print_json
 from mapcomplete.errors import ConfigError
 
 ORDER = 58
@@ -52,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
     require_train_extra("mapcomplete refit-decision", ("torch", "onnx"))
     import numpy as np
 
-    from mapcomplete._io import atomic_write_json
+    from mapcomplete._io import atomic_write_bytes, atomic_write_json
     from mapcomplete.dataset.store import DatasetStore
     from mapcomplete.model.calibration import model_fingerprint
     from mapcomplete.model.checkpoint import load_checkpoint, save_checkpoint
@@ -67,7 +66,9 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--weights: expected one weight per data set ({len(args.data)}), got {len(weights)}")
     if any(not np.isfinite(w) or w < 0 for w in weights) or not any(w > 0 for w in weights):
         raise ConfigError(f"--weights: expected weights >= 0, not all 0, got {weights}")
-    out = Path(args.out)
+    out = ensure_output_dir(args.out)
+    if args.stats_cache:
+        ensure_output_file(args.stats_cache)
     if (out / "model.pt").exists() or (out / "model.onnx").exists():
         raise ConfigError(f"--out {out}: already holds a model; choose a new directory")
     paths = resolve_checkpoints(base)
@@ -75,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--model {base}: a model of {len(paths)} networks; refit-decision needs one two-head "
                           "network with decision 'stats'")
     net, ckpt = load_checkpoint(paths[0])
-    split: Any = tuple(s.strip() for s in args.split.split(",")) if "," in args.split else args.split
+    split = parse_split(args.split)
     every = args.every * len(args.data) if len(args.every) == 1 else args.every
     if len(every) != len(args.data):
         raise ConfigError(f"--every: expected one value or one per data set ({len(args.data)}), got {len(every)}")
@@ -108,7 +109,7 @@ def run(args: argparse.Namespace) -> int:
     save_checkpoint(out / "model.pt", new, **keep, decision_refit=record)
     cfg = (base if base.is_dir() else base.parent) / "config.yaml"
     if cfg.is_file():
-        shutil.copyfile(cfg, out / "config.yaml")
+        atomic_write_bytes(out / "config.yaml", cfg.read_bytes())
     onnx = export_onnx(out, out / "model.onnx")
     atomic_write_json(out / "refit.json", record)
     summary = {"model": str(out), "onnx": str(onnx), **record}

@@ -374,6 +374,14 @@ class DatasetStore:
         wanted = {split} if isinstance(split, str) else set(split)
         return [r for r in self._rows if r.split in wanted]
 
+    def snapshots_by_file(self, split: str | Sequence[str] | None = None) -> dict[str, list[int]]:
+        """The snapshot indices of ``split``'s rows, per run file, runs in (env, run) order and
+        snapshots in time order: how the readers walk a data set one run file at a time."""
+        groups: dict[str, list[int]] = {}
+        for r in sorted(self.rows(split), key=lambda r: (r.env, r.run, r.snapshot)):
+            groups.setdefault(r.file, []).append(r.snapshot)
+        return groups
+
     def splits(self) -> list[str]:
         return sorted({r.split for r in self._rows})
 

@@ -216,13 +216,10 @@ class EvaluationResult:
 
 
 def _group_rows(store: DatasetStore, split: str | None) -> dict[str, list[int]]:
-    rows = store.rows(split)
-    if not rows:
+    groups = store.snapshots_by_file(split)
+    if not groups:
         have = ", ".join(store.splits()) or "(none)"
         raise EvaluationError(f"{store.path}: no snapshot in split {split!r}; splits in the data set: {have}")
-    groups: dict[str, list[int]] = {}
-    for r in sorted(rows, key=lambda r: (r.env, r.run, r.snapshot)):
-        groups.setdefault(r.file, []).append(r.snapshot)
     return groups
 
 

@@ -88,6 +88,10 @@ class StatsCache:
             self._dirty = True
         return v
 
+    def items(self) -> dict[str, NDArray[np.float32]]:
+        """A copy of the cached vectors by key (e.g. to send from a worker process)."""
+        return dict(self._values)
+
     def update(self, items: dict[str, NDArray[np.float32]]) -> None:
         """Add precomputed vectors (e.g. from worker processes)."""
         for k, v in items.items():
@@ -131,10 +135,8 @@ def collect_stats(store: Any, split: str | Sequence[str] | None, *, stats: str, 
     maps 30 s apart are near copies); ``cache``: reuse and keep the vectors there."""
     if isinstance(every, bool) or not isinstance(every, int) or every < 1:
         raise ConfigError(f"every: expected an integer >= 1, got {every!r}")
-    rows = store.rows(split)
-    files: dict[str, list[int]] = {}
-    for r in sorted(rows, key=lambda r: (r.env, r.run, r.snapshot)):
-        files.setdefault(r.file, []).append(r.snapshot)
+    memo = cache if cache is not None else StatsCache()
+    files = store.snapshots_by_file(split)
     values: list[NDArray[np.float32]] = []
     explored: list[bool] = []
     env: list[str] = []
@@ -146,8 +148,7 @@ def collect_stats(store: Any, split: str | Sequence[str] | None, *, stats: str, 
             if not g.known_mask.any():
                 skipped += 1
                 continue
-            values.append(cache.get(g, stats) if cache is not None
-                          else np.asarray(side_input(g, stats), dtype=np.float32))
+            values.append(memo.get(g, stats))
             explored.append(bool(rec.explored[i]))
             env.append(rec.env)
     k = len(values[0]) if values else 0
