@@ -6,8 +6,9 @@
 
 For a model with ``decision: stats`` p_explored depends on the map's statistics only (docs/model.md,
 "Doorway statistics"), and a refit (``mapcomplete refit-decision``) changes nothing else, so
-models that share the base's image network and regressor can be compared on p alone: every map's
-statistics are computed once (in ``--workers`` processes, kept in ``--stats-cache``) and each
+models that share the base's image network and regressor can be compared on p alone (models of
+different statistics versions too: the newest version is computed, and an older one is its first
+values): every map's statistics are computed once (in ``--workers`` processes, kept in ``--stats-cache``) and each
 model's p comes from :func:`mapcomplete.model.decision.decision_probabilities`. Per model: accuracy
 / FE / precision / recall of explored at θ 0.5 and 0.8, pooled and per data set; the stopping
 figures of ``--criteria`` (default: the default online criterion, the per-map rule, ``frontiers``
@@ -77,15 +78,17 @@ def fill_cache(cache: Any, data: list[str], split: Any, stats: str, workers: int
           file=sys.stderr)
 
 
-def stats_predictor(net: Any, cache: Any) -> Any:
+def stats_predictor(net: Any, cache: Any, version: str) -> Any:
+    """p from the cached ``version`` statistics, cut to the network's own (an older version's values
+    are the first values of every newer one)."""
     from mapcomplete.model.decision import decision_probabilities
 
     def predict(grids: Any) -> tuple[Any, ...]:
         p = np.zeros(len(grids))
         known = [i for i, g in enumerate(grids) if g.known_mask.any()]
         if known:
-            x = np.stack([cache.get(grids[i], net.config.stats) for i in known])
-            p[known] = decision_probabilities(net, x)
+            x = np.stack([cache.get(grids[i], version) for i in known])
+            p[known] = decision_probabilities(net, x[:, :net.n_stats])
         return p, None
 
     return predict
@@ -122,10 +125,10 @@ def main() -> None:
     for spec in args.model:
         name, _, path = spec.partition("=")
         nets[name] = (path, load_networks(path).classifier)
-    stats = {n.config.stats for _, n in nets.values()}
-    if len(stats) != 1:
-        raise SystemExit(f"error: the models take different statistics: {sorted(stats)}")
-    version = stats.pop()
+    from mapcomplete.grid.stats import STATS_VERSIONS
+
+    # the newest version the models take: every older version's values are its first values
+    version = max({n.config.stats for _, n in nets.values()}, key=STATS_VERSIONS.index)
     cache = StatsCache(args.stats_cache)
     fill_cache(cache, args.data, split, version, args.workers)
     criteria = args.criteria if args.criteria is not None else [
@@ -133,7 +136,7 @@ def main() -> None:
     out: dict[str, Any] = {"command": " ".join(["python", *sys.argv]), "data": args.data, "split": args.split,
                            "stats": version, "criteria": criteria, "models": {}}
     for name, (path, net) in nets.items():
-        predictor = stats_predictor(net, cache)
+        predictor = stats_predictor(net, cache, version)
         res = [evaluate_dataset(d, predictor, protocol="online", split=split, criteria=criteria) for d in args.data]
         p = np.concatenate([r.maps.p_explored for r in res])
         y = np.concatenate([r.maps.explored for r in res])

@@ -23,7 +23,12 @@ from mapcomplete.errors import ModelError  # noqa: E402
 from mapcomplete.grid import Cell, OccupancyGrid, Pose2D  # noqa: E402
 from mapcomplete.grid.stats import side_input  # noqa: E402
 from mapcomplete.model.checkpoint import load_checkpoint, save_checkpoint  # noqa: E402
-from mapcomplete.model.decision import collect_stats, decision_probabilities, refit_decision  # noqa: E402
+from mapcomplete.model.decision import (  # noqa: E402
+    collect_stats,
+    decision_probabilities,
+    extend_side_input,
+    refit_decision,
+)
 from mapcomplete.model.nets import create_model  # noqa: E402
 
 
@@ -127,6 +132,66 @@ def test_refit_refuses_bad_input() -> None:
     joint = create_model("tiny", task="two-head", image_size=32, stats="map-v1")
     with pytest.raises(ModelError, match="only a network with decision 'stats'"):
         refit_decision(joint, x, y)
+
+
+def test_extend_side_input_keeps_every_output_until_the_decision_is_refitted() -> None:
+    net = stats_net()
+    grids = []
+    for g in room_grids():  # a far wall seen: the unknown lies inside the known box (map-v2/v3 look there)
+        c = g.cells.copy()
+        c[-1] = int(Cell.OCCUPIED)
+        grids.append(OccupancyGrid(c, g.resolution_m))
+    s1 = np.stack([side_input(g, "map-v1") for g in grids])
+    s3 = np.stack([side_input(g, "map-v3") for g in grids])
+    wide = extend_side_input(net, "map-v3", s3)
+    assert wide.config.stats == "map-v3" and wide.n_stats == 32 == s3.shape[1]
+    assert net.config.stats == "map-v1"  # the base is not changed
+    x = torch.rand(len(grids), 1, 32, 32)
+    with torch.no_grad():
+        a, b = net(x, torch.from_numpy(s1)), wide(x, torch.from_numpy(s3))
+    assert set(a) == set(b)
+    for k in a:
+        torch.testing.assert_close(a[k], b[k], rtol=0, atol=1e-6)
+    # the new values' normalisation comes from the given maps
+    z = np.log1p(np.clip(s3[:, 18:], 0, None))
+    assert wide.stats_embed is not None
+    np.testing.assert_allclose(wide.stats_embed.norm.running_mean[18:].numpy(), z.mean(0), rtol=1e-5, atol=1e-6)
+    explored = np.array([False, False, False, False, True, True])
+    refit, _ = refit_decision(wide, s3, explored, l2=1e-3)
+    assert refit.cls_decide is not None and float(refit.cls_decide.weight[:, 18:].detach().abs().sum()) > 0
+    with pytest.raises(ModelError, match="'map-v1' does not extend the network's side input 'map-v1'"):
+        extend_side_input(net, "map-v1", s1)
+    with pytest.raises(ModelError, match=r"values: expected a \[N >= 2, 32\] array \(map-v3\), got shape \(6, 18\)"):
+        extend_side_input(net, "map-v3", s1)
+    with pytest.raises(ModelError, match="does not extend"):
+        extend_side_input(wide, "map-v2", s3[:, :23])
+
+
+def test_cli_refit_decision_with_a_newer_side_input(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    base = tmp_path / "base"
+    base.mkdir()
+    save_checkpoint(base / "model.pt", stats_net())
+    (base / "config.yaml").write_text("model: tiny\nstats: map-v1\ndecision: stats\n")
+    data = write_data(tmp_path / "d")
+    out = tmp_path / "new"
+    assert main(["refit-decision", "--model", str(base), "--data", str(data), "--stats", "map-v3",
+                 "--out", str(out), "--json"]) == 0
+    rec = json.loads(capsys.readouterr().out)
+    assert rec["stats"] == "map-v3" and rec["base_stats"] == "map-v1" and rec["fit"]["n_maps"] == 12
+    assert (out / "config.yaml").read_text() == "model: tiny\nstats: map-v3\ndecision: stats\n"
+    net, _ = load_checkpoint(out / "model.pt")
+    assert net.config.stats == "map-v3"
+    from mapcomplete.model.infer import CompletenessEstimator
+
+    est = CompletenessEstimator.load(out, calibration=False, min_known_m2=0.0)
+    g = room_grids()[3]
+    assert est.predict(g).p_explored == pytest.approx(
+        float(decision_probabilities(net, side_input(g, "map-v3")[None])[0]), abs=1e-5)
+    assert main(["refit-decision", "--model", str(base), "--data", str(data), "--stats", "map-v9",
+                 "--out", str(tmp_path / "x")]) == 2
+    assert "--stats: expected a newer version than the model's 'map-v1' (map-v2, map-v3), got 'map-v9'" \
+        in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
 
 
 def test_cli_refit_decision(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

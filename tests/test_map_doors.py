@@ -122,9 +122,9 @@ def test_maps_without_a_frontier_give_zeros(fill: int) -> None:
 
 
 def test_an_unknown_version_is_named() -> None:
-    with pytest.raises(GridError, match="version: expected one of map-v1, map-v2, got 'map-v9'"):
+    with pytest.raises(GridError, match="version: expected one of map-v1, map-v2, map-v3, got 'map-v9'"):
         map_stats_vector(building(), resolution_m=RES, version="map-v9")
-    with pytest.raises(GridError, match="stats: expected one of none, map-v1, map-v2"):
+    with pytest.raises(GridError, match="stats: expected one of none, map-v1, map-v2, map-v3"):
         side_input(OccupancyGrid(building(), RES), "map-v9")
 
 

@@ -1,7 +1,9 @@
 """``mapcomplete refit-decision``: fit a model's statistics decision again on other labelled maps.
 
 Reads the maps of ``--split`` of every ``--data`` set, computes their map statistics, fits the
-model's ``cls_decide`` (:func:`mapcomplete.model.decision.refit_decision`; nothing else changes)
+model's ``cls_decide`` (:func:`mapcomplete.model.decision.refit_decision`; nothing else changes;
+``--stats`` first widens the side input to a newer statistics version,
+:func:`mapcomplete.model.decision.extend_side_input`)
 and writes a new model directory: ``model.pt``, ``model.onnx``, the base model's ``config.yaml``
 and ``refit.json`` (the resolved options, the data sets and their map counts, the fit's figures
 and the base model's fingerprint). The base model's calibration no longer applies: calibrate the
@@ -39,6 +41,9 @@ def register(sub: Any) -> None:
                         "one value for all data sets or one per data set (e.g. 4 for runs, 1 for case maps)")
     p.add_argument("--stats-cache", default=None, metavar="FILE.npz",
                    help="reuse and keep the maps' statistics in this file (repeated refits compute them once)")
+    p.add_argument("--stats", default=None, metavar="VERSION",
+                   help="widen the side input to this newer statistics version first (e.g. map-v3; the new values "
+                        "enter the decision only, so the area estimate stays the same)")
     p.add_argument("--l2", type=float, default=1e-4, help="L2 penalty on the decision's weights (default 1e-4)")
     p.add_argument("--out", required=True, metavar="DIR", help="new model directory (must not hold a model)")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
@@ -55,7 +60,12 @@ def run(args: argparse.Namespace) -> int:
     from mapcomplete.dataset.store import DatasetStore
     from mapcomplete.model.calibration import model_fingerprint
     from mapcomplete.model.checkpoint import load_checkpoint, save_checkpoint
-    from mapcomplete.model.decision import StatsCache, collect_stats, refit_decision
+    from mapcomplete.model.decision import (
+        StatsCache,
+        collect_stats,
+        extend_side_input,
+        refit_decision,
+    )
     from mapcomplete.model.export import export_onnx
     from mapcomplete.model.files import resolve_checkpoints
     from mapcomplete.model.infer import DEFAULT_MODEL_DIR
@@ -76,6 +86,16 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--model {base}: a model of {len(paths)} networks; refit-decision needs one two-head "
                           "network with decision 'stats'")
     net, ckpt = load_checkpoint(paths[0])
+    base_stats = net.config.stats
+    stats = args.stats if args.stats is not None else base_stats
+    if stats != base_stats:
+        from mapcomplete.grid.stats import STATS_VERSIONS
+
+        if stats not in STATS_VERSIONS or base_stats not in STATS_VERSIONS \
+                or STATS_VERSIONS.index(stats) <= STATS_VERSIONS.index(base_stats):
+            newer = STATS_VERSIONS[STATS_VERSIONS.index(base_stats) + 1:] if base_stats in STATS_VERSIONS else ()
+            raise ConfigError(f"--stats: expected a newer version than the model's {base_stats!r} "
+                              f"({', '.join(newer) or 'none'}), got {str(stats)[:40]!r}")
     split = parse_split(args.split)
     every = args.every * len(args.data) if len(args.every) == 1 else args.every
     if len(every) != len(args.data):
@@ -87,7 +107,7 @@ def run(args: argparse.Namespace) -> int:
     for d, w, k in zip(args.data, weights, every):
         store = DatasetStore(d)
         try:
-            t = collect_stats(store, split, stats=net.config.stats, every=k, cache=cache)
+            t = collect_stats(store, split, stats=stats, every=k, cache=cache)
         finally:
             if cache is not None:
                 cache.save()
@@ -100,16 +120,24 @@ def run(args: argparse.Namespace) -> int:
     x = np.concatenate([t.stats for t, _ in tables])
     y = np.concatenate([t.explored for t, _ in tables])
     sw = np.concatenate([np.full(len(t), w, dtype=np.float64) for t, w in tables])
+    if stats != base_stats:
+        net = extend_side_input(net, stats, x)
     new, fit = refit_decision(net, x, y, sample_weight=sw, l2=args.l2)
     out.mkdir(parents=True, exist_ok=True)
     record = {"base_model": str(base), "base_model_sha256": model_fingerprint(base), "split": args.split,
-              "l2": float(args.l2), "stats": net.config.stats, "sources": sources, "fit": fit.to_dict()}
+              "l2": float(args.l2), "stats": stats, "base_stats": base_stats, "sources": sources,
+              "fit": fit.to_dict()}
     # the base's training record stays; its metrics no longer describe this decision
     keep = {k: v for k, v in ckpt.items() if k in ("train_config", "epoch", "threshold")}
     save_checkpoint(out / "model.pt", new, **keep, decision_refit=record)
     cfg = (base if base.is_dir() else base.parent) / "config.yaml"
     if cfg.is_file():
-        atomic_write_bytes(out / "config.yaml", cfg.read_bytes())
+        text = cfg.read_text(encoding="utf-8")
+        if stats != base_stats:  # the side input is the new version's now
+            import re
+
+            text = re.sub(r"(?m)^stats: .*$", f"stats: {stats}", text)
+        atomic_write_bytes(out / "config.yaml", text.encode("utf-8"))
     onnx = export_onnx(out, out / "model.onnx")
     atomic_write_json(out / "refit.json", record)
     summary = {"model": str(out), "onnx": str(onnx), **record}

@@ -33,7 +33,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
 
-__all__ = ["DoorStats", "DOOR_STATS_NAMES", "NO_DOORS", "DOOR_MIN_M", "OPEN_R_M", "REACH_M", "door_stats_of_box"]
+__all__ = ["DoorStats", "DOOR_STATS_NAMES", "NO_DOORS", "DOOR_MIN_M", "OPEN_R_M", "REACH_M", "OpenUnknown",
+           "blocks_max", "door_stats_of_box", "door_stats_of_open"]
 
 #: Shortest frontier counted as a door, m.
 DOOR_MIN_M = 0.6
@@ -85,7 +86,7 @@ def _blocks_all(mask: NDArray[np.bool_], f: int) -> NDArray[np.bool_]:
     return out
 
 
-def _blocks_max(labels: NDArray[np.int32], f: int) -> NDArray[np.int32]:
+def blocks_max(labels: NDArray[np.int32], f: int) -> NDArray[np.int32]:
     """``[H/f, W/f]``: the largest label in each f × f block."""
     out: NDArray[np.int32] = labels[0::f, 0::f].copy()
     for i in range(f):
@@ -95,6 +96,67 @@ def _blocks_max(labels: NDArray[np.int32], f: int) -> NDArray[np.int32]:
     return out
 
 
+class OpenUnknown:
+    """The open unknown space of one known box, on blocks (module docstring), with the frame it
+    is worked out in: the box with a margin of unknown space around it, cut to whole blocks.
+
+    Shared by the doorway statistics and :mod:`mapcomplete.grid.behind`, so a map's opening is
+    worked out once. Build it with :meth:`of_box`.
+    """
+
+    __slots__ = ("opened", "factor", "block_m", "pad", "box_shape", "padded_shape", "resolution_m")
+
+    def __init__(self, opened: NDArray[np.bool_], factor: int, block_m: float, pad: int,
+                 box_shape: tuple[int, int], padded_shape: tuple[int, int], resolution_m: float) -> None:
+        self.opened = opened  # [H/f, W/f] bool: open unknown blocks
+        self.factor = factor  # cells per block side
+        self.block_m = block_m  # block side, m
+        self.pad = pad  # cells of unknown margin around the box
+        self.box_shape = box_shape
+        self.padded_shape = padded_shape
+        self.resolution_m = resolution_m
+
+    @classmethod
+    def of_box(cls, unknown: NDArray[np.bool_], resolution_m: float) -> OpenUnknown:
+        """``unknown`` ``[rows, cols]`` of the known box; everything outside it counts as unknown
+        (the grid's edge too), so a map cropped to its known cells and the same map with an
+        unknown margin give the same space."""
+        res = float(resolution_m)
+        f = max(1, int(round(BLOCK_M / res)))
+        block_m = res * f
+        rc = max(1, int(round(OPEN_R_M / block_m)))
+        pad = f * (rc + 3)
+        h, w = unknown.shape
+        hh, ww = h + 2 * pad, w + 2 * pad
+        hh += (-hh) % f
+        ww += (-ww) % f
+        unk = np.ones((hh, ww), dtype=bool)
+        unk[pad:pad + h, pad:pad + w] = unknown
+        coarse = _blocks_all(unk, f)
+        eroded = ndimage.distance_transform_cdt(coarse, metric="chessboard") > rc
+        opened = (ndimage.distance_transform_cdt(~eroded, metric="chessboard") <= rc) & coarse
+        return cls(opened, f, block_m, pad, (h, w), (hh, ww), res)
+
+    def padded(self, box_values: NDArray[np.int32]) -> NDArray[np.int32]:
+        """``box_values`` ``[rows, cols]`` of the box placed in the padded frame (0 in the margin)."""
+        out = np.zeros(self.padded_shape, dtype=np.int32)
+        h, w = self.box_shape
+        out[self.pad:self.pad + h, self.pad:self.pad + w] = box_values
+        return out
+
+    def touches_border(self, comp: NDArray[np.int32], n: int) -> NDArray[np.bool_]:
+        """``[n + 1]``: True for the components of ``comp`` (labels of block-grid components,
+        0 background) on the box's edge blocks or beyond them (the outside); False for 0."""
+        f, pad = self.factor, self.pad
+        h, w = self.box_shape
+        first, last_r, last_c = pad // f, (pad + h - 1) // f, (pad + w - 1) // f
+        outer = np.zeros(n + 1, dtype=bool)
+        for edge in (comp[:first + 1], comp[last_r:], comp[:, :first + 1], comp[:, last_c:]):
+            outer[np.unique(edge)] = True
+        outer[0] = False
+        return outer
+
+
 def door_stats_of_box(unknown: NDArray[np.bool_], frontier_labels: NDArray[np.int32],
                       lengths_m: NDArray[np.float64], resolution_m: float) -> DoorStats:
     """The doorway statistics of one known box.
@@ -102,39 +164,29 @@ def door_stats_of_box(unknown: NDArray[np.bool_], frontier_labels: NDArray[np.in
     ``unknown`` and ``frontier_labels`` are ``[rows, cols]`` of the known box (frontier groups
     numbered from 1, 0 elsewhere), ``lengths_m[i]`` the length of group ``i + 1``. Everything
     outside the box counts as unknown space here, the grid's edge too: a map cropped to its
-    known cells and the same map with an unknown margin give the same values. Called by
-    :func:`mapcomplete.grid.stats.map_stats_vector`.
+    known cells and the same map with an unknown margin give the same values.
     """
+    if not np.any(lengths_m >= DOOR_MIN_M):
+        return NO_DOORS
+    return door_stats_of_open(OpenUnknown.of_box(unknown, resolution_m), frontier_labels, lengths_m)
+
+
+def door_stats_of_open(space: OpenUnknown, frontier_labels: NDArray[np.int32],
+                       lengths_m: NDArray[np.float64]) -> DoorStats:
+    """:func:`door_stats_of_box` on the box's already worked-out open unknown ``space``. Called by
+    :func:`mapcomplete.grid.stats.map_stats_vector`."""
     doors = np.flatnonzero(lengths_m >= DOOR_MIN_M) + 1
     if doors.size == 0:
         return NO_DOORS
-    res = float(resolution_m)
-    f = max(1, int(round(BLOCK_M / res)))
-    block_m = res * f
-    rc = max(1, int(round(OPEN_R_M / block_m)))
-    pad = f * (rc + 3)
-    h, w = unknown.shape
-    hh, ww = h + 2 * pad, w + 2 * pad
-    hh += (-hh) % f
-    ww += (-ww) % f
-    unk = np.ones((hh, ww), dtype=bool)  # the box with a margin of unknown space around it
-    unk[pad:pad + h, pad:pad + w] = unknown
-    door_labels = np.zeros((hh, ww), dtype=np.int32)
-    door_labels[pad:pad + h, pad:pad + w] = np.where(np.isin(frontier_labels, doors), frontier_labels, 0)
-    coarse = _blocks_all(unk, f)
-    eroded = ndimage.distance_transform_cdt(coarse, metric="chessboard") > rc
-    opened = (ndimage.distance_transform_cdt(~eroded, metric="chessboard") <= rc) & coarse
+    opened, f, block_m = space.opened, space.factor, space.block_m
     comp, n = ndimage.label(opened)
     if n == 0:
         return NO_DOORS
     sizes = np.bincount(comp.ravel(), minlength=n + 1).astype(np.float64) * block_m * block_m
-    # a component on the box's edge blocks, or beyond them, touches the box's border (the outside)
-    first, last_r, last_c = pad // f, (pad + h - 1) // f, (pad + w - 1) // f
-    outer = np.zeros(n + 1, dtype=bool)
-    for edge in (comp[:first + 1], comp[last_r:], comp[:, :first + 1], comp[:, last_c:]):
-        outer[np.unique(edge)] = True
+    outer = space.touches_border(comp, n)
     k = 1 + max(0, int(round(REACH_M / block_m)))
-    grown = ndimage.grey_dilation(_blocks_max(door_labels, f), size=(2 * k + 1, 2 * k + 1))
+    door_labels = space.padded(np.where(np.isin(frontier_labels, doors), frontier_labels, 0).astype(np.int32))
+    grown = ndimage.grey_dilation(blocks_max(door_labels, f), size=(2 * k + 1, 2 * k + 1))
     touch = (grown > 0) & opened
     if not touch.any():
         return NO_DOORS

@@ -18,7 +18,8 @@ Definitions (the explorer's, :func:`mapcomplete.sim.frontiers.frontier_mask`):
   4-neighbour of a frontier cell (the robot could still look into it).
 
 :data:`MAP_STATS_NAMES` is version ``map-v1``; ``map-v2`` appends the doorway statistics of
-:mod:`mapcomplete.grid.doors` (:data:`MAP_V2_NAMES`). A model trained on these statistics records
+:mod:`mapcomplete.grid.doors` (:data:`MAP_V2_NAMES`); ``map-v3`` appends to those the open unknown
+space behind the frontiers of :mod:`mapcomplete.grid.behind` (:data:`MAP_V3_NAMES`). A model trained on these statistics records
 the version, so a change of definition is a new version, never a silent change.
 """
 
@@ -33,11 +34,26 @@ from numpy.typing import NDArray
 from scipy import ndimage
 
 from mapcomplete.errors import GridError
+from mapcomplete.grid.behind import (
+    BEHIND_STATS_NAMES,
+    MIN_FRONTIER_M,
+    NOTHING_BEHIND,
+    BehindStats,
+    behind_stats_of_open,
+)
 from mapcomplete.grid.cells import Cell
-from mapcomplete.grid.doors import DOOR_STATS_NAMES, NO_DOORS, DoorStats, door_stats_of_box
+from mapcomplete.grid.doors import (
+    DOOR_MIN_M,
+    DOOR_STATS_NAMES,
+    NO_DOORS,
+    DoorStats,
+    OpenUnknown,
+    door_stats_of_open,
+)
 from mapcomplete.grid.occupancy import OccupancyGrid, as_cells
 
-__all__ = ["MAP_STATS_VERSION", "MAP_STATS_NAMES", "MAP_V2", "MAP_V2_NAMES", "STATS_VERSIONS", "STATS_INPUTS",
+__all__ = ["MAP_STATS_VERSION", "MAP_STATS_NAMES", "MAP_V2", "MAP_V2_NAMES", "MAP_V3", "MAP_V3_NAMES",
+           "STATS_VERSIONS", "STATS_INPUTS",
            "MapStats", "map_stats", "map_stats_vector", "side_input"]
 
 MAP_STATS_VERSION = "map-v1"
@@ -90,11 +106,15 @@ MAP_STATS_NAMES: tuple[str, ...] = tuple(f.name for f in fields(MapStats))
 #: The statistics with the doorway statistics after them (side input ``map-v2``).
 MAP_V2 = "map-v2"
 MAP_V2_NAMES: tuple[str, ...] = MAP_STATS_NAMES + DOOR_STATS_NAMES
+#: ``map-v2`` with the open unknown behind the frontiers after it (side input ``map-v3``).
+MAP_V3 = "map-v3"
+MAP_V3_NAMES: tuple[str, ...] = MAP_V2_NAMES + BEHIND_STATS_NAMES
 #: Versions of the statistics vector, oldest first.
-STATS_VERSIONS: tuple[str, ...] = (MAP_STATS_VERSION, MAP_V2)
+STATS_VERSIONS: tuple[str, ...] = (MAP_STATS_VERSION, MAP_V2, MAP_V3)
 
 #: Side inputs a model can take beside its image: name -> number of values (``"none"``: image only).
-STATS_INPUTS: dict[str, int] = {"none": 0, MAP_STATS_VERSION: len(MAP_STATS_NAMES), MAP_V2: len(MAP_V2_NAMES)}
+STATS_INPUTS: dict[str, int] = {"none": 0, MAP_STATS_VERSION: len(MAP_STATS_NAMES), MAP_V2: len(MAP_V2_NAMES),
+                                 MAP_V3: len(MAP_V3_NAMES)}
 
 
 def _four_neighbour_of(mask: NDArray[np.bool_]) -> NDArray[np.bool_]:
@@ -119,14 +139,19 @@ def map_stats(grid: OccupancyGrid | NDArray[np.uint8], *, resolution_m: float | 
     A map without a known cell gives all zeros. Cost: two connected-component labellings of
     the known box, about 40 ms per million cells on one core.
     """
-    return _map_stats(grid, resolution_m=resolution_m, doors=False)[0]
+    return _map_stats(grid, resolution_m=resolution_m, version=MAP_STATS_VERSION)[0]
+
+
+_Extras = tuple[DoorStats, BehindStats | None] | None
 
 
 def _map_stats(grid: OccupancyGrid | NDArray[np.uint8], *, resolution_m: float | None,
-               doors: bool) -> tuple[MapStats, DoorStats | None]:
-    """:func:`map_stats`, and with ``doors`` the doorway statistics (:mod:`mapcomplete.grid.doors`)
-    worked out on the same known box and frontier groups."""
-    no_doors = NO_DOORS if doors else None
+               version: str) -> tuple[MapStats, _Extras]:
+    """:func:`map_stats`, and for ``map-v2`` / ``map-v3`` the doorway statistics
+    (:mod:`mapcomplete.grid.doors`) and for ``map-v3`` the space behind the frontiers
+    (:mod:`mapcomplete.grid.behind`), all worked out on the same known box and frontier groups."""
+    behind = version == MAP_V3
+    no_doors: _Extras = (NO_DOORS, NOTHING_BEHIND if behind else None) if version != MAP_STATS_VERSION else None
     if isinstance(grid, OccupancyGrid):
         cells = grid.cells
         res = grid.resolution_m if resolution_m is None else resolution_m
@@ -175,9 +200,14 @@ def _map_stats(grid: OccupancyGrid | NDArray[np.uint8], *, resolution_m: float |
     if n == 0:
         return base, no_doors
     group_m = np.bincount(labels.ravel())[1:].astype(np.float64) * res
-    door = None
-    if doors:
-        door = door_stats_of_box(unk, labels, group_m, res)
+    extras: _Extras = None
+    if no_doors is not None:
+        if np.any(group_m >= (MIN_FRONTIER_M if behind else DOOR_MIN_M)):
+            space = OpenUnknown.of_box(unk, res)
+            extras = (door_stats_of_open(space, labels, group_m),
+                      behind_stats_of_open(space, labels, group_m) if behind else None)
+        else:
+            extras = no_doors
     lengths = np.sort(group_m)[::-1]
     longest = np.zeros(N_LONGEST)
     longest[: min(N_LONGEST, lengths.size)] = lengths[:N_LONGEST]
@@ -214,20 +244,23 @@ def _map_stats(grid: OccupancyGrid | NDArray[np.uint8], *, resolution_m: float |
         largest_pocket_at_frontier_m2=float(sizes[inner_at].max()) if inner_at.any() else 0.0,
         pockets_at_frontier_m2=float(sizes[inner_at].sum()),
         outer_unknown_at_frontier_m2=float(sizes[outer_at].sum()),
-    ), door
+    ), extras
 
 
 def map_stats_vector(grid: OccupancyGrid | NDArray[np.uint8], *, resolution_m: float | None = None,
                      version: str = MAP_STATS_VERSION) -> NDArray[np.float32]:
     """The statistics of side input ``version`` as ``float32 [STATS_INPUTS[version]]``:
     ``map-v1`` is :func:`map_stats` (:data:`MAP_STATS_NAMES`), ``map-v2`` the same followed by
-    the doorway statistics (:data:`MAP_V2_NAMES`, :mod:`mapcomplete.grid.doors`)."""
+    the doorway statistics (:data:`MAP_V2_NAMES`, :mod:`mapcomplete.grid.doors`), ``map-v3`` those
+    followed by the space behind the frontiers (:data:`MAP_V3_NAMES`, :mod:`mapcomplete.grid.behind`)."""
     if version not in STATS_VERSIONS:
         raise GridError(f"version: expected one of {', '.join(STATS_VERSIONS)}, got {str(version)[:40]!r}")
-    st, door = _map_stats(grid, resolution_m=resolution_m, doors=version == MAP_V2)
-    if door is None:
+    st, extras = _map_stats(grid, resolution_m=resolution_m, version=version)
+    if extras is None:
         return st.as_vector()
-    return np.concatenate([st.as_vector(), door.as_vector()])
+    door, behind = extras
+    parts = [st.as_vector(), door.as_vector()] + ([behind.as_vector()] if behind is not None else [])
+    return np.concatenate(parts)
 
 
 def side_input(grid: OccupancyGrid | NDArray[np.uint8], stats: str, *, resolution_m: float | None = None

@@ -9,6 +9,11 @@ of ``cls_decide`` with an L2 penalty on its weights, by full-batch L-BFGS from t
 (deterministic: no sampling, no augmentation). Nothing but ``cls_decide`` changes, so the area
 estimate Â, the saliency (the image classifier's CAM) and the ONNX interface stay the same.
 
+:func:`extend_side_input` widens a network's side input to a newer statistics version (each
+version's values begin with the previous version's): the new values get batch-norm statistics
+from the given maps and zero weights everywhere, so the extended network gives the same Â and
+the same p_explored until its decision is refitted on them.
+
 Why: the decision is where a model learns what *our generator's* buildings look like (the
 issue-15 gap); refitting it on maps of real buildings, or on the user's own buildings' maps,
 costs one statistics pass over the maps instead of a training run.
@@ -35,10 +40,12 @@ from numpy.typing import NDArray
 from mapcomplete._io import atomic_open
 from mapcomplete.errors import ConfigError, ModelError
 from mapcomplete.grid import OccupancyGrid
-from mapcomplete.grid.stats import side_input
-from mapcomplete.model.nets import CompletenessNet
+from mapcomplete.grid.stats import STATS_VERSIONS, side_input
+from mapcomplete.model.nets import CompletenessNet, model_from_config
+from mapcomplete.model.side_input import stats_size
 
-__all__ = ["StatsCache", "map_key", "StatsTable", "collect_stats", "DecisionFit", "decision_probabilities", "refit_decision"]
+__all__ = ["StatsCache", "map_key", "StatsTable", "collect_stats", "DecisionFit", "decision_probabilities",
+           "refit_decision", "extend_side_input"]
 
 #: index of the class *explored* in the logits (softmax ``[:, 1]``)
 _EXPLORED = 1
@@ -295,3 +302,60 @@ def refit_decision(
                       loss_before=loss_before, loss_after=loss_after, accuracy_before=acc_before,
                       accuracy_after=acc_after)
     return out.eval(), fit
+
+
+def extend_side_input(net: CompletenessNet, stats: str, values: Any) -> CompletenessNet:
+    """A copy of ``net`` whose side input is the newer statistics version ``stats``.
+
+    ``values [N, K_new]`` are the new version's statistics of the maps the decision will be fitted
+    on; the batch normalisation of the values the old version lacks takes their mean and variance
+    (of ``log1p``), the embedding (the regressor's side input) and ``cls_decide`` take them with
+    weight 0. So Â, the saliency and p_explored of the copy are those of ``net`` until
+    :func:`refit_decision` fits the decision on all values. Raises ModelError unless ``stats``
+    extends the network's own version.
+    """
+    _check_net(net)
+    old = net.config.stats
+    if stats not in STATS_VERSIONS:
+        raise ConfigError(f"stats: expected one of {', '.join(STATS_VERSIONS)}, got {str(stats)[:40]!r}")
+    if STATS_VERSIONS.index(stats) <= STATS_VERSIONS.index(old):
+        raise ModelError(f"stats: {stats!r} does not extend the network's side input {old!r} "
+                         f"(newer versions: {', '.join(STATS_VERSIONS[STATS_VERSIONS.index(old) + 1:]) or 'none'})")
+    k_old, k_new = stats_size(old), stats_size(stats)
+    x = np.asarray(values, dtype=np.float32)
+    if x.ndim != 2 or x.shape[1] != k_new or x.shape[0] < 2:
+        raise ModelError(f"values: expected a [N >= 2, {k_new}] array ({stats}), got shape {x.shape}")
+    if not np.isfinite(x).all():
+        raise ModelError("values: expected finite values, got NaN or infinity")
+    import dataclasses
+
+    out = model_from_config(dataclasses.replace(net.config, stats=stats))
+    src = net.state_dict()
+    dst = out.state_dict()
+    z = np.log1p(np.clip(x[:, k_old:], 0.0, None)).astype(np.float64)
+    with torch.no_grad():
+        for name, tensor in src.items():
+            target = dst[name]
+            if target.shape == tensor.shape:
+                target.copy_(tensor)
+                continue
+            if name.endswith("norm.running_mean"):
+                target[:k_old] = tensor
+                target[k_old:] = torch.from_numpy(z.mean(axis=0)).to(target.dtype)
+            elif name.endswith("norm.running_var"):
+                target[:k_old] = tensor
+                target[k_old:] = torch.from_numpy(np.maximum(z.var(axis=0, ddof=1), 1e-6)).to(target.dtype)
+            elif name.endswith("norm.weight"):
+                target[:k_old] = tensor
+                target[k_old:] = 1.0
+            elif name.endswith("norm.bias"):
+                target[:k_old] = tensor
+                target[k_old:] = 0.0
+            elif target.ndim == 2 and tensor.ndim == 2 and target.shape[1] == k_new and tensor.shape[1] == k_old:
+                target.zero_()
+                target[:, :k_old] = tensor
+            else:
+                raise ModelError(f"extend_side_input: cannot widen {name} from {tuple(tensor.shape)} "
+                                 f"to {tuple(target.shape)}")
+    out.load_state_dict(dst)
+    return out.eval()
