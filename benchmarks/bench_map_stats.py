@@ -1,10 +1,10 @@
 """Cost of the metric side input (``mapcomplete.grid.stats.map_stats``) per map, one core.
 
     python benchmarks/bench_map_stats.py [--data DATA [DATA ...]] [--split val] [--max-maps 300] [--reps 5]
-                                         [--version map-v1|map-v2]
+                                         [--version map-v1|map-v2|map-v3]
 
 Times the side input ``--version`` (``map-v1``: ``map_stats``; ``map-v2``: with the doorway
-statistics of ``grid.doors``; CPU seconds, ``time.process_time``, so a shared machine reads like an
+statistics of ``grid.doors``; ``map-v3``: and the space behind the frontiers of ``grid.behind``; CPU seconds, ``time.process_time``, so a shared machine reads like an
 unshared core) on the 720 x 640-cell partial map of ``bench_model.py`` and, with ``--data``, on
 up to ``--max-maps`` maps of the data sets' split (evenly spread over the manifest: early,
 middle and final maps of every size), next to the model image preprocessing of the same maps
