@@ -6,7 +6,7 @@ threshold × p0 × decay_growth) on the ``--select-split`` runs (default ``val``
 set (built with ``--protocol online --idle-snapshots``), picks by the rule of
 :func:`~mapcomplete.evaluation.selection.select_by_rule` (the most time saved with a mean area
 missed <= 0.5 % and no run over 3 %), then evaluates the pick -- and, for comparison, the best
-of each family on the selection runs, the current default, the per-map θ = 0.5 rule,
+of each family (with ``--either``, also the best composite) on the selection runs, the current default, the per-map θ = 0.5 rule,
 explore_lite's own stop and the oracle -- once on the ``--report-split`` runs (default
 ``test``). Every map is predicted once per split; the model's ``calibration.json`` (if any)
 gives the calibrated p that ``sprt`` uses.
@@ -15,7 +15,7 @@ Usage (the whole selection, one command)::
 
     python benchmarks/bench_criteria.py --data DATA_ONLINE [DATA2 ...] --model MODEL [--select-split val]
         [--report-split test] [--max-mean-missed 0.005] [--max-worst-missed 0.03] [--guards 0,120,300]
-        [--out pick.json]
+        [--either frontiers] [--out pick.json]
 
 Prints one JSON object (``pick``: the chosen spec, ``default_line``: the line to put in
 ``src/mapcomplete/stopping/defaults.py``).
@@ -77,6 +77,8 @@ def main() -> None:
     ap.add_argument("--guards", default="0",
                     help="run-start guards min_time_s to cross with every candidate, seconds, comma-separated "
                          "(default 0: none; e.g. 0,60,120,300,600)")
+    ap.add_argument("--either", nargs="*", default=[], metavar="SPEC",
+                    help="also every candidate's composite 'CANDIDATE|SPEC' (first stop of the two), e.g. frontiers")
     ap.add_argument("--out", default=None, help="also write the JSON here")
     args = ap.parse_args()
 
@@ -84,7 +86,7 @@ def main() -> None:
     est = CompletenessEstimator.load(args.model)
     predictor = estimator_predictor(est, batch_size=32)
     guards = [float(g) for g in args.guards.split(",")]
-    specs = candidate_specs(guards_s=guards)
+    specs = candidate_specs(guards_s=guards, either=args.either)
     labels = {parse_criterion_spec(s).label: s for s in specs}
     sel_split: Any = tuple(args.select_split.split(",")) if "," in args.select_split else args.select_split
     sel_res = evaluate_all(args.data, predictor, sel_split, [*specs, "frontiers", "oracle"])
@@ -96,8 +98,8 @@ def main() -> None:
 
     # the best of each family on the selection runs, by the same rule within the family
     family_best: dict[str, str | None] = {}
-    for fam in ("cnn", "cnn-conservative", "sprt"):
-        fam_labels = [k for k in labels if family_of(k) == fam]
+    for fam in ("cnn", "cnn-conservative", "sprt") + (("composite",) if args.either else ()):
+        fam_labels = [k for k in labels if ("|" in k if fam == "composite" else "|" not in k and family_of(k) == fam)]
         s = select_by_rule({k: sel_fig[k] for k in fam_labels}, fam_labels,
                            max_mean_missed=args.max_mean_missed, max_worst_missed=args.max_worst_missed)
         family_best[fam] = None if s.pick is None else labels[s.pick]

@@ -47,12 +47,14 @@ _SPRT_P0 = (0.5, 0.8, 0.9)
 _SPRT_DECAY: tuple[float | None, ...] = (None, 0.01, 0.03)
 
 
-def candidate_specs(*, guards_s: Sequence[float] = (0.0,)) -> list[str]:
+def candidate_specs(*, guards_s: Sequence[float] = (0.0,), either: Sequence[str] = ()) -> list[str]:
     """The candidates, simplest first: ``cnn`` θ, then the hold rule, then ``sprt`` (86 specs).
 
     ``guards_s``: each candidate once per run-start guard ``min_time_s`` (no stop before that
     many seconds; 0 is the candidate itself, written without it), guards in the given order
-    within each candidate: ``(0, 120)`` gives 172 specs."""
+    within each candidate: ``(0, 120)`` gives 172 specs. ``either``: specs of criteria that do
+    not need the model (e.g. ``frontiers``); every candidate is followed by its composites
+    ``CANDIDATE|E`` (the first of the two stops), one per spec of ``either``."""
     guards = [float(g) for g in guards_s]
     if not guards or any(not math.isfinite(g) or g < 0.0 for g in guards) or len(set(guards)) != len(guards):
         raise EvaluationError(f"guards_s: expected distinct seconds >= 0, got {list(guards_s)!r}")
@@ -63,7 +65,11 @@ def candidate_specs(*, guards_s: Sequence[float] = (0.0,)) -> list[str]:
             for d in _SPRT_DECAY:
                 spec = f"sprt:threshold={a:g}:p0={p0:g}"
                 base.append(spec if d is None else f"{spec}:decay_growth={d:g}")
-    return [spec if g == 0.0 else f"{spec}:min_time_s={g:g}" for spec in base for g in guards]
+    plain = [spec if g == 0.0 else f"{spec}:min_time_s={g:g}" for spec in base for g in guards]
+    extra = [str(e).strip() for e in either]
+    if any(not e or "|" in e for e in extra) or len(set(extra)) != len(extra):
+        raise EvaluationError(f"either: expected distinct plain criterion specs, got {list(either)!r}")
+    return [c for spec in plain for c in [spec] + [f"{spec}|{e}" for e in extra]]
 
 
 def family_of(spec_or_name: str) -> str:

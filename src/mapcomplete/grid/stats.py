@@ -18,9 +18,9 @@ Definitions (the explorer's, :func:`mapcomplete.sim.frontiers.frontier_mask`):
   4-neighbour of a frontier cell (the robot could still look into it).
 
 :data:`MAP_STATS_NAMES` is version ``map-v1``; ``map-v2`` appends the doorway statistics of
-:mod:`mapcomplete.grid.doors` (:data:`MAP_V2_NAMES`); ``map-v3`` appends to those the open unknown
-space behind the frontiers of :mod:`mapcomplete.grid.behind` (:data:`MAP_V3_NAMES`). A model trained on these statistics records
-the version, so a change of definition is a new version, never a silent change.
+:mod:`mapcomplete.grid.doors` (:data:`MAP_V2_NAMES`); ``map-v3`` appends to those the open
+unknown space behind the frontiers of :mod:`mapcomplete.grid.behind` (:data:`MAP_V3_NAMES`). A model
+trained on these statistics records the version, so a change of definition is a new version, never a silent change.
 """
 
 from __future__ import annotations
@@ -151,7 +151,7 @@ def _map_stats(grid: OccupancyGrid | NDArray[np.uint8], *, resolution_m: float |
     (:mod:`mapcomplete.grid.doors`) and for ``map-v3`` the space behind the frontiers
     (:mod:`mapcomplete.grid.behind`), all worked out on the same known box and frontier groups."""
     behind = version == MAP_V3
-    no_doors: _Extras = (NO_DOORS, NOTHING_BEHIND if behind else None) if version != MAP_STATS_VERSION else None
+    empty_extras: _Extras = (NO_DOORS, NOTHING_BEHIND if behind else None) if version != MAP_STATS_VERSION else None
     if isinstance(grid, OccupancyGrid):
         cells = grid.cells
         res = grid.resolution_m if resolution_m is None else resolution_m
@@ -167,7 +167,7 @@ def _map_stats(grid: OccupancyGrid | NDArray[np.uint8], *, resolution_m: float |
     unknown = cells == int(Cell.UNKNOWN)
     known_rows = np.flatnonzero(~unknown.all(axis=1))
     if known_rows.size == 0:
-        return _empty(), no_doors
+        return _empty(), empty_extras
     known_cols = np.flatnonzero(~unknown.all(axis=0))
     r0, r1 = int(known_rows[0]), int(known_rows[-1]) + 1
     c0, c1 = int(known_cols[0]), int(known_cols[-1]) + 1
@@ -181,7 +181,7 @@ def _map_stats(grid: OccupancyGrid | NDArray[np.uint8], *, resolution_m: float |
     box_m2 = box.size * cell_m2
     base = _empty(free_m2, n_occ * cell_m2, box_m2, n_unk / box.size)
     if n_free == 0 or n_unk == 0:
-        return base, no_doors
+        return base, empty_extras
     # frontier cells: FREE with an UNKNOWN 4-neighbour; the box holds every known cell, and the
     # cells just outside it are unknown, so a free cell on the box edge next to the outside is
     # a frontier exactly when it is one in the whole grid
@@ -198,16 +198,16 @@ def _map_stats(grid: OccupancyGrid | NDArray[np.uint8], *, resolution_m: float |
     frontier = free & _four_neighbour_of(outside_unknown)[1:-1, 1:-1]
     labels, n = ndimage.label(frontier, structure=_EIGHT)
     if n == 0:
-        return base, no_doors
+        return base, empty_extras
     group_m = np.bincount(labels.ravel())[1:].astype(np.float64) * res
     extras: _Extras = None
-    if no_doors is not None:
+    if empty_extras is not None:
         if np.any(group_m >= (MIN_FRONTIER_M if behind else DOOR_MIN_M)):
             space = OpenUnknown.of_box(unk, res)
             extras = (door_stats_of_open(space, labels, group_m),
                       behind_stats_of_open(space, labels, group_m) if behind else None)
         else:
-            extras = no_doors
+            extras = empty_extras
     lengths = np.sort(group_m)[::-1]
     longest = np.zeros(N_LONGEST)
     longest[: min(N_LONGEST, lengths.size)] = lengths[:N_LONGEST]

@@ -9,6 +9,7 @@ from mapcomplete.stopping import criteria as _criteria  # noqa: F401  (registers
 from mapcomplete.stopping import sequential as _sequential  # noqa: F401  (registers sprt)
 from mapcomplete.stopping.base import (
     CRITERIA,
+    AnyOf,
     Criterion,
     CriterionInput,
     GroundTruth,
@@ -39,6 +40,7 @@ from mapcomplete.stopping.observer import CriterionObserver, Decision, estimator
 from mapcomplete.stopping.sequential import SprtCriterion, map_evidence
 
 __all__ = [
+    "AnyOf",
     "CRITERIA",
     "Criterion",
     "CriterionInput",

@@ -14,7 +14,7 @@ from __future__ import annotations
 import abc
 import inspect
 import math
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -28,6 +28,7 @@ __all__ = [
     "CriterionInput",
     "GroundTruth",
     "Criterion",
+    "AnyOf",
     "CRITERIA",
     "Predictor",
     "create_criterion",
@@ -319,10 +320,81 @@ def _parse_value(text: str) -> Any:
     return text.strip()
 
 
+class AnyOf(Criterion):
+    """Stops at the first stop of any of its member criteria (spec ``A|B[|C...]``).
+
+    E.g. ``cnn-conservative:theta=0.5:hold_s=180|frontiers``: the hold rule, or the explorer's own
+    end when it has no reachable frontier left, whichever comes first. Every member observes every
+    input (a streak or the evidence goes on while another member waits), with its own checks: a
+    member that needs the model still needs ``p_explored``, a map the model cannot judge is still
+    no stop for it, but it is one for a member that does not need the model. Latches like every
+    criterion.
+    """
+
+    name = "any"
+
+    def __init__(self, members: Sequence[Criterion]) -> None:
+        ms = tuple(members)
+        if len(ms) < 2 or not all(isinstance(m, Criterion) for m in ms):
+            raise ConfigError(f"criterion 'any': expected two or more criteria, got {len(ms)}")
+        self.members = ms
+        super().__init__()
+
+    @property  # type: ignore[override]
+    def needs_model(self) -> bool:  # type: ignore[override]
+        return any(m.needs_model for m in self.members)
+
+    @property  # type: ignore[override]
+    def uses_truth(self) -> bool:  # type: ignore[override]
+        return any(m.uses_truth for m in self.members)
+
+    @property
+    def params(self) -> dict[str, Any]:
+        return {"of": [m.label for m in self.members]}
+
+    @property
+    def label(self) -> str:
+        return "|".join(m.label for m in self.members)
+
+    @property
+    def short_label(self) -> str:
+        return "|".join(m.short_label for m in self.members)
+
+    def reset(self, *, truth: GroundTruth | None = None) -> None:
+        if self.uses_truth and truth is None:
+            raise EvaluationError(f"criterion {self.label!r} uses the ground truth: reset(truth=...) is required")
+        for m in self.members:
+            m.reset(truth=truth if m.uses_truth else None)
+        self._last_time_s = None
+        self._stopped = False
+
+    def observe(self, obs: CriterionInput) -> bool:
+        if not isinstance(obs, CriterionInput):
+            raise EvaluationError(f"{self.name}.observe: expected a CriterionInput, got {type(obs).__name__}")
+        if self._last_time_s is not None and obs.time_s < self._last_time_s:
+            raise EvaluationError(
+                f"{self.label}.observe: time went backwards ({obs.time_s:g} s after {self._last_time_s:g} s); "
+                "call reset() between runs"
+            )
+        self._last_time_s = obs.time_s
+        fired = [m.observe(obs) for m in self.members]  # every member sees every input
+        self._stopped = self._stopped or any(fired)
+        return self._stopped
+
+    def _observe(self, obs: CriterionInput) -> bool:  # pragma: no cover - observe() is overridden
+        raise NotImplementedError
+
+
 def parse_criterion_spec(spec: str) -> Criterion:
-    """A criterion from ``NAME[:KEY=VALUE[:KEY=VALUE...]]``, e.g. ``cnn:theta=0.8``."""
+    """A criterion from ``NAME[:KEY=VALUE[:KEY=VALUE...]]``, e.g. ``cnn:theta=0.8``, or a composite
+    ``SPEC|SPEC[|SPEC...]`` (:class:`AnyOf`: the first of its members' stops)."""
     if not isinstance(spec, str) or not spec.strip():
         raise ConfigError(f"criterion spec: expected 'NAME[:KEY=VALUE...]', got {spec!r}")
+    if "|" in spec:
+        parts = [p.strip() for p in spec.split("|")]
+        if any(not p for p in parts):
+            raise ConfigError(f"criterion spec {spec!r}: expected 'SPEC|SPEC[|SPEC...]' with no empty part")
+        return AnyOf([parse_criterion_spec(p) for p in parts])
     name, *parts = (s.strip() for s in spec.strip().split(":"))
     params: dict[str, Any] = {}
     for part in parts:
