@@ -167,13 +167,17 @@ def test_extend_side_input_keeps_every_output_until_the_decision_is_refitted() -
         extend_side_input(wide, "map-v2", s3[:, :23])
 
 
-def test_cli_refit_decision_with_a_newer_side_input(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def base_model(tmp_path: Path, config_yaml: str) -> tuple[Path, Path, Path]:
+    """(a map-v1 base model directory with ``config_yaml``, a data set, the output path)."""
     base = tmp_path / "base"
     base.mkdir()
     save_checkpoint(base / "model.pt", stats_net())
-    (base / "config.yaml").write_text("model: tiny\nstats: map-v1\ndecision: stats\n")
-    data = write_data(tmp_path / "d")
-    out = tmp_path / "new"
+    (base / "config.yaml").write_text(config_yaml)
+    return base, write_data(tmp_path / "d"), tmp_path / "new"
+
+
+def test_cli_refit_decision_with_a_newer_side_input(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    base, data, out = base_model(tmp_path, "model: tiny\nstats: map-v1\ndecision: stats\n")
     assert main(["refit-decision", "--model", str(base), "--data", str(data), "--stats", "map-v3",
                  "--out", str(out), "--json"]) == 0
     rec = json.loads(capsys.readouterr().out)
@@ -195,12 +199,7 @@ def test_cli_refit_decision_with_a_newer_side_input(tmp_path: Path, capsys: pyte
 
 
 def test_cli_refit_decision(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    base = tmp_path / "base"
-    base.mkdir()
-    save_checkpoint(base / "model.pt", stats_net())
-    (base / "config.yaml").write_text("model: tiny\n")
-    data = write_data(tmp_path / "d")
-    out = tmp_path / "new"
+    base, data, out = base_model(tmp_path, "model: tiny\n")
     rc = main(["refit-decision", "--model", str(base), "--data", str(data), str(data), "--weights", "1", "0.5",
                "--stats-cache", str(tmp_path / "cache.npz"), "--out", str(out), "--json"])
     assert rc == 0

@@ -226,13 +226,7 @@ class Criterion(abc.ABC):
 
     def observe(self, obs: CriterionInput) -> bool:
         """Take the next snapshot of the run; ``True`` means: stop now."""
-        if not isinstance(obs, CriterionInput):
-            raise EvaluationError(f"{self.name}.observe: expected a CriterionInput, got {type(obs).__name__}")
-        if self._last_time_s is not None and obs.time_s < self._last_time_s:
-            raise EvaluationError(
-                f"{self.name}.observe: time went backwards ({obs.time_s:g} s after {self._last_time_s:g} s); "
-                "call reset() between runs"
-            )
+        self._check_order(obs)
         if self.needs_model and obs.p_explored is None:
             raise EvaluationError(
                 f"criterion {self.name!r} needs model predictions: the input at t={obs.time_s:g} s has no "
@@ -250,6 +244,16 @@ class Criterion(abc.ABC):
         # the run-start guard: a stop it holds back is not latched, the next map decides again
         self._stopped = fired and obs.time_s + TIME_TOL_S >= self.min_time_s
         return self._stopped
+
+    def _check_order(self, obs: CriterionInput) -> None:
+        """EvaluationError unless ``obs`` is a CriterionInput no earlier than the previous one."""
+        if not isinstance(obs, CriterionInput):
+            raise EvaluationError(f"{self.name}.observe: expected a CriterionInput, got {type(obs).__name__}")
+        if self._last_time_s is not None and obs.time_s < self._last_time_s:
+            raise EvaluationError(
+                f"{self.label}.observe: time went backwards ({obs.time_s:g} s after {self._last_time_s:g} s); "
+                "call reset() between runs"
+            )
 
     # ------------------------------------------------------------ subclasses
     @abc.abstractmethod
@@ -369,13 +373,7 @@ class AnyOf(Criterion):
         self._stopped = False
 
     def observe(self, obs: CriterionInput) -> bool:
-        if not isinstance(obs, CriterionInput):
-            raise EvaluationError(f"{self.name}.observe: expected a CriterionInput, got {type(obs).__name__}")
-        if self._last_time_s is not None and obs.time_s < self._last_time_s:
-            raise EvaluationError(
-                f"{self.label}.observe: time went backwards ({obs.time_s:g} s after {self._last_time_s:g} s); "
-                "call reset() between runs"
-            )
+        self._check_order(obs)
         self._last_time_s = obs.time_s
         fired = [m.observe(obs) for m in self.members]  # every member sees every input
         self._stopped = self._stopped or any(fired)
