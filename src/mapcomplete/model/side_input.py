@@ -27,7 +27,7 @@ def check_decision(decision: str, *, stats: str, task: str) -> None:
     if decision not in DECISIONS:
         raise ConfigError(f"decision: expected one of {', '.join(DECISIONS)}, got {str(decision)[:40]!r}")
     if decision == "stats" and (stats_size(stats) == 0 or task == "regressor"):
-        raise ConfigError("decision 'stats' needs a classifier and a side input (stats: map-v1 or map-v2)")
+        raise ConfigError("decision 'stats' needs a classifier and a side input (stats: map-v1, map-v2 or map-v3)")
 
 
 def stats_size(stats: str) -> int:

@@ -106,7 +106,7 @@ class TrainConfig:
     zoom_max: float = 1.3
     rotate_prob: float = 0.0  # probability of an arbitrary-angle rotation (training augmentation)
     resize: str = "obstacle"  # how maps shrink to the model image (grid.image.RESIZE_RULES)
-    stats: str = "none"  # metric side input of the network (model.nets.STATS_INPUTS): "none", "map-v1" or "map-v2"
+    stats: str = "none"  # metric side input of the network (model.nets.STATS_INPUTS): "none", "map-v1", "map-v2" or "map-v3"
     decision: str = "joint"  # where p_explored comes from (model.nets.DECISIONS): "joint" or "stats"
     threshold: float = 0.5  # for validation accuracy only
     seed: int = 0
