@@ -96,6 +96,7 @@ def blocks_max(labels: NDArray[np.int32], f: int) -> NDArray[np.int32]:
     return out
 
 
+@dataclass(frozen=True, eq=False)
 class OpenUnknown:
     """The open unknown space of one known box, on blocks (module docstring), with the frame it
     is worked out in: the box with a margin of unknown space around it, cut to whole blocks.
@@ -104,17 +105,13 @@ class OpenUnknown:
     worked out once. Build it with :meth:`of_box`.
     """
 
-    __slots__ = ("opened", "factor", "block_m", "pad", "box_shape", "padded_shape", "resolution_m")
-
-    def __init__(self, opened: NDArray[np.bool_], factor: int, block_m: float, pad: int,
-                 box_shape: tuple[int, int], padded_shape: tuple[int, int], resolution_m: float) -> None:
-        self.opened = opened  # [H/f, W/f] bool: open unknown blocks
-        self.factor = factor  # cells per block side
-        self.block_m = block_m  # block side, m
-        self.pad = pad  # cells of unknown margin around the box
-        self.box_shape = box_shape
-        self.padded_shape = padded_shape
-        self.resolution_m = resolution_m
+    opened: NDArray[np.bool_]  # [H/f, W/f] bool: open unknown blocks
+    factor: int  # cells per block side
+    block_m: float  # block side, m
+    pad: int  # cells of unknown margin around the box
+    box_shape: tuple[int, int]
+    padded_shape: tuple[int, int]
+    resolution_m: float
 
     @classmethod
     def of_box(cls, unknown: NDArray[np.bool_], resolution_m: float) -> OpenUnknown:
