@@ -64,6 +64,7 @@ def run(args: argparse.Namespace) -> int:
         StatsCache,
         collect_stats,
         extend_side_input,
+        newer_stats_versions,
         refit_decision,
     )
     from mapcomplete.model.export import export_onnx
@@ -88,14 +89,10 @@ def run(args: argparse.Namespace) -> int:
     net, ckpt = load_checkpoint(paths[0])
     base_stats = net.config.stats
     stats = args.stats if args.stats is not None else base_stats
-    if stats != base_stats:
-        from mapcomplete.grid.stats import STATS_VERSIONS
-
-        if stats not in STATS_VERSIONS or base_stats not in STATS_VERSIONS \
-                or STATS_VERSIONS.index(stats) <= STATS_VERSIONS.index(base_stats):
-            newer = STATS_VERSIONS[STATS_VERSIONS.index(base_stats) + 1:] if base_stats in STATS_VERSIONS else ()
-            raise ConfigError(f"--stats: expected a newer version than the model's {base_stats!r} "
-                              f"({', '.join(newer) or 'none'}), got {str(stats)[:40]!r}")
+    newer = newer_stats_versions(base_stats)
+    if stats != base_stats and stats not in newer:
+        raise ConfigError(f"--stats: expected a newer version than the model's {base_stats!r} "
+                          f"({', '.join(newer) or 'none'}), got {str(stats)[:40]!r}")
     split = parse_split(args.split)
     every = args.every * len(args.data) if len(args.every) == 1 else args.every
     if len(every) != len(args.data):

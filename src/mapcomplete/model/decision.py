@@ -25,6 +25,7 @@ training would have used: every snapshot with a known cell).
 from __future__ import annotations
 
 import copy
+import dataclasses
 import hashlib
 import math
 import os
@@ -45,7 +46,7 @@ from mapcomplete.model.nets import CompletenessNet, model_from_config
 from mapcomplete.model.side_input import stats_size
 
 __all__ = ["StatsCache", "map_key", "StatsTable", "collect_stats", "DecisionFit", "decision_probabilities",
-           "refit_decision", "extend_side_input"]
+           "refit_decision", "extend_side_input", "newer_stats_versions"]
 
 #: index of the class *explored* in the logits (softmax ``[:, 1]``)
 _EXPLORED = 1
@@ -304,6 +305,13 @@ def refit_decision(
     return out.eval(), fit
 
 
+def newer_stats_versions(stats: str) -> tuple[str, ...]:
+    """The statistics versions that extend side input ``stats`` (its values first, then more)."""
+    if stats not in STATS_VERSIONS:
+        return ()
+    return STATS_VERSIONS[STATS_VERSIONS.index(stats) + 1:]
+
+
 def extend_side_input(net: CompletenessNet, stats: str, values: Any) -> CompletenessNet:
     """A copy of ``net`` whose side input is the newer statistics version ``stats``.
 
@@ -318,17 +326,15 @@ def extend_side_input(net: CompletenessNet, stats: str, values: Any) -> Complete
     old = net.config.stats
     if stats not in STATS_VERSIONS:
         raise ConfigError(f"stats: expected one of {', '.join(STATS_VERSIONS)}, got {str(stats)[:40]!r}")
-    if STATS_VERSIONS.index(stats) <= STATS_VERSIONS.index(old):
+    if stats not in newer_stats_versions(old):
         raise ModelError(f"stats: {stats!r} does not extend the network's side input {old!r} "
-                         f"(newer versions: {', '.join(STATS_VERSIONS[STATS_VERSIONS.index(old) + 1:]) or 'none'})")
+                         f"(newer versions: {', '.join(newer_stats_versions(old)) or 'none'})")
     k_old, k_new = stats_size(old), stats_size(stats)
     x = np.asarray(values, dtype=np.float32)
     if x.ndim != 2 or x.shape[1] != k_new or x.shape[0] < 2:
         raise ModelError(f"values: expected a [N >= 2, {k_new}] array ({stats}), got shape {x.shape}")
     if not np.isfinite(x).all():
         raise ModelError("values: expected finite values, got NaN or infinity")
-    import dataclasses
-
     out = model_from_config(dataclasses.replace(net.config, stats=stats))
     src = net.state_dict()
     dst = out.state_dict()
