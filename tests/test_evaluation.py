@@ -201,6 +201,19 @@ def test_errors(batch_data: Path) -> None:
         evaluate_dataset(batch_data, short)
 
 
+def test_a_composite_stops_each_run_at_its_first_members_stop(batch_data: Path) -> None:
+    res = evaluate_dataset(batch_data, known_fraction_predictor, protocol="batch",
+                           criteria=["cnn:theta=0.8", "oracle", "cnn:theta=0.8|oracle"])
+    a = {(s.env, s.run): s for s in res.stops["cnn(theta=0.8)"]}
+    b = {(s.env, s.run): s for s in res.stops["oracle"]}
+    both = {(s.env, s.run): s for s in res.stops["cnn(theta=0.8)|oracle"]}
+    assert set(both) == set(a) and len(both) == 4
+    for k, s in both.items():
+        first = [x.stop_index for x in (a[k], b[k]) if x.stop_index is not None]
+        assert s.stop_index == (min(first) if first else None), k
+    assert any(a[k].stop_index != b[k].stop_index for k in a)  # the two members differ somewhere
+
+
 def test_no_area_regressor(batch_data: Path, tmp_path: Path) -> None:
     def classifier_only(grids):  # type: ignore[no-untyped-def]
         return known_fraction_predictor(grids)[0], None
