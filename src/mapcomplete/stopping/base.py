@@ -373,14 +373,15 @@ class AnyOf(Criterion):
         self._stopped = False
 
     def observe(self, obs: CriterionInput) -> bool:
+        # the members do their own model / truth / judgeable checks: only the order is checked here
         self._check_order(obs)
         self._last_time_s = obs.time_s
-        fired = [m.observe(obs) for m in self.members]  # every member sees every input
-        self._stopped = self._stopped or any(fired)
+        self._stopped = self._observe(obs) or self._stopped
         return self._stopped
 
-    def _observe(self, obs: CriterionInput) -> bool:  # pragma: no cover - observe() is overridden
-        raise NotImplementedError
+    def _observe(self, obs: CriterionInput) -> bool:
+        fired = [m.observe(obs) for m in self.members]  # every member sees every input
+        return any(fired)
 
 
 def parse_criterion_spec(spec: str) -> Criterion:
