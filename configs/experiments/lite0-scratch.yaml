@@ -31,3 +31,4 @@ cache_images: true
 train_split: train
 val_split: val
 test_split: test
+resize: open-frontier  # the shipped model's image rule (doorways stay open at 0.5 m pixels)
