@@ -67,3 +67,22 @@ def test_demo_bad_environment_is_one_error_line(tmp_path: Path) -> None:
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error:") and "missing" in lines[0]
+
+
+def test_record_demo_replays_criteria_as_the_demo_runs_them() -> None:
+    """One recorded exploration, several criteria replayed on it: each stop is the one
+    ``run_demo`` reports for that criterion, and t̄ is the first map labelled explored."""
+    from mapcomplete.demo import demo_stop, record_demo, run_demo
+
+    rec = record_demo(seed=2, max_time_s=600.0)
+    assert len(rec.inputs) == len(rec.area_true) == len(rec.series["t_s"]) >= 20  # a map every 30 s
+    assert all(o.n_frontiers is not None for o in rec.inputs)  # the explorer's count, for frontiers
+    for spec in ("cnn:theta=0.5", "cnn:theta=0.99", "frontiers:source=explorer", "time-budget:budget_s=300"):
+        res = run_demo(seed=2, max_time_s=600.0, criterion=spec, out_dir=None)
+        i = demo_stop(rec, spec)
+        assert res.t_hat_s == (None if i is None else rec.series["t_s"][i]), spec
+        assert res.area_at_stop_true == (None if i is None else rec.area_true[i]), spec
+    assert demo_stop(rec, "time-budget:budget_s=300") == next(
+        k for k, o in enumerate(rec.inputs) if o.time_s >= 300.0)
+    i_bar = rec.ideal_index
+    assert i_bar is None or (rec.explored_true[i_bar] and not any(rec.explored_true[:i_bar]))

@@ -84,7 +84,12 @@ def test_node_settings_defaults_and_errors() -> None:
     # map_server / slam_toolbox latch /map; explore_lite is not told anything unless asked
     assert (s.map_durability, s.publish_resume, s.resume_topic) == ("transient_local", False, "explore/resume")
     assert NodeSettings({"publish_resume": True, "resume_topic": "/robot1/explore/resume"}).publish_resume
+    assert (s.frontier_count_topic, s.frontier_count_max_age_s) == ("", 30.0)  # no explorer count by default
+    assert NodeSettings({"frontier_count_topic": " explore/frontier_count "}).frontier_count_topic == \
+        "explore/frontier_count"
     for bad, msg in (
+        ({"frontier_count_max_age_s": 0.0}, "parameter frontier_count_max_age_s: expected seconds > 0"),
+        ({"frontier_count_max_age_s": "old"}, "parameter frontier_count_max_age_s: expected a number"),
         ({"threshold": 0.0}, "threshold"),
         ({"rate_hz": 0}, "rate_hz"),
         ({"map_durability": "latched"}, "map_durability"),

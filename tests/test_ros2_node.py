@@ -30,7 +30,7 @@ from nav_msgs.msg import OccupancyGrid as OccupancyGridMsg  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import Image  # noqa: E402
-from std_msgs.msg import Bool, Float32, String  # noqa: E402
+from std_msgs.msg import Bool, Float32, Int32, String  # noqa: E402
 
 from mapcomplete.ros2 import make_criterion  # noqa: E402
 from mapcomplete.stopping import DEFAULT_ONLINE_CRITERION  # noqa: E402
@@ -220,6 +220,55 @@ def test_node_default_criterion_does_not_stop_on_a_tiny_map(ros_env: tuple[Ros, 
     finally:
         rc, out = _stop_node(proc, signal.SIGTERM)
     assert rc == 0, out
+
+
+def test_node_explorer_frontier_count_feeds_the_criterion(ros_env: tuple[Ros, dict[str, str]]) -> None:
+    """``frontiers:source=explorer`` in a composite, with the explorer's count on an Int32 topic: a
+    closed 1 m² room is no stop while no count came (the model cannot judge so small a map) or
+    while the explorer reports frontiers; it stops once the explorer reports 0, and ``~/status``
+    says which count it saw."""
+    ros, env = ros_env
+    ros.listen(String, "/mapcomplete/status", VOLATILE)
+    ros.listen(Bool, "/explore/resume", VOLATILE)
+    spec = DEFAULT_ONLINE_CRITERION + "|frontiers:source=explorer"
+    proc = _start_node(env, f"criterion:={spec}", "rate_hz:=20.0", "publish_resume:=true", "saliency:=false",
+                       "frontier_count_topic:=/explore/frontier_count")
+    got = ros.got
+    count_pub = ros.node.create_publisher(Int32, "/explore/frontier_count", VOLATILE)
+    try:
+        pub = _publish_map(ros, _room_msg(20, stamp_s=5.0))
+        assert ros.spin_until(lambda: pub.get_subscription_count() > 0, START_TIMEOUT_S, proc)
+        assert ros.spin_until(lambda: bool(got["/mapcomplete/status"]), 10.0, proc), _stop_node(proc)[1]
+        first = json.loads(got["/mapcomplete/status"][0].data)
+        assert (first["n_frontiers"], first["stop"], first["judgeable"]) == (None, False, False)
+        assert first["criterion"] == make_criterion(spec).label
+        assert ros.spin_until(lambda: count_pub.get_subscription_count() > 0, 10.0, proc)
+
+        def statuses() -> list[dict[str, Any]]:
+            return [json.loads(m.data) for m in got["/mapcomplete/status"]]
+
+        def judged_with(count: int) -> bool:
+            return any(x["n_frontiers"] == count for x in statuses())
+
+        stamp = 6.0
+        for count in (3, 0):
+            count_pub.publish(Int32(data=count))
+            # the count and the map travel on separate topics: send maps until one is judged with it
+            for _ in range(40):
+                pub.publish(_room_msg(20, stamp_s=stamp))
+                stamp += 1.0
+                if ros.spin_until(lambda c=count: judged_with(c), 0.25, proc):
+                    break
+            assert judged_with(count), _stop_node(proc)[1]
+        seen = statuses()
+        assert all(x["stop"] is False for x in seen if x["n_frontiers"] != 0)  # no count, or 3: no stop
+        assert [x["stop"] for x in seen if x["n_frontiers"] == 0][0] is True
+        assert ros.spin_until(lambda: bool(got["/explore/resume"]), 5.0, proc)
+        assert [m.data for m in got["/explore/resume"]] == [False]
+    finally:
+        rc, out = _stop_node(proc, signal.SIGTERM)
+    assert rc == 0, out
+    assert "Traceback" not in out, out
 
 
 def test_node_bad_parameter_is_one_error_line(ros_env: tuple[Ros, dict[str, str]]) -> None:

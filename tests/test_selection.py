@@ -32,6 +32,20 @@ def test_the_rule() -> None:
         select_by_rule(figures, ["nope"])
 
 
+def test_ranked_is_the_rule_applied_again_to_the_rest() -> None:
+    figures = {
+        "cnn": fig(0.60, 0.020, 0.10),  # not admissible
+        "a": fig(0.30, 0.004, 0.02),
+        "b": fig(0.45, 0.003, 0.02),
+        "c": fig(0.30, 0.002, 0.02),  # ties with a on time saved, misses less: before a
+        "d": fig(0.30 + 5e-10, 0.004, 0.02),  # within 1e-9: a tie; after c (misses more), after a (later)
+    }
+    sel = select_by_rule(figures)
+    assert sel.ranked == ["b", "c", "a", "d"]
+    assert sel.ranked[0] == sel.pick
+    assert select_by_rule(figures, ["cnn"]).ranked == []
+
+
 def test_candidates_parse_and_are_unique() -> None:
     specs = candidate_specs()
     labels = [parse_criterion_spec(s).label for s in specs]

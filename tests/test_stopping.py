@@ -90,6 +90,7 @@ def test_unknown_parameter_lists_valid_ones() -> None:
         ("baseline", {"threshold": math.nan}),
         ("baseline", {"norm": "l3"}),
         ("frontiers", {"max_frontiers": -1}),
+        ("frontiers", {"source": "planner"}),
         ("time-budget", {"budget_s": 0}),
         ("entropy", {"quantity": "volume"}),
     ],
@@ -297,6 +298,37 @@ def test_frontiers_counts_on_the_map_when_not_reported() -> None:
     closed = OccupancyGrid(np.full((4, 4), F, np.uint8), 0.5)
     inputs = [CriterionInput(time_s=0.0, grid=open_map), CriterionInput(time_s=10.0, grid=closed)]
     assert first_stop(create_criterion("frontiers"), inputs) == 1
+
+
+def test_frontiers_source_explorer_needs_the_explorers_count() -> None:
+    # the closed 4 x 4 room has no frontier on the map: "auto" and "map" stop there, "explorer"
+    # only where the explorer reports its count (index 3), never on a map without one
+    open_map = grid_with_known(50)
+    closed = OccupancyGrid(np.full((4, 4), F, np.uint8), 0.5)
+    inputs = [
+        CriterionInput(time_s=0.0, grid=open_map),
+        CriterionInput(time_s=10.0, grid=closed),
+        CriterionInput(time_s=20.0, grid=closed, n_frontiers=2),
+        CriterionInput(time_s=30.0, grid=closed, n_frontiers=0),
+    ]
+    assert first_stop(create_criterion("frontiers"), inputs) == 1
+    assert first_stop(create_criterion("frontiers", source="map"), inputs) == 1
+    assert first_stop(create_criterion("frontiers", source="explorer"), inputs) == 3
+    assert first_stop(create_criterion("frontiers", source="explorer"), inputs[:3]) is None
+
+
+def test_frontiers_source_map_ignores_a_reported_count() -> None:
+    open_map = grid_with_known(50)  # one frontier on the map
+    inputs = [CriterionInput(time_s=0.0, grid=open_map, n_frontiers=0)]
+    assert first_stop(create_criterion("frontiers"), inputs) == 0
+    assert first_stop(create_criterion("frontiers", source="explorer"), inputs) == 0
+    assert first_stop(create_criterion("frontiers", source="map"), inputs) is None
+
+
+def test_frontiers_source_in_labels_only_when_not_the_default() -> None:
+    assert create_criterion("frontiers").label == "frontiers(max_frontiers=0, min_frontier_cells=3)"
+    c = parse_criterion_spec("frontiers:source=explorer")
+    assert (c.short_label, c.source) == ("frontiers(source=explorer)", "explorer")
 
 
 def test_frontiers_not_before_anything_is_seen() -> None:

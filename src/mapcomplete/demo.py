@@ -23,7 +23,7 @@ import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -37,9 +37,12 @@ from mapcomplete.grid import Cell, OccupancyGrid
 from mapcomplete.model.remaining import CoverageRate
 from mapcomplete.sim import SimConfig, Snapshot, run_exploration
 from mapcomplete.stopping import DEFAULT_ONLINE_CRITERION, create_criterion, parse_criterion_spec
-from mapcomplete.stopping.base import Criterion, CriterionInput
+from mapcomplete.stopping.base import Criterion, CriterionInput, first_stop
 
-__all__ = ["DemoResult", "run_demo", "render_demo_figure"]
+if TYPE_CHECKING:
+    from mapcomplete.model.infer import CompletenessEstimator
+
+__all__ = ["DemoRecord", "DemoResult", "demo_stop", "record_demo", "render_demo_figure", "run_demo"]
 
 
 @dataclass
@@ -102,6 +105,113 @@ def _nan(v: float | None) -> float:
     return math.nan if v is None else float(v)
 
 
+@dataclass
+class DemoRecord:
+    """One demo exploration recorded map by map, before any criterion looks at it.
+
+    ``inputs[i]`` is what a criterion sees at map ``i`` (time, map, the explorer's frontier count,
+    the model's p / Â / judgeable / calibrated p); ``area_true`` / ``explored_true`` are the map's
+    labels by the ground truth (which no criterion sees); ``T_s`` is the reference baseline's end
+    (the run's end when the baseline never fired); ``series`` holds the per-map figures of the
+    demo's output (times in s, areas in m²). Replaying several criteria on one record
+    (:func:`demo_stop`) gives each the stop it would have had online.
+    """
+
+    environment: Environment
+    seed: int
+    model: str
+    threshold: float
+    inputs: list[CriterionInput]
+    area_true: list[float]
+    explored_true: list[bool]
+    T_s: float
+    summary: dict[str, Any]
+    series: dict[str, list[float]]
+
+    @property
+    def times_s(self) -> NDArray[np.float64]:
+        return np.array([o.time_s for o in self.inputs], np.float64)
+
+    @property
+    def ideal_index(self) -> int | None:
+        """Index of t̄, the first map labelled explored at or before T (``None``: none was)."""
+        return next((i for i, (o, e) in enumerate(zip(self.inputs, self.explored_true))
+                     if e and o.time_s <= self.T_s), None)
+
+
+def record_demo(
+    *,
+    env: str | os.PathLike[str] | Environment | None = None,
+    seed: int = 0,
+    model: str | os.PathLike[str] | None = None,
+    threshold: float = 0.5,
+    snapshot_every_s: float = 30.0,
+    max_time_s: float | None = None,
+    progress: Callable[[float], None] | None = None,
+    estimator: CompletenessEstimator | None = None,
+) -> DemoRecord:
+    """Explore ``env`` (the built-in office by default) with the demo's simulator settings and
+    record every map's criterion input and truth (no criterion is run). ``estimator``: an opened
+    model (then ``model`` and ``threshold`` are not read); by default ``model`` is opened."""
+    from mapcomplete.model.infer import CompletenessEstimator
+
+    seed = check_int_at_least("seed", seed, 0, exc=ConfigError)
+    environment = _resolve_env(env)
+    if estimator is None:
+        estimator = CompletenessEstimator.load(model, threshold=threshold)
+    threshold = float(estimator.threshold)
+    config = SimConfig() if max_time_s is None else dataclasses.replace(SimConfig(), max_time_s=float(max_time_s))
+    inputs: list[CriterionInput] = []
+    a_true: list[float] = []
+    explored_true: list[bool] = []
+    keys = ("t_s", "p_explored", "area_estimate", "area_true", "p_calibrated", "remaining_free_m2",
+            "remaining_free_m2_low", "remaining_free_m2_high", "remaining_true_m2", "eta_s")
+    series: dict[str, list[float]] = {k: [] for k in keys}
+    coverage = CoverageRate()
+    truth = environment.free_mask
+
+    def observe(snap: Snapshot) -> None:
+        if not (snap.grid.known_mask.any()):
+            return
+        pred = estimator.predict(snap.grid)
+        label = label_snapshot(snap.grid.cells, truth, resolution_m=snap.grid.resolution_m)
+        inputs.append(CriterionInput(time_s=snap.time_s, grid=snap.grid, n_frontiers=snap.n_frontiers,
+                                     p_explored=pred.p_explored, area_estimate=pred.area_fraction,
+                                     judgeable=pred.judgeable, p_calibrated=pred.p_calibrated))
+        a_true.append(label.area_fraction)
+        explored_true.append(label.explored)
+        row = {
+            "t_s": snap.time_s, "p_explored": pred.p_explored, "area_estimate": _nan(pred.area_fraction),
+            "area_true": label.area_fraction, "p_calibrated": _nan(pred.p_calibrated),
+            "remaining_free_m2": _nan(pred.remaining_free_m2),
+            "remaining_free_m2_low": _nan(pred.remaining_free_m2_low),
+            "remaining_free_m2_high": _nan(pred.remaining_free_m2_high),
+            "remaining_true_m2": environment.free_area_m2 * (1.0 - label.area_fraction),
+            "eta_s": _nan(coverage.update(snap.time_s, _nan(pred.known_free_m2), pred.remaining_free_m2)[1]),
+        }
+        for k in keys:
+            series[k].append(float(row[k]))
+
+    run = run_exploration(environment, config, seed=seed, snapshot_every_s=snapshot_every_s,
+                          observer=observe, progress=progress)
+    summary = run.summary
+    T_s = summary.get("T_baseline_s")
+    if T_s is None:
+        T_s = float(summary["sim_time_s"])
+    return DemoRecord(environment=environment, seed=seed, model=str(estimator.source), threshold=threshold,
+                      inputs=inputs, area_true=a_true, explored_true=explored_true, T_s=float(T_s),
+                      summary=summary, series=series)
+
+
+def demo_stop(record: DemoRecord, criterion: str | Criterion | None = None, *, threshold: float | None = None) -> int | None:
+    """Index of the map at which ``criterion`` (a spec, a criterion, or ``None`` for the default)
+    stops on ``record``; ``None`` when it does not stop at or before T (the reference compares
+    against a run that ends at T: stops after T do not count)."""
+    crit = _make_criterion(criterion, record.threshold if threshold is None else threshold)
+    i = first_stop(crit, record.inputs)
+    return i if i is not None and record.inputs[i].time_s <= record.T_s else None
+
+
 def run_demo(
     *,
     env: str | os.PathLike[str] | Environment | None = None,
@@ -121,104 +231,57 @@ def run_demo(
     """
     from mapcomplete.model.infer import CompletenessEstimator
 
-    seed = check_int_at_least("seed", seed, 0, exc=ConfigError)
     wall0 = time.perf_counter()
-    environment = _resolve_env(env)
+    crit = _make_criterion(criterion, threshold)  # a bad spec fails before the run
     estimator = CompletenessEstimator.load(model, threshold=threshold)
-    crit = _make_criterion(criterion, threshold)
-    crit.reset()
-    config = SimConfig() if max_time_s is None else dataclasses.replace(SimConfig(), max_time_s=float(max_time_s))
+    rec = record_demo(env=env, seed=seed, snapshot_every_s=snapshot_every_s, max_time_s=max_time_s,
+                      progress=progress, estimator=estimator)
+    environment, T_s, ser = rec.environment, rec.T_s, rec.series
+    i_hat = demo_stop(rec, crit)
+    i_bar = rec.ideal_index
+    t_hat = None if i_hat is None else float(ser["t_s"][i_hat])
 
-    times: list[float] = []
-    p_series: list[float] = []
-    a_hat: list[float] = []
-    a_true: list[float] = []
-    explored_true: list[bool] = []
-    stop_index: list[int] = []
-    grids: list[OccupancyGrid] = []
-    p_cal: list[float] = []
-    rem: list[float] = []
-    rem_lo: list[float] = []
-    rem_hi: list[float] = []
-    eta: list[float] = []
-    coverage = CoverageRate()
-    truth = environment.free_mask
+    def at_stop(key: str) -> float | None:
+        return None if i_hat is None or math.isnan(ser[key][i_hat]) else ser[key][i_hat]
 
-    def observe(snap: Snapshot) -> None:
-        if not (snap.grid.known_mask.any()):
-            return
-        pred = estimator.predict(snap.grid)
-        label = label_snapshot(snap.grid.cells, truth, resolution_m=snap.grid.resolution_m)
-        times.append(snap.time_s)
-        p_series.append(pred.p_explored)
-        a_hat.append(math.nan if pred.area_fraction is None else pred.area_fraction)
-        a_true.append(label.area_fraction)
-        explored_true.append(label.explored)
-        grids.append(snap.grid)
-        p_cal.append(_nan(pred.p_calibrated))
-        rem.append(_nan(pred.remaining_free_m2))
-        rem_lo.append(_nan(pred.remaining_free_m2_low))
-        rem_hi.append(_nan(pred.remaining_free_m2_high))
-        eta.append(_nan(coverage.update(snap.time_s, _nan(pred.known_free_m2), pred.remaining_free_m2)[1]))
-        if not stop_index and not crit.stopped:
-            obs = CriterionInput(time_s=snap.time_s, grid=snap.grid, n_frontiers=snap.n_frontiers,
-                                 p_explored=pred.p_explored, area_estimate=pred.area_fraction,
-                                 judgeable=pred.judgeable, p_calibrated=pred.p_calibrated)
-            if crit.observe(obs):
-                stop_index.append(len(times) - 1)
-
-    run = run_exploration(environment, config, seed=seed, snapshot_every_s=snapshot_every_s,
-                          observer=observe, progress=progress)
-    summary = run.summary
-    T_s = summary.get("T_baseline_s")
-    if T_s is None:
-        T_s = float(summary["sim_time_s"])
-    T_s = float(T_s)
-    t_arr = np.asarray(times)
-    # The reference compares against a run that ends at T: stops after T do not count.
-    i_hat = stop_index[0] if stop_index and times[stop_index[0]] <= T_s else None
-    i_bar = next((i for i, e in enumerate(explored_true) if e and times[i] <= T_s), None)
-    t_hat = None if i_hat is None else float(t_arr[i_hat])
     result = DemoResult(
         env=environment.name,
-        seed=seed,
+        seed=rec.seed,
         criterion=crit.label,
         threshold=threshold,
         t_hat_s=t_hat,
         T_s=T_s,
-        t_bar_s=None if i_bar is None else float(t_arr[i_bar]),
-        T_frontiers_s=float(summary["T_frontiers_s"]) if summary.get("T_frontiers_s") is not None else math.nan,
+        t_bar_s=None if i_bar is None else float(ser["t_s"][i_bar]),
+        T_frontiers_s=(float(rec.summary["T_frontiers_s"]) if rec.summary.get("T_frontiers_s") is not None
+                       else math.nan),
         time_saved_fraction=None if t_hat is None or T_s <= 0 else (T_s - t_hat) / T_s,
-        area_at_stop_true=None if i_hat is None else a_true[i_hat],
-        area_at_stop_estimated=None if i_hat is None or math.isnan(a_hat[i_hat]) else a_hat[i_hat],
-        p_explored_at_stop=None if i_hat is None else p_series[i_hat],
+        area_at_stop_true=None if i_hat is None else rec.area_true[i_hat],
+        area_at_stop_estimated=at_stop("area_estimate"),
+        p_explored_at_stop=None if i_hat is None else ser["p_explored"][i_hat],
         free_area_m2=environment.free_area_m2,
-        n_maps=len(times),
+        n_maps=len(rec.inputs),
         wall_time_s=0.0,
-        model=str(estimator.source),
-        p_calibrated_at_stop=None if i_hat is None or math.isnan(p_cal[i_hat]) else p_cal[i_hat],
-        remaining_at_stop_m2=None if i_hat is None or math.isnan(rem[i_hat]) else rem[i_hat],
-        remaining_at_stop_low_m2=None if i_hat is None or math.isnan(rem_lo[i_hat]) else rem_lo[i_hat],
-        remaining_at_stop_high_m2=None if i_hat is None or math.isnan(rem_hi[i_hat]) else rem_hi[i_hat],
-        remaining_at_stop_true_m2=None if i_hat is None else environment.free_area_m2 * (1.0 - a_true[i_hat]),
-        series={"t_s": times, "p_explored": p_series, "area_estimate": a_hat, "area_true": a_true,
-                "p_calibrated": p_cal, "remaining_free_m2": rem, "remaining_free_m2_low": rem_lo,
-                "remaining_free_m2_high": rem_hi,
-                "remaining_true_m2": [environment.free_area_m2 * (1.0 - a) for a in a_true], "eta_s": eta},
+        model=rec.model,
+        p_calibrated_at_stop=at_stop("p_calibrated"),
+        remaining_at_stop_m2=at_stop("remaining_free_m2"),
+        remaining_at_stop_low_m2=at_stop("remaining_free_m2_low"),
+        remaining_at_stop_high_m2=at_stop("remaining_free_m2_high"),
+        remaining_at_stop_true_m2=None if i_hat is None else environment.free_area_m2 * (1.0 - rec.area_true[i_hat]),
+        series=ser,
     )
     if out_dir is not None:
-        out = Path(out_dir)
-        out.mkdir(parents=True, exist_ok=True)
-        stop_grid = grids[i_hat] if i_hat is not None else grids[-1]
         from mapcomplete.model.saliency import compute_saliency
 
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        stop_grid = rec.inputs[i_hat].grid if i_hat is not None else rec.inputs[-1].grid
         sal = compute_saliency(estimator, stop_grid)
         fig_path = render_demo_figure(result, stop_grid, sal.heat, out / "demo.png")
         result.figure = str(fig_path)
     result.wall_time_s = time.perf_counter() - wall0
     if out_dir is not None:
         atomic_write_json(Path(out_dir) / "demo.json", {**result.to_dict(with_series=True),
-                                                       "sim_summary": _jsonable(summary)})
+                                                       "sim_summary": _jsonable(rec.summary)})
     return result
 
 

@@ -89,6 +89,22 @@ class Selection:
     def to_dict(self) -> dict[str, Any]:
         return {"pick": self.pick, "admissible": self.admissible, "table": self.table, "rule": self.rule}
 
+    @property
+    def ranked(self) -> list[str]:
+        """The admissible candidates in the rule's order of preference: the pick, then the pick
+        among the rest, and so on (most time saved, ties within 1e-9 to the lower mean area missed,
+        then the earlier candidate). For a rule with a further check (e.g. the demo's seeds),
+        the pick is the first of these that passes it."""
+        rest = [r for r in self.table if r["admissible"]]
+        out: list[str] = []
+        while rest:
+            best = max(r["delta_t_hat"] for r in rest)
+            tied = [r for r in rest if r["delta_t_hat"] >= best - 1e-9]
+            top = min(tied, key=lambda r: (r["area_missed"], r["index"]))
+            out.append(top["label"])
+            rest.remove(top)
+        return out
+
 
 def select_by_rule(
     figures: Mapping[str, Mapping[str, Any]],

@@ -252,8 +252,9 @@ class StopMonitor:
         self.coverage = CoverageRate(rate_window_s)
         self._count = 0
 
-    def observe(self, sample: CompletenessSample, grid: OccupancyGrid) -> bool:
-        """Whether the criterion says stop (latched) after ``sample``."""
+    def observe(self, sample: CompletenessSample, grid: OccupancyGrid, *, n_frontiers: int | None = None) -> bool:
+        """Whether the criterion says stop (latched) after ``sample``. ``n_frontiers``: the
+        explorer's count of reachable frontiers, when it reports one (``frontiers`` stops on it)."""
         if self.start_s is None:
             self.start_s = sample.stamp_s
         t_rel = sample.stamp_s - self.start_s
@@ -265,7 +266,8 @@ class StopMonitor:
         area = None if sample.area_fraction is None else max(sample.area_fraction, 0.0)
         p_cal = None if sample.p_calibrated is None else min(max(sample.p_calibrated, 0.0), 1.0)
         obs = CriterionInput(time_s=t_rel, grid=grid, p_explored=min(max(sample.p_explored, 0.0), 1.0),
-                             area_estimate=area, judgeable=sample.judgeable, p_calibrated=p_cal)
+                             area_estimate=area, judgeable=sample.judgeable, p_calibrated=p_cal,
+                             n_frontiers=n_frontiers)
         stop = self.criterion.observe(obs)
         free = sample.known_free_m2 if sample.known_free_m2 is not None else known_free_m2(grid)
         rate, eta = self.coverage.update(t_rel, free, sample.remaining_free_m2)

@@ -24,6 +24,11 @@ Parameters (``--ros-args -p NAME:=VALUE``):
 ``resume_topic``       see right   ``explore/resume`` (m-explore-ros2's pause / resume topic)
 =====================  ==========  ==========================================================
 
+``frontier_count_topic`` (default ``""``: none): a ``std_msgs/Int32`` topic on which the explorer
+publishes its number of reachable frontiers; the latest count, when it is at most
+``frontier_count_max_age_s`` (``30.0``, node clock) old, is the criterion's ``n_frontiers``, which
+``frontiers`` stops on (``frontiers:source=explorer`` only on it: without a count it never fires).
+
 Published topics (relative to the node, default ``/mapcomplete/...``):
 ``~/p_explored``, ``~/completeness`` (Â) and ``~/area_fraction`` (the same Â, replay's
 name) (``std_msgs/Float32``), ``~/explored`` and ``~/stop`` (``std_msgs/Bool``; ``stop``
@@ -73,6 +78,8 @@ DEFAULT_PARAMETERS: dict[str, Any] = {
     "saliency_encoding": "rgb8",
     "publish_resume": False,
     "resume_topic": "explore/resume",
+    "frontier_count_topic": "",
+    "frontier_count_max_age_s": 30.0,
 }
 
 
@@ -142,11 +149,19 @@ class NodeSettings:
         self.resume_topic = str(v["resume_topic"]).strip()
         if not self.resume_topic:
             raise ConfigError("parameter resume_topic: expected a topic name, got an empty string")
+        self.frontier_count_topic = str(v["frontier_count_topic"]).strip()
+        self.frontier_count_max_age_s = _number("frontier_count_max_age_s", v["frontier_count_max_age_s"])
+        if not self.frontier_count_max_age_s > 0.0:
+            raise ConfigError(f"parameter frontier_count_max_age_s: expected seconds > 0, "
+                              f"got {v['frontier_count_max_age_s']!r}")
 
 
-def completeness_json(sample: CompletenessSample, *, stop: bool, criterion: str) -> str:
-    """The ``~/status`` message text: every figure of ``sample`` plus the stop flag."""
-    return json.dumps({**sample.to_dict(), "stop": bool(stop), "criterion": criterion}, sort_keys=True)
+def completeness_json(sample: CompletenessSample, *, stop: bool, criterion: str,
+                      n_frontiers: int | None = None) -> str:
+    """The ``~/status`` message text: every figure of ``sample``, the stop flag, and the explorer's
+    frontier count the criterion saw (``null`` when none)."""
+    return json.dumps({**sample.to_dict(), "stop": bool(stop), "criterion": criterion, "n_frontiers": n_frontiers},
+                      sort_keys=True)
 
 
 class CompletenessNode:
@@ -209,9 +224,14 @@ class CompletenessNode:
         self._latest: Any = None
         self._fresh = False
         self.last_sample: CompletenessSample | None = None
+        self._count: tuple[int, float] | None = None  # the explorer's frontier count, node time received (s)
         self.node.create_subscription(nav.OccupancyGrid, s.map_topic, self._on_map, map_qos)
+        if s.frontier_count_topic:
+            self.node.create_subscription(self._std.Int32, s.frontier_count_topic, self._on_count, 10)
         self.node.create_timer(1.0 / s.rate_hz, self._on_timer)
         resume = (f"; on stop: false on {self.pub_resume.topic_name}" if self.pub_resume is not None else "")
+        if s.frontier_count_topic:
+            resume += f"; frontier count from {s.frontier_count_topic}"
         self.node.get_logger().info(
             f"mapcomplete: listening on {s.map_topic} ({s.map_durability}), evaluating at most "
             f"{s.rate_hz:g} Hz, criterion {self.monitor.criterion.label}{resume}"
@@ -236,6 +256,22 @@ class CompletenessNode:
         self._latest = msg
         self._fresh = True
 
+    def _on_count(self, msg: Any) -> None:
+        if msg.data < 0:
+            self.node.get_logger().warning(f"mapcomplete: frontier count {msg.data} < 0 ignored")
+            return
+        self._count = (int(msg.data), self._now_s())
+
+    def _now_s(self) -> float:
+        return float(self.node.get_clock().now().nanoseconds) * 1e-9
+
+    def frontier_count(self) -> int | None:
+        """The explorer's latest frontier count, ``None`` when none came or it is older than
+        ``frontier_count_max_age_s``."""
+        if self._count is None or self._now_s() - self._count[1] > self.settings.frontier_count_max_age_s:
+            return None
+        return self._count[0]
+
     def _on_timer(self) -> None:
         if not self._fresh:
             return
@@ -250,13 +286,14 @@ class CompletenessNode:
         s = self.settings
         grid, sample = evaluate_map_msg(self.estimator, msg, occupied_pct=s.occupied_pct, free_pct=s.free_pct,
                                         source=s.map_topic)
+        n_frontiers = self.frontier_count()
         try:
-            stop = self.monitor.observe(sample, grid)
+            stop = self.monitor.observe(sample, grid, n_frontiers=n_frontiers)
         except ConfigError:  # time went backwards (a bag restarted, sim time reset): start over
             self.node.get_logger().warning("mapcomplete: map time went backwards; restarting the criterion")
             self.monitor = StopMonitor(make_criterion(s.criterion, threshold=s.threshold))
             self.resume_sent = False  # a new run: its stop pauses explore_lite again
-            stop = self.monitor.observe(sample, grid)
+            stop = self.monitor.observe(sample, grid, n_frontiers=n_frontiers)
         sample = self.monitor.last_sample or sample  # with the coverage rate and the time to completion
         self.pub_p.publish(self._std.Float32(data=sample.p_explored))
         if sample.area_fraction is not None:  # a model without an area head publishes no Â
@@ -265,7 +302,8 @@ class CompletenessNode:
         self.pub_explored.publish(self._std.Bool(data=sample.explored))
         self.pub_stop.publish(self._std.Bool(data=bool(stop)))
         self.pub_status.publish(self._std.String(
-            data=completeness_json(sample, stop=stop, criterion=self.monitor.criterion.label)))
+            data=completeness_json(sample, stop=stop, criterion=self.monitor.criterion.label,
+                                   n_frontiers=n_frontiers)))
         if stop and self.pub_resume is not None and not self.resume_sent:
             self.pub_resume.publish(self._std.Bool(data=False))  # explore_lite: pause exploring
             self.resume_sent = True

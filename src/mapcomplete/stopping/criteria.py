@@ -9,7 +9,8 @@ name                      stops at the first snapshot where ...
 ``baseline``              the map image changed by less than ``threshold`` (vector norm of
                           the image difference) over the last ``window_s`` (the reference's
                           baseline that ends every run at T)
-``frontiers``             no frontier is left (what frontier explorers do)
+``frontiers``             no frontier is left (what frontier explorers do; ``source``: the
+                          explorer's count, the map's, or either)
 ``time-budget``           ``time_s >= budget_s``
 ``entropy``               the known area (or map entropy) changed by less than ``min_gain``
                           (relative) over the last ``window_s``
@@ -207,36 +208,57 @@ class BaselineCriterion(_WindowCriterion):
         return map_difference_norm(obs.grid, ref, norm=self.norm) < self.threshold
 
 
+#: Where ``frontiers`` takes its count from (see :class:`FrontiersCriterion`).
+FRONTIER_SOURCES = ("auto", "explorer", "map")
+
+
 @CRITERIA.register("frontiers")
 class FrontiersCriterion(Criterion):
     """Stop when no frontier is left (``n_frontiers <= max_frontiers``).
 
-    Uses the explorer's count of reachable frontiers when the input carries one,
-    otherwise counts frontiers on the map (groups of at least ``min_frontier_cells``
-    free cells next to unknown; reachability not checked). A map without any free
-    cell (nothing seen yet) never stops.
+    ``source`` says whose count decides:
+
+    * ``"auto"`` (default): the explorer's count of reachable frontiers when the input carries
+      one (``CriterionInput.n_frontiers``), otherwise the frontiers counted on the map (groups of
+      at least ``min_frontier_cells`` free cells next to unknown; reachability not checked);
+    * ``"explorer"``: only the explorer's count, i.e. the explorer's own end (explore_lite's
+      "no frontiers left"); an input without a count is no stop. This is what a composite such as
+      ``cnn:theta=0.8|frontiers:source=explorer`` was measured with in simulation, and what keeps
+      it from stopping a robot whose first map is a closed room when no count is available;
+    * ``"map"``: always the map's frontiers, even when a count is given.
+
+    A map without any free cell (nothing seen yet) never stops.
     """
 
     name = "frontiers"
 
-    def __init__(self, *, max_frontiers: int = 0, min_frontier_cells: int = 3) -> None:
+    def __init__(self, *, max_frontiers: int = 0, min_frontier_cells: int = 3, source: str = "auto") -> None:
         self.max_frontiers = check_int_at_least(
             f"criterion {self.name!r}: max_frontiers", max_frontiers, 0, exc=ConfigError
         )
         self.min_frontier_cells = check_int_at_least(
             f"criterion {self.name!r}: min_frontier_cells", min_frontier_cells, 1, exc=ConfigError
         )
+        if source not in FRONTIER_SOURCES:
+            raise ConfigError(
+                f"criterion {self.name!r}: source: expected one of {', '.join(FRONTIER_SOURCES)}, got {source!r}"
+            )
+        self.source = str(source)
         super().__init__()
 
     @property
     def params(self) -> dict[str, Any]:
-        return {"max_frontiers": self.max_frontiers, "min_frontier_cells": self.min_frontier_cells}
+        # ``source`` only when it is not the default, so the labels of plain ``frontiers`` stay as they were
+        extra = {} if self.source == "auto" else {"source": self.source}
+        return {"max_frontiers": self.max_frontiers, "min_frontier_cells": self.min_frontier_cells, **extra}
 
     def _observe(self, obs: CriterionInput) -> bool:
         if obs.grid.count(Cell.FREE) == 0:
             return False
-        n = obs.n_frontiers
+        n = None if self.source == "map" else obs.n_frontiers
         if n is None:
+            if self.source == "explorer":
+                return False
             n = count_frontiers(obs.grid, min_cells=self.min_frontier_cells)
         return n <= self.max_frontiers
 
