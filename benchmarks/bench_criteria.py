@@ -79,12 +79,28 @@ def main() -> None:
                          "(default 0: none; e.g. 0,60,120,300,600)")
     ap.add_argument("--either", nargs="*", default=[], metavar="SPEC",
                     help="also every candidate's composite 'CANDIDATE|SPEC' (first stop of the two), e.g. frontiers")
+    ap.add_argument("--only", nargs="+", default=None, metavar="SPEC",
+                    help="no selection: just these criteria's figures on the select and report splits "
+                         "(e.g. one criterion in two spellings)")
     ap.add_argument("--out", default=None, help="also write the JSON here")
     args = ap.parse_args()
 
     t0 = time.perf_counter()
     est = CompletenessEstimator.load(args.model)
     predictor = estimator_predictor(est, batch_size=32)
+    if args.only is not None:
+        keys = ("delta_t_hat", "area_missed", "area_missed_max", "n_early", "n_never_fired", "n_runs")
+        only: dict[str, Any] = {"data": [str(Path(d)) for d in args.data], "model": est.model_name,
+                                "command": " ".join(["python", *sys.argv])}
+        for split in dict.fromkeys([args.select_split, args.report_split]):
+            sp: Any = tuple(split.split(",")) if "," in split else split
+            fig = overall(evaluate_all(args.data, predictor, sp, list(args.only)))
+            only[split] = {s: {k: fig[parse_criterion_spec(s).label][k] for k in keys} for s in args.only}
+        only["wall_s"] = time.perf_counter() - t0
+        if args.out:
+            atomic_write_json(args.out, only)
+        emit("criteria_only", only)
+        return
     guards = [float(g) for g in args.guards.split(",")]
     specs = candidate_specs(guards_s=guards, either=args.either)
     labels = {parse_criterion_spec(s).label: s for s in specs}
