@@ -129,10 +129,6 @@ class DemoRecord:
     series: dict[str, list[float]]
 
     @property
-    def times_s(self) -> NDArray[np.float64]:
-        return np.array([o.time_s for o in self.inputs], np.float64)
-
-    @property
     def ideal_index(self) -> int | None:
         """Index of t̄, the first map labelled explored at or before T (``None``: none was)."""
         return next((i for i, (o, e) in enumerate(zip(self.inputs, self.explored_true))
