@@ -57,6 +57,17 @@ def evaluate_all(data: list[str], predictor: Any, split: Any, criteria: list[str
     return [evaluate_dataset(d, predictor, protocol="online", split=split, criteria=criteria) for d in data]
 
 
+def row(fig: dict[str, Any]) -> dict[str, Any]:
+    """The stopping figures a report keeps of one criterion."""
+    return {k: fig[k] for k in ("delta_t_hat", "area_missed", "area_missed_max", "n_early", "n_never_fired",
+                                "delta_t_bar", "n_runs")}
+
+
+def split_arg(text: str) -> Any:
+    """A ``--*-split`` value: one split name, or several comma-separated (a tuple)."""
+    return tuple(text.split(",")) if "," in text else text
+
+
 def counts(results: list[Any]) -> dict[str, Any]:
     return {"n_runs": sum(r.n_runs for r in results), "n_maps": sum(len(r.maps) for r in results),
             "envs": sorted({e for r in results for e in r.envs})}
@@ -89,13 +100,11 @@ def main() -> None:
     est = CompletenessEstimator.load(args.model)
     predictor = estimator_predictor(est, batch_size=32)
     if args.only is not None:
-        keys = ("delta_t_hat", "area_missed", "area_missed_max", "n_early", "n_never_fired", "n_runs")
         only: dict[str, Any] = {"data": [str(Path(d)) for d in args.data], "model": est.model_name,
                                 "command": " ".join(["python", *sys.argv])}
         for split in dict.fromkeys([args.select_split, args.report_split]):
-            sp: Any = tuple(split.split(",")) if "," in split else split
-            fig = overall(evaluate_all(args.data, predictor, sp, list(args.only)))
-            only[split] = {s: {k: fig[parse_criterion_spec(s).label][k] for k in keys} for s in args.only}
+            fig = overall(evaluate_all(args.data, predictor, split_arg(split), list(args.only)))
+            only[split] = {s: row(fig[parse_criterion_spec(s).label]) for s in args.only}
         only["wall_s"] = time.perf_counter() - t0
         if args.out:
             atomic_write_json(args.out, only)
@@ -104,7 +113,7 @@ def main() -> None:
     guards = [float(g) for g in args.guards.split(",")]
     specs = candidate_specs(guards_s=guards, either=args.either)
     labels = {parse_criterion_spec(s).label: s for s in specs}
-    sel_split: Any = tuple(args.select_split.split(",")) if "," in args.select_split else args.select_split
+    sel_split = split_arg(args.select_split)
     sel_res = evaluate_all(args.data, predictor, sel_split, [*specs, "frontiers", "oracle"])
     sel_fig = overall(sel_res)
     selection = select_by_rule({k: sel_fig[k] for k in labels}, list(labels),
@@ -126,10 +135,6 @@ def main() -> None:
             report_specs.append(s)
     rep_res = evaluate_all(args.data, predictor, args.report_split, report_specs)
     rep_fig = overall(rep_res)
-
-    def row(fig: dict[str, Any]) -> dict[str, Any]:
-        return {k: fig[k] for k in ("delta_t_hat", "area_missed", "area_missed_max", "n_early", "n_never_fired",
-                                    "delta_t_bar", "n_runs")}
 
     by_spec_sel = {labels.get(k, k): row(v) for k, v in sel_fig.items()}
     by_spec_rep = {s: row(rep_fig[parse_criterion_spec(s).label]) for s in report_specs}

@@ -229,12 +229,12 @@ class CompletenessNode:
         if s.frontier_count_topic:
             self.node.create_subscription(self._std.Int32, s.frontier_count_topic, self._on_count, 10)
         self.node.create_timer(1.0 / s.rate_hz, self._on_timer)
-        resume = (f"; on stop: false on {self.pub_resume.topic_name}" if self.pub_resume is not None else "")
+        extra = (f"; on stop: false on {self.pub_resume.topic_name}" if self.pub_resume is not None else "")
         if s.frontier_count_topic:
-            resume += f"; frontier count from {s.frontier_count_topic}"
+            extra += f"; frontier count from {s.frontier_count_topic}"
         self.node.get_logger().info(
             f"mapcomplete: listening on {s.map_topic} ({s.map_durability}), evaluating at most "
-            f"{s.rate_hz:g} Hz, criterion {self.monitor.criterion.label}{resume}"
+            f"{s.rate_hz:g} Hz, criterion {self.monitor.criterion.label}{extra}"
         )
 
     def _declare(self, parameters: dict[str, Any]) -> NodeSettings:
