@@ -207,3 +207,55 @@ def test_bad_inputs_raise() -> None:
         label_snapshot(full, truth.astype(np.uint8), resolution_m=0.1)
     with pytest.raises(DatasetError, match="Cell values"):
         label_snapshot(full + 5, truth, resolution_m=0.1)
+
+
+def _spiral(n: int) -> np.ndarray:
+    """A one-cell-wide square spiral of side n (one cluster that folds back many times)."""
+    m = np.zeros((n, n), bool)
+    r0, c0, r1, c1 = 0, 0, n - 1, n - 1
+    while r0 <= r1 and c0 <= c1:
+        m[r0, c0 : c1 + 1] = True
+        m[r0 : r1 + 1, c1] = True
+        m[r1, c0 : c1 + 1] = True
+        m[r0 + 2 : r1 + 1, c0] = True
+        r0, c0, r1, c1 = r0 + 2, c0 + 2, r1 - 2, c1 - 2
+        if r0 <= r1:
+            m[r0, c0 - 1] = True  # the turn into the next ring
+    return m
+
+
+@pytest.mark.parametrize("min_samples", [1, 2, 3, 4, 5, 9])
+def test_block3_kernel_equals_general_kernel(min_samples: int) -> None:
+    """The raster union-find kernel of the 1.5-cell radius gives the general kernel's clusters."""
+    from mapcomplete.dataset.labels import _dbscan_block3_sizes, _dbscan_grid, _disk_offsets
+
+    rng = np.random.default_rng(100 + min_samples)
+    masks = [rng.random(tuple(rng.integers(1, 60, size=2))) < rng.uniform(0.1, 0.95) for _ in range(60)]
+    w = np.zeros((9, 17), bool)  # a "W": three arms joined only at the bottom row, found late
+    w[:, [0, 8, 16]] = True
+    w[-1, :] = True
+    masks += [w, _spiral(31), np.ones((1, 1), bool), np.zeros((4, 5), bool), np.ones((7, 3), bool)]
+    for mask in masks:
+        expect = _dbscan_grid(mask, _disk_offsets(1.5), min_samples, False)[1]
+        np.testing.assert_array_equal(_dbscan_block3_sizes(mask, min_samples), expect)
+
+
+def test_block3_kernel_by_hand() -> None:
+    # two blobs the border cell between them could join; it goes to the first (upper-left) one
+    mask = np.array(
+        [
+            [1, 1, 0, 0, 0],
+            [1, 1, 0, 0, 0],
+            [0, 0, 1, 0, 0],
+            [0, 0, 0, 1, 1],
+            [0, 0, 0, 1, 1],
+        ],
+        bool,
+    )
+    from mapcomplete.dataset.labels import _dbscan_block3_sizes
+
+    # min_samples 4: the blobs' cells are core (4 in their 3 x 3), the centre has 3 -> border
+    np.testing.assert_array_equal(_dbscan_block3_sizes(mask, 4), [5, 4])
+    # min_samples 3: the centre is core too and joins everything
+    np.testing.assert_array_equal(_dbscan_block3_sizes(mask, 3), [9])
+    assert largest_cluster_cells(_spiral(31), eps_cells=1.5, min_samples=3) == int(_spiral(31).sum())

@@ -117,3 +117,28 @@ def test_streamed_npz_is_the_same_file_as_savez_compressed(tmp_path) -> None:
         atomic_save_npz(tmp_path / "long.npz", cells=StreamedArray((4, 33, 47), np.uint8, lambda: iter(stack)))
     assert not (tmp_path / "short.npz").exists() and not (tmp_path / "long.npz").exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["chunks.npz", "parts.npz", "whole.npz"]
+
+
+def test_run_length_member_is_plain_deflate_written_with_z_rle(tmp_path) -> None:
+    import zipfile
+    import zlib
+
+    rng = np.random.default_rng(3)
+    stack = np.zeros((4, 60, 80), np.uint8)  # maps: long runs of one state, a few changes
+    for k in range(4):
+        stack[k, : 15 * (k + 1)] = 1
+        stack[k, rng.integers(0, 60, 30), rng.integers(0, 80, 30)] = 2
+    atomic_save_npz(tmp_path / "rle.npz", cells=StreamedArray(stack.shape, np.uint8, lambda: iter(stack), run_length=True))
+    with np.load(tmp_path / "rle.npz") as z:
+        np.testing.assert_array_equal(z["cells"], stack)
+    with zipfile.ZipFile(tmp_path / "rle.npz") as zf:
+        assert zf.testzip() is None
+        info = zf.getinfo("cells.npy")
+        raw = zf.read("cells.npy")
+    # the member's deflate stream is zlib's Z_RLE one (the swap happened on this Python)
+    co = zlib.compressobj(1, zlib.DEFLATED, -15, 8, zlib.Z_RLE)
+    rle_size = len(co.compress(raw) + co.flush())
+    co = zlib.compressobj(zlib.Z_DEFAULT_COMPRESSION, zlib.DEFLATED, -15)
+    default_size = len(co.compress(raw) + co.flush())
+    assert rle_size != default_size
+    assert info.compress_size == rle_size

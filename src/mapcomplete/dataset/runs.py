@@ -323,7 +323,8 @@ def build_run(task: RunTask) -> RunOutcome:
             resolution_m=res,
             origin=crop_origin,
             # written snapshot by snapshot from the packed snapshots (write_run)
-            cells=StreamedArray((len(snaps), r1 - r0, c1 - c0), np.uint8, _window_frames(snaps, (r0, r1, c0, c1))),
+            cells=StreamedArray((len(snaps), r1 - r0, c1 - c0), np.uint8, _window_frames(snaps, (r0, r1, c0, c1)),
+                                run_length=True),
             times_s=np.array([s.time_s for s in snaps], np.float64),
             poses=np.array([s.pose.as_tuple() for s in snaps], np.float64).reshape(len(snaps), 3),
             distance_m=np.array([s.distance_m for s in snaps], np.float64),

@@ -338,7 +338,7 @@ def save_run(run: ExplorationRun, out_dir: str | os.PathLike[str], *, env: Envir
     atomic_save_npz(
         out / "snapshots.npz",
         format_version=np.int64(RUN_FORMAT_VERSION),
-        cells=StreamedArray((len(snaps), r1 - r0, c1 - c0), np.uint8, frames),
+        cells=StreamedArray((len(snaps), r1 - r0, c1 - c0), np.uint8, frames, run_length=True),
         crop=np.array([r0, c0], np.int64),
         shape=np.array(first.shape, np.int64),
         resolution_m=np.float64(first.resolution_m),
