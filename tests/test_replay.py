@@ -283,7 +283,8 @@ def test_cli_replay_rows_on_stdout_without_out(tmp_path: Path, sources, model_di
     assert set(lines[0]) == {"type", "index", "stamp_s", "t_rel_s", "p_explored", "area_fraction", "explored", "threshold",
                              "judgeable", "known_m2", "latency_ms", "source", "stop",
                              "p_calibrated", "known_free_m2", "estimated_total_free_m2", "remaining_free_m2",
-                             "remaining_free_m2_low", "remaining_free_m2_high", "coverage_rate_m2_s", "eta_s"}
+                             "remaining_free_m2_low", "remaining_free_m2_high", "coverage_rate_m2_s", "eta_s",
+                             "n_frontiers"}
     assert [r["index"] for r in lines[:6]] == list(range(6))
     assert [r["t_rel_s"] for r in lines[:6]] == pytest.approx([0.0, 30.0, 60.0, 90.0, 120.0, 150.0])
     assert [r["stop"] for r in lines[:6]] == [False, False, True, True, True, True]

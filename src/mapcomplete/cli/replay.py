@@ -50,6 +50,13 @@ def register(sub: Any) -> None:
                    help="stopping criterion NAME[:KEY=VALUE...], e.g. cnn, cnn-conservative:k=3, sprt, "
                         "frontiers, entropy:window_s=300 (default: the default online criterion, "
                         "mapcomplete.stopping.DEFAULT_ONLINE_CRITERION; --threshold then sets only 'explored')")
+    p.add_argument("--frontier-count-topic", default=None, metavar="TOPIC",
+                   help="bags only: std_msgs/Int32 topic with the explorer's number of reachable frontiers; "
+                        "the latest count is the criterion's n_frontiers, as in the ROS 2 node (for "
+                        "frontiers:source=explorer members)")
+    p.add_argument("--frontier-count-max-age-s", type=float, default=None, metavar="S",
+                   help="with --frontier-count-topic: a count recorded more than S seconds before a map is "
+                        "not used (default 30, the node's)")
     p.add_argument("--every-s", type=float, default=None, metavar="S",
                    help="evaluate one map every S seconds of recorded time (default: every map)")
     p.add_argument("--period-s", type=float, default=None, metavar="S",
@@ -66,11 +73,20 @@ def register(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from mapcomplete.errors import ConfigError
     from mapcomplete.ros2.core import RateGate, make_criterion
+    from mapcomplete.ros2.replay import (
+        DEFAULT_FRONTIER_COUNT_MAX_AGE_S,
+        check_frontier_count_max_age,
+    )
 
     # Arguments and the output folder first: a typo must not cost a model load or a long replay.
     make_criterion(args.criterion, threshold=args.threshold)
     RateGate(args.every_s)
+    if args.frontier_count_max_age_s is not None and not args.frontier_count_topic:
+        raise ConfigError("--frontier-count-max-age-s applies only with --frontier-count-topic")
+    max_age_s = check_frontier_count_max_age(DEFAULT_FRONTIER_COUNT_MAX_AGE_S if args.frontier_count_max_age_s
+                                             is None else args.frontier_count_max_age_s)
     out = None if args.out is None else ensure_output_dir(args.out)
 
     from tqdm import tqdm
@@ -80,6 +96,13 @@ def run(args: argparse.Namespace) -> int:
     from mapcomplete.ros2.replay import open_source, replay, write_timeseries_csv
 
     kind, maps = open_source(args.source, topic=args.topic, period_s=args.period_s, clock=args.clock)
+    counts = None
+    if args.frontier_count_topic:
+        if kind != "bag":
+            raise ConfigError(f"{args.source}: --frontier-count-topic applies to bags, not to directories of maps")
+        from mapcomplete.mapio.rosbag import read_counts
+
+        counts = read_counts(args.source, topic=args.frontier_count_topic)
     load_kw: dict[str, Any] = {} if args.threshold is None else {"threshold": args.threshold}
     if args.min_known_m2 is not None:
         load_kw["min_known_m2"] = args.min_known_m2
@@ -91,7 +114,8 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         result = replay(maps, estimator, criterion=args.criterion, threshold=args.threshold,
-                        every_s=args.every_s, on_sample=tick)
+                        every_s=args.every_s, on_sample=tick, frontier_counts=counts,
+                        frontier_count_max_age_s=max_age_s)
     finally:
         bar.close()
     _warn_bad(result)
@@ -140,8 +164,9 @@ def _rows(result: Any) -> list[dict[str, Any]]:
     """One dict per evaluated map: the sample, its index, time since the first map and the (latched) stop."""
     t0 = result.start_s
     stop = result.stop_index
-    return [{"type": "map", "index": i, **s.to_dict(), "t_rel_s": s.stamp_s - t0,
-             "stop": stop is not None and i >= stop} for i, s in enumerate(result.samples)]
+    counts = result.n_frontiers if len(result.n_frontiers) == len(result.samples) else [None] * len(result.samples)
+    return [{"type": "map", "index": i, **s.to_dict(), "t_rel_s": s.stamp_s - t0, "n_frontiers": n,
+             "stop": stop is not None and i >= stop} for i, (s, n) in enumerate(zip(result.samples, counts))]
 
 
 def _print_json_rows(result: Any, summary: dict[str, Any]) -> None:

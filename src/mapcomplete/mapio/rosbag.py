@@ -27,7 +27,7 @@ import math
 import os
 import shutil
 import tempfile
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
@@ -55,10 +55,15 @@ __all__ = [
     "bag_topics",
     "read_occupancy_grids",
     "write_occupancy_grid_bag",
+    "INT32_TYPE",
+    "TimedCounts",
+    "read_counts",
 ]
 
 #: The ROS type name of an occupancy-grid message, as ``rosbags`` spells it.
 OCCUPANCY_GRID_TYPE = "nav_msgs/msg/OccupancyGrid"
+#: The ROS type name of the frontier-count messages :func:`read_counts` reads.
+INT32_TYPE = "std_msgs/msg/Int32"
 #: ROS 2 storage plugins :func:`write_occupancy_grid_bag` can write.
 ROS2_STORAGES = ("sqlite3", "mcap")
 #: ROS 2 bag format version written (8: Jazzy and later read it; rosbags reads 1..9).
@@ -72,12 +77,15 @@ _BAG_FILE_SUFFIXES = (".bag", ".db3", ".mcap")
 class TimedMap:
     """One map snapshot: its time stamp (seconds, ROS time) and the grid.
 
-    ``source`` says where it came from (a file name, or ``topic#index`` in a bag).
+    ``source`` says where it came from (a file name, or ``topic#index`` in a bag);
+    ``bag_time_s`` is the bag's recording time of the message (``None`` outside a bag), the
+    clock that messages without a header (an explorer's frontier count) share with the map.
     """
 
     stamp_s: float
     grid: OccupancyGrid
     source: str = ""
+    bag_time_s: float | None = None
 
     def __post_init__(self) -> None:
         if isinstance(self.stamp_s, bool) or not isinstance(self.stamp_s, (int, float, np.number)):
@@ -85,6 +93,12 @@ class TimedMap:
         if not math.isfinite(float(self.stamp_s)):
             raise GridError(f"TimedMap.stamp_s: expected a finite number, got {self.stamp_s!r}")
         object.__setattr__(self, "stamp_s", float(self.stamp_s))
+        if self.bag_time_s is not None:
+            if isinstance(self.bag_time_s, bool) or not isinstance(self.bag_time_s, (int, float, np.number)) \
+                    or not math.isfinite(float(self.bag_time_s)):
+                raise GridError(f"TimedMap.bag_time_s: expected a finite number of seconds or None, "
+                                f"got {self.bag_time_s!r}")
+            object.__setattr__(self, "bag_time_s", float(self.bag_time_s))
         if not isinstance(self.grid, OccupancyGrid):
             raise GridError(f"TimedMap.grid: expected an OccupancyGrid, got {type(self.grid).__name__}")
 
@@ -373,7 +387,7 @@ def _iter_grids(
                 try:
                     grid, header_s = grid_from_msg(msg, occupied_pct=occupied_pct, free_pct=free_pct)
                     stamp_s = header_s if clock == "header" and header_s > 0.0 else bag_time_ns * 1e-9
-                    timed = TimedMap(stamp_s, grid, source)
+                    timed = TimedMap(stamp_s, grid, source, bag_time_ns * 1e-9)
                 except GridError as exc:
                     raise BagError(f"{where}: {exc}") from None
             except BagError as exc:
@@ -386,6 +400,63 @@ def _iter_grids(
         bag.close()
 
 
+@dataclass(frozen=True)
+class TimedCounts:
+    """The ``std_msgs/Int32`` messages of one bag topic: ``times_s`` [n] the recording times (s,
+    non-decreasing; the messages have no header) and ``values`` [n] the counts."""
+
+    topic: str
+    times_s: np.ndarray[Any, np.dtype[np.float64]]
+    values: np.ndarray[Any, np.dtype[np.int64]]
+
+    def __len__(self) -> int:
+        return int(self.times_s.shape[0])
+
+    def at(self, t_s: float, *, max_age_s: float) -> int | None:
+        """The latest count recorded at or before ``t_s`` and at most ``max_age_s`` before it
+        (``None`` when there is none): what a node that kept the last message would hold."""
+        i = int(np.searchsorted(self.times_s, float(t_s), side="right")) - 1
+        if i < 0 or float(t_s) - float(self.times_s[i]) > max_age_s:
+            return None
+        return int(self.values[i])
+
+
+def read_counts(bag_path: str | os.PathLike[str], *, topic: str) -> TimedCounts:
+    """Every ``std_msgs/Int32`` message on ``topic`` of a bag (an explorer's frontier count), by
+    recording time. Raises :class:`BagError` naming the file when the topic is absent (the
+    message lists the topics there), carries another type, or a message cannot be decoded."""
+    path = Path(bag_path)
+    topics = bag_topics(path)
+    if topic not in topics:
+        raise BagError(f"{path}: no topic {topic!r}; topics in the bag: {_topic_list(topics)}")
+    if topics[topic] != INT32_TYPE:
+        raise BagError(f"{path}: topic {topic!r} carries {topics[topic]}, not {INT32_TYPE}")
+    bag = _OpenBag(path)
+    times: list[float] = []
+    values: list[int] = []
+    try:
+        reader = bag.reader
+        conns = [c for c in reader.connections if c.topic == topic]
+        try:
+            for index, (conn, bag_time_ns, raw) in enumerate(reader.messages(connections=conns)):
+                try:
+                    msg: Any = reader.deserialize(raw, conn.msgtype)
+                    values.append(int(msg.data))
+                except Exception as exc:  # noqa: BLE001 - rosbags' decoding errors vary by format
+                    raise BagError(f"{path}: {topic} message {index} (bag time {bag_time_ns * 1e-9:.3f} s): "
+                                   f"cannot decode: {exc}") from None
+                times.append(bag_time_ns * 1e-9)
+        except BagError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - a damaged chunk or index
+            raise BagError(f"{path}: {topic} messages from {len(times)} on: cannot read the bag: {exc}") from None
+    finally:
+        bag.close()
+    t = np.asarray(times, np.float64)
+    order = np.argsort(t, kind="stable")
+    return TimedCounts(topic, t[order], np.asarray(values, np.int64)[order])
+
+
 # --------------------------------------------------------------------------- writing
 def write_occupancy_grid_bag(
     path: str | os.PathLike[str],
@@ -395,8 +466,12 @@ def write_occupancy_grid_bag(
     version: Literal[1, 2] = 2,
     storage: Literal["sqlite3", "mcap"] = "sqlite3",
     frame_id: str = "map",
+    counts: Mapping[str, Iterable[tuple[float, int]]] | None = None,
 ) -> Path:
     """Write ``maps`` as ``nav_msgs/OccupancyGrid`` messages on ``topic`` to a new bag.
+
+    ``counts``: more topics of ``std_msgs/Int32`` messages, ``{topic: [(recording time s,
+    value), ...]}`` (an explorer's frontier count), written in time order among the maps.
 
     ``version=1`` writes a ROS 1 ``.bag`` file (``path`` must end in ``.bag``);
     ``version=2`` a ROS 2 bag directory with ``storage`` ``"sqlite3"`` or ``"mcap"``.
@@ -420,6 +495,7 @@ def write_occupancy_grid_bag(
         raise BagError(f"{target}: topic must start with '/', got {topic!r}")
     if target.exists():
         raise BagError(f"{target}: already exists, not overwriting")
+    extra = _count_messages(target, counts or {}, map_topic=topic)
     target.parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent))
     tmp = staging / target.name
@@ -429,7 +505,8 @@ def write_occupancy_grid_bag(
             ts = get_typestore(Stores.ROS1_NOETIC)
             with Writer1(tmp) as w1:
                 conn = w1.add_connection(topic, OCCUPANCY_GRID_TYPE, typestore=ts)
-                for m in maps:
+                int_conns = {t: w1.add_connection(t, INT32_TYPE, typestore=ts) for t in sorted({e[1] for e in extra})}
+                for m in _merged(maps, extra, w1, int_conns, lambda v: ts.serialize_ros1(_int32(ts, v), INT32_TYPE)):
                     msg = msg_from_grid(_timed(m).grid, stamp_s=m.stamp_s, frame_id=frame_id, typestore=ts)
                     w1.write(conn, _ns(m.stamp_s), ts.serialize_ros1(msg, OCCUPANCY_GRID_TYPE))
                     count += 1
@@ -438,7 +515,8 @@ def write_occupancy_grid_bag(
             plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
             with Writer2(tmp, version=ROS2_BAG_VERSION, storage_plugin=plugin) as w2:
                 conn = w2.add_connection(topic, OCCUPANCY_GRID_TYPE, typestore=ts)
-                for m in maps:
+                int_conns = {t: w2.add_connection(t, INT32_TYPE, typestore=ts) for t in sorted({e[1] for e in extra})}
+                for m in _merged(maps, extra, w2, int_conns, lambda v: ts.serialize_cdr(_int32(ts, v), INT32_TYPE)):
                     msg = msg_from_grid(_timed(m).grid, stamp_s=m.stamp_s, frame_id=frame_id, typestore=ts)
                     w2.write(conn, _ns(m.stamp_s), ts.serialize_cdr(msg, OCCUPANCY_GRID_TYPE))
                     count += 1
@@ -450,6 +528,41 @@ def write_occupancy_grid_bag(
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     return target
+
+
+def _count_messages(target: Path, counts: Mapping[str, Iterable[tuple[float, int]]], *,
+                    map_topic: str) -> list[tuple[float, str, int]]:
+    """``(time s, topic, value)`` of every count message, in time order (checked)."""
+    out: list[tuple[float, str, int]] = []
+    for t, series in counts.items():
+        if not isinstance(t, str) or not t.startswith("/") or t == map_topic:
+            raise BagError(f"{target}: count topic must start with '/' and differ from the map topic, got {t!r}")
+        for item in series:
+            try:
+                time_s, value = float(item[0]), int(item[1])
+            except (TypeError, ValueError, IndexError):
+                raise BagError(f"{target}: {t}: expected (time s, integer) pairs, got {item!r}") from None
+            if not math.isfinite(time_s) or time_s < 0.0 or not -(2**31) <= value < 2**31:
+                raise BagError(f"{target}: {t}: time {item[0]!r} must be finite and >= 0, value an int32")
+            out.append((time_s, t, value))
+    return sorted(out, key=lambda e: e[0])
+
+
+def _int32(ts: Typestore, value: int) -> Any:
+    return ts.types[INT32_TYPE](data=np.int32(value))
+
+
+def _merged(maps: Iterable[TimedMap], extra: list[tuple[float, str, int]], writer: Any, conns: dict[str, Any],
+            serialize: Callable[[int], Any]) -> Iterator[TimedMap]:
+    """The maps, after writing every count message due before each of them (and the rest at the end)."""
+    k = 0
+    for m in maps:
+        while k < len(extra) and extra[k][0] <= _timed(m).stamp_s:
+            writer.write(conns[extra[k][1]], _ns(extra[k][0]), serialize(extra[k][2]))
+            k += 1
+        yield m
+    for time_s, t, value in extra[k:]:
+        writer.write(conns[t], _ns(time_s), serialize(value))
 
 
 def _timed(m: Any) -> TimedMap:

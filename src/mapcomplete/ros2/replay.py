@@ -20,7 +20,13 @@ from typing import Any, Literal
 
 from mapcomplete._io import atomic_write_text
 from mapcomplete.errors import BagError, ConfigError
-from mapcomplete.mapio.rosbag import SkippedMap, TimedMap, is_bag_path, read_occupancy_grids
+from mapcomplete.mapio.rosbag import (
+    SkippedMap,
+    TimedCounts,
+    TimedMap,
+    is_bag_path,
+    read_occupancy_grids,
+)
 from mapcomplete.mapio.sequence import read_map_sequence
 from mapcomplete.ros2.core import (
     CompletenessSample,
@@ -32,13 +38,16 @@ from mapcomplete.ros2.core import (
 )
 from mapcomplete.stopping import Criterion
 
-__all__ = ["CSV_COLUMNS", "MAX_BAD_LISTED", "MapStream", "ReplayResult", "open_source", "replay",
+__all__ = ["CSV_COLUMNS", "DEFAULT_FRONTIER_COUNT_MAX_AGE_S", "MAX_BAD_LISTED", "MapStream", "ReplayResult",
+           "check_frontier_count_max_age", "open_source", "replay",
            "write_timeseries_csv"]
 
 #: Columns of ``timeseries.csv``.
 CSV_COLUMNS = ("stamp_s", "t_rel_s", "p_explored", "area_fraction", "explored", "known_m2", "latency_ms", "source",
                "judgeable", "p_calibrated", "known_free_m2", "estimated_total_free_m2", "remaining_free_m2",
-               "remaining_free_m2_low", "remaining_free_m2_high", "coverage_rate_m2_s", "eta_s")
+               "remaining_free_m2_low", "remaining_free_m2_high", "coverage_rate_m2_s", "eta_s", "n_frontiers")
+#: Default ``frontier_count_max_age_s`` of :func:`replay`: the ROS 2 node's default.
+DEFAULT_FRONTIER_COUNT_MAX_AGE_S = 30.0
 #: How many skipped maps :meth:`ReplayResult.summary` lists with their reasons (all are counted).
 MAX_BAD_LISTED = 5
 
@@ -100,7 +109,9 @@ class ReplayResult:
     ``stop_index`` indexes ``samples`` (``None``: the criterion never stopped);
     ``n_maps`` counts every map of the source (the unreadable ones included),
     ``samples`` only the evaluated ones; ``n_empty`` the maps skipped because no
-    cell was known yet; ``bad`` the maps skipped because they could not be read.
+    cell was known yet; ``bad`` the maps skipped because they could not be read;
+    ``n_frontiers`` [len(samples)] the explorer's frontier count the criterion was given with
+    each sample (``None``: no count, or none fresh enough).
     """
 
     samples: list[CompletenessSample]
@@ -111,6 +122,7 @@ class ReplayResult:
     stop_index: int | None = None
     every_s: float | None = None
     settings: dict[str, Any] = field(default_factory=dict)
+    n_frontiers: list[int | None] = field(default_factory=list)
 
     @property
     def n_bad(self) -> int:
@@ -174,6 +186,8 @@ def replay(
     every_s: float | None = None,
     on_sample: Callable[[CompletenessSample], None] | None = None,
     skipped: Sequence[SkippedMap] | None = None,
+    frontier_counts: TimedCounts | None = None,
+    frontier_count_max_age_s: float = DEFAULT_FRONTIER_COUNT_MAX_AGE_S,
 ) -> ReplayResult:
     """Evaluate ``maps`` in order with ``estimator`` and run ``criterion`` over the results.
 
@@ -188,8 +202,16 @@ def replay(
     listed in the result: ``skipped``, or by default ``maps.skipped`` of a
     :class:`MapStream` (:func:`open_source`). Stamps must not decrease. Raises
     :class:`BagError` when no map can be evaluated (every map empty or unreadable).
+
+    ``frontier_counts`` (:func:`mapcomplete.mapio.rosbag.read_counts`): the explorer's frontier
+    count recorded beside the maps; each map gets the latest count recorded at or before it and
+    at most ``frontier_count_max_age_s`` before it, on the bag's recording clock (the map's
+    ``bag_time_s``; its ``stamp_s`` outside a bag), as the criterion's ``n_frontiers`` — what
+    the node does with its ``frontier_count_topic``.
     """
     crit = make_criterion(criterion, threshold=threshold)
+    max_age = check_frontier_count_max_age(frontier_count_max_age_s)
+    counts_used: list[int | None] = []
     monitor = StopMonitor(crit)
     gate = RateGate(every_s)
     samples: list[CompletenessSample] = []
@@ -210,7 +232,12 @@ def replay(
         if not gate.due(m.stamp_s):
             continue
         sample = evaluate_grid(estimator, m.grid, stamp_s=m.stamp_s, source=m.source)
-        monitor.observe(sample, m.grid)
+        n_frontiers = None
+        if frontier_counts is not None:
+            clock_s = m.stamp_s if m.bag_time_s is None else m.bag_time_s
+            n_frontiers = frontier_counts.at(clock_s, max_age_s=max_age)
+        monitor.observe(sample, m.grid, n_frontiers=n_frontiers)
+        counts_used.append(n_frontiers)
         sample = monitor.last_sample or sample
         samples.append(sample)
         if on_sample is not None:
@@ -228,8 +255,22 @@ def replay(
         else:
             what = "the topic or directory holds no map"
         raise BagError(f"no maps to replay: {what}")
+    settings: dict[str, Any] = {}
+    if frontier_counts is not None:
+        settings = {"frontier_count_topic": frontier_counts.topic, "frontier_counts": len(frontier_counts),
+                    "frontier_count_max_age_s": max_age,
+                    "maps_with_frontier_count": sum(1 for n in counts_used if n is not None)}
     return ReplayResult(samples=samples, criterion=crit.label, n_maps=n_maps, n_empty=n_empty, bad=bad,
-                        stop_index=monitor.stop_index, every_s=gate.every_s)
+                        stop_index=monitor.stop_index, every_s=gate.every_s, settings=settings,
+                        n_frontiers=counts_used)
+
+
+def check_frontier_count_max_age(value: float) -> float:
+    """``value`` as seconds > 0 (finite), or :class:`ConfigError` naming the setting."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0.0 \
+            or value == float("inf") or value != value:
+        raise ConfigError(f"frontier_count_max_age_s: expected a finite number of seconds > 0, got {value!r}")
+    return float(value)
 
 
 def write_timeseries_csv(result: ReplayResult, path: str | os.PathLike[str]) -> Path:
@@ -242,14 +283,15 @@ def write_timeseries_csv(result: ReplayResult, path: str | os.PathLike[str]) -> 
     def opt(v: float | None, fmt: str = ".3f") -> str:
         return "" if v is None else format(v, fmt)
 
-    for s in result.samples:
+    counts = result.n_frontiers if len(result.n_frontiers) == len(result.samples) else [None] * len(result.samples)
+    for s, n in zip(result.samples, counts):
         w.writerow([
             f"{s.stamp_s:.9f}", f"{s.stamp_s - t0:.9f}", f"{s.p_explored:.6f}",
             "" if s.area_fraction is None else f"{s.area_fraction:.6f}",
             int(s.explored), f"{s.known_m2:.6f}", f"{s.latency_ms:.3f}", s.source, int(s.judgeable),
             opt(s.p_calibrated, ".6f"), opt(s.known_free_m2), opt(s.estimated_total_free_m2),
             opt(s.remaining_free_m2), opt(s.remaining_free_m2_low), opt(s.remaining_free_m2_high),
-            opt(s.coverage_rate_m2_s, ".6f"), opt(s.eta_s, ".1f"),
+            opt(s.coverage_rate_m2_s, ".6f"), opt(s.eta_s, ".1f"), "" if n is None else str(n),
         ])
     target = Path(path)
     atomic_write_text(target, buf.getvalue())
