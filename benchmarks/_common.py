@@ -31,9 +31,15 @@ def machine_info() -> dict[str, Any]:
     }
 
 
-def emit(name: str, figures: dict[str, Any]) -> None:
-    """Print ``{"benchmark": name, "machine": ..., **figures}`` as one JSON object."""
-    print(json.dumps({"benchmark": name, "machine": machine_info(), **figures}, indent=2, sort_keys=True))
+def emit(name: str, figures: dict[str, Any], *, out: str | None = None) -> None:
+    """Print ``{"benchmark": name, "machine": ..., **figures}`` as one JSON object; with ``out``,
+    also write the same object to that file (atomically)."""
+    record = {"benchmark": name, "machine": machine_info(), **figures}
+    if out:
+        from mapcomplete._io import atomic_write_json
+
+        atomic_write_json(out, record)
+    print(json.dumps(record, indent=2, sort_keys=True))
 
 
 def realbench_case_inputs(bench: Any, split: str, setups: str) -> dict[str, Any]:

@@ -31,7 +31,6 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import emit  # noqa: E402
-from mapcomplete._io import atomic_write_json  # noqa: E402
 from mapcomplete.evaluation import estimator_predictor, evaluate_dataset  # noqa: E402
 from mapcomplete.evaluation.metrics import summarize_stops  # noqa: E402
 from mapcomplete.evaluation.selection import (  # noqa: E402
@@ -106,9 +105,7 @@ def main() -> None:
             fig = overall(evaluate_all(args.data, predictor, split_arg(split), list(args.only)))
             only[split] = {s: row(fig[parse_criterion_spec(s).label]) for s in args.only}
         only["wall_s"] = time.perf_counter() - t0
-        if args.out:
-            atomic_write_json(args.out, only)
-        emit("criteria_only", only)
+        emit("criteria_only", only, out=args.out)
         return
     guards = [float(g) for g in args.guards.split(",")]
     specs = candidate_specs(guards_s=guards, either=args.either)
@@ -164,9 +161,7 @@ def main() -> None:
         "report": by_spec_rep,
         "wall_s": time.perf_counter() - t0,
     }
-    if args.out:
-        atomic_write_json(args.out, figures)
-    emit("criteria", figures)
+    emit("criteria", figures, out=args.out)
 
 
 if __name__ == "__main__":

@@ -32,7 +32,6 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import emit, realbench_case_inputs  # noqa: E402
-from mapcomplete._io import atomic_write_json  # noqa: E402
 from mapcomplete.dataset.store import DatasetStore  # noqa: E402
 from mapcomplete.evaluation import evaluate_dataset  # noqa: E402
 from mapcomplete.evaluation.metrics import summarize_stops  # noqa: E402
@@ -156,9 +155,7 @@ def main() -> None:
         out["models"][name] = fig
         cache.save()
     out["wall_s"] = round(time.perf_counter() - t0, 1)
-    if args.out:
-        atomic_write_json(args.out, out)
-    emit("decision", out)
+    emit("decision", out, out=args.out)
 
 
 def case_figures(bench: Path, split: str, setups: list[str], predictor: Any) -> dict[str, Any]:

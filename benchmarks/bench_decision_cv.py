@@ -40,7 +40,6 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import emit  # noqa: E402
 from bench_decision import fill_cache  # noqa: E402
-from mapcomplete._io import atomic_write_json  # noqa: E402
 from mapcomplete.dataset.store import DatasetStore  # noqa: E402
 
 
@@ -164,9 +163,7 @@ def main() -> None:
                                     "per_source": per_source(held_p[n], real["y"], sources)} for n in names}
             print(key, {n: out["fits"][key][n]["accuracy"] for n in names}, file=sys.stderr, flush=True)
     out["wall_s"] = round(time.perf_counter() - t0, 1)
-    if args.out:
-        atomic_write_json(args.out, out)
-    emit("decision_cv", out)
+    emit("decision_cv", out, out=args.out)
 
 
 if __name__ == "__main__":

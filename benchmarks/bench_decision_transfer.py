@@ -26,7 +26,6 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import emit  # noqa: E402
-from mapcomplete._io import atomic_write_json  # noqa: E402
 from mapcomplete.dataset.store import DatasetStore  # noqa: E402
 
 
@@ -85,9 +84,7 @@ def main() -> None:
             out["fits"].append({"fitted_on": fit_on, "l2": l2, "iterations": fit.iterations,
                                 "judged_on": {k: figures(new, v) for k, v in sets.items()}})
     out["wall_s"] = round(time.perf_counter() - t0, 1)
-    if args.out:
-        atomic_write_json(args.out, out)
-    emit("decision_transfer", out)
+    emit("decision_transfer", out, out=args.out)
 
 
 if __name__ == "__main__":
