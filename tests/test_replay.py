@@ -24,7 +24,7 @@ from mapcomplete.mapio.rosbag import (
 )
 from mapcomplete.ros2.replay import CSV_COLUMNS, open_source, replay, write_timeseries_csv
 
-torch = pytest.importorskip("torch")
+pytest.importorskip("torch")
 ROS2 = get_typestore(Stores.ROS2_HUMBLE)
 
 F, O = int(Cell.FREE), int(Cell.OCCUPIED)
@@ -46,26 +46,6 @@ def _exploration() -> list[TimedMap]:
             cells[:, 23] = O
         maps.append(TimedMap(T0_S + PERIOD_S * i, OccupancyGrid(cells, 0.05, Pose2D(-0.6, -0.5, 0.0))))
     return maps
-
-
-@pytest.fixture(scope="module")
-def model_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    from mapcomplete.model.checkpoint import save_checkpoint
-    from mapcomplete.model.nets import create_model
-
-    torch.manual_seed(0)
-    net = create_model("tiny", task="two-head", image_size=32)
-    d = tmp_path_factory.mktemp("model")
-    save_checkpoint(d / "model.pt", net)
-    return d
-
-
-@pytest.fixture(scope="module")
-def estimator(model_dir: Path):
-    from mapcomplete.model.infer import CompletenessEstimator
-
-    # The test room is 1.2 m x 1 m, below a robot's first scan: judge it anyway.
-    return CompletenessEstimator.load(model_dir, threshold=0.5, min_known_m2=0.0)
 
 
 @pytest.fixture(scope="module")
@@ -93,12 +73,12 @@ def _first_at_or_above(values: list[float], theta: float) -> int | None:
 
 
 @pytest.mark.parametrize("kind", ["ros1", "ros2_sqlite3", "ros2_mcap", "directory"])
-def test_replay_every_source_gives_the_direct_predictions(kind: str, sources, estimator) -> None:
-    direct = [estimator.predict(m.grid) for m in _exploration()]
+def test_replay_every_source_gives_the_direct_predictions(kind: str, sources, tiny_estimator) -> None:
+    direct = [tiny_estimator.predict(m.grid) for m in _exploration()]
     p = [d.p_explored for d in direct]
     theta = max(p)  # the first map at the maximum stops it
     _, maps = open_source(sources[kind])
-    result = replay(maps, estimator, criterion=f"cnn:theta={theta!r}")
+    result = replay(maps, tiny_estimator, criterion=f"cnn:theta={theta!r}")
     assert result.n_maps == 6 and len(result.samples) == 6
     t_rel = [s.stamp_s - result.start_s for s in result.samples]
     assert t_rel == pytest.approx([0.0, 30.0, 60.0, 90.0, 120.0, 150.0])
@@ -113,41 +93,41 @@ def test_replay_every_source_gives_the_direct_predictions(kind: str, sources, es
     # Model-independent criteria on the same source: the room is closed (no frontier) only
     # in the last map; a 90 s budget is used up at the fourth map.
     _, maps = open_source(sources[kind])
-    assert replay(maps, estimator, criterion="frontiers").stop_index == 5
+    assert replay(maps, tiny_estimator, criterion="frontiers").stop_index == 5
     _, maps = open_source(sources[kind])
-    assert replay(maps, estimator, criterion="time-budget:budget_s=90").stop_t_rel_s == pytest.approx(90.0)
+    assert replay(maps, tiny_estimator, criterion="time-budget:budget_s=90").stop_t_rel_s == pytest.approx(90.0)
 
 
-def test_every_s_and_the_stop_rules(sources, estimator) -> None:
+def test_every_s_and_the_stop_rules(sources, tiny_estimator) -> None:
     _, maps = open_source(sources["ros1"])
-    result = replay(maps, estimator, criterion="cnn", threshold=0.01, every_s=60.0)
+    result = replay(maps, tiny_estimator, criterion="cnn", threshold=0.01, every_s=60.0)
     # Stamps 0, 30, ..., 150 s: one every 60 s keeps 0, 60 and 120.
     assert [s.stamp_s - T0_S for s in result.samples] == pytest.approx([0.0, 60.0, 120.0])
     assert result.n_maps == 6
     assert result.stop_index == 0  # theta 0.01: the first map already counts as explored
     assert result.criterion == "cnn(theta=0.01)"
     _, maps = open_source(sources["ros1"])
-    result = replay(maps, estimator, criterion="cnn-conservative:k=3:theta=0.01")
+    result = replay(maps, tiny_estimator, criterion="cnn-conservative:k=3:theta=0.01")
     assert result.stop_index == 2  # three consecutive maps above theta
     _, maps = open_source(sources["ros1"])
-    assert replay(maps, estimator, criterion="cnn:theta=1.0").stop_index is None
+    assert replay(maps, tiny_estimator, criterion="cnn:theta=1.0").stop_index is None
     with pytest.raises(ConfigError, match="ground truth"):
-        replay(_exploration(), estimator, criterion="oracle")
+        replay(_exploration(), tiny_estimator, criterion="oracle")
 
 
-def test_empty_and_out_of_order_maps(estimator) -> None:
+def test_empty_and_out_of_order_maps(tiny_estimator) -> None:
     empty = TimedMap(0.0, OccupancyGrid.unknown((4, 4), 0.05))
     full = _exploration()
-    result = replay([empty, *full[:2]], estimator)
+    result = replay([empty, *full[:2]], tiny_estimator)
     assert (result.n_maps, result.n_empty, len(result.samples)) == (3, 1, 2)
     with pytest.raises(BagError, match="all 1 maps are empty"):
-        replay([empty], estimator)
+        replay([empty], tiny_estimator)
     with pytest.raises(BagError, match="before the previous map"):
-        replay([full[1], full[0]], estimator)
+        replay([full[1], full[0]], tiny_estimator)
 
 
-def test_csv_written(tmp_path: Path, estimator) -> None:
-    result = replay(_exploration()[:3], estimator)
+def test_csv_written(tmp_path: Path, tiny_estimator) -> None:
+    result = replay(_exploration()[:3], tiny_estimator)
     path = write_timeseries_csv(result, tmp_path / "t.csv")
     with path.open() as fh:
         rows = list(csv.DictReader(fh))
@@ -158,9 +138,9 @@ def test_csv_written(tmp_path: Path, estimator) -> None:
     assert float(rows[1]["p_explored"]) == pytest.approx(result.samples[1].p_explored, abs=1e-6)
 
 
-def test_cli_replay_bag(tmp_path: Path, sources, model_dir: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_cli_replay_bag(tmp_path: Path, sources, tiny_model_dir: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "out"
-    rc = main(["replay", str(sources["ros2_mcap"]), "--model", str(model_dir), "--threshold", "0.01",
+    rc = main(["replay", str(sources["ros2_mcap"]), "--model", str(tiny_model_dir), "--threshold", "0.01",
                "--criterion", "cnn", "--min-known-m2", "0", "--out", str(out), "--json"])
     assert rc == 0
     summary = json.loads(capsys.readouterr().out)
@@ -175,27 +155,27 @@ def test_cli_replay_bag(tmp_path: Path, sources, model_dir: Path, capsys: pytest
     assert len(rows) == 7 and rows[0].startswith("stamp_s,t_rel_s,p_explored,area_fraction,explored,known_m2")
 
 
-def test_cli_replay_directory_text(tmp_path: Path, sources, model_dir: Path,
+def test_cli_replay_directory_text(tmp_path: Path, sources, tiny_model_dir: Path,
                                    capsys: pytest.CaptureFixture[str]) -> None:
-    rc = main(["replay", str(sources["directory"]), "--model", str(model_dir), "--criterion", "cnn:theta=1.0",
+    rc = main(["replay", str(sources["directory"]), "--model", str(tiny_model_dir), "--criterion", "cnn:theta=1.0",
                "--every-s", "90", "--out", str(tmp_path / "o")])
     assert rc == 0
     text = capsys.readouterr().out
     assert "6 maps, 2 evaluated" in text and "never stopped" in text
 
 
-def test_cli_replay_errors(tmp_path: Path, sources, model_dir: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_cli_replay_errors(tmp_path: Path, sources, tiny_model_dir: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = str(tmp_path / "o")
-    assert main(["replay", str(tmp_path / "none.bag"), "--model", str(model_dir), "--out", out]) == 2
+    assert main(["replay", str(tmp_path / "none.bag"), "--model", str(tiny_model_dir), "--out", out]) == 2
     assert "none.bag: file not found" in capsys.readouterr().err
-    assert main(["replay", str(sources["ros1"]), "--topic", "/scan", "--model", str(model_dir), "--out", out]) == 2
+    assert main(["replay", str(sources["ros1"]), "--topic", "/scan", "--model", str(tiny_model_dir), "--out", out]) == 2
     assert "no topic '/scan'; topics in the bag: /map (nav_msgs/msg/OccupancyGrid)" in capsys.readouterr().err
-    assert main(["replay", str(sources["ros1"]), "--period-s", "5", "--model", str(model_dir), "--out", out]) == 2
+    assert main(["replay", str(sources["ros1"]), "--period-s", "5", "--model", str(tiny_model_dir), "--out", out]) == 2
     assert "--period-s" in capsys.readouterr().err
-    assert main(["replay", str(sources["ros1"]), "--criterion", "nope", "--model", str(model_dir), "--out", out]) == 2
+    assert main(["replay", str(sources["ros1"]), "--criterion", "nope", "--model", str(tiny_model_dir), "--out", out]) == 2
     assert "unknown stopping criterion 'nope'" in capsys.readouterr().err
     (tmp_path / "empty").mkdir()
-    assert main(["replay", str(tmp_path / "empty"), "--model", str(model_dir), "--out", out]) == 2
+    assert main(["replay", str(tmp_path / "empty"), "--model", str(tiny_model_dir), "--out", out]) == 2
     assert "no saved maps here" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
 
@@ -219,14 +199,14 @@ def _cdr(m: TimedMap) -> bytes:
 CORRUPT = b"\x00\x01\x00\x00 corrupt"
 
 
-def test_cli_replay_skips_a_corrupt_message(tmp_path: Path, model_dir: Path,
+def test_cli_replay_skips_a_corrupt_message(tmp_path: Path, tiny_model_dir: Path,
                                              capsys: pytest.CaptureFixture[str]) -> None:
     maps = _exploration()
     raws = [_cdr(m) for m in maps]
     raws[2] = CORRUPT
     bag = _write_raw_bag(tmp_path / "bag", [(int(m.stamp_s * 1e9), r) for m, r in zip(maps, raws)])
     out = tmp_path / "o"
-    rc = main(["replay", str(bag), "--model", str(model_dir), "--min-known-m2", "0", "--out", str(out), "--json"])
+    rc = main(["replay", str(bag), "--model", str(tiny_model_dir), "--min-known-m2", "0", "--out", str(out), "--json"])
     captured = capsys.readouterr()
     assert rc == 0, captured.err
     summary = json.loads(captured.out)
@@ -239,10 +219,10 @@ def test_cli_replay_skips_a_corrupt_message(tmp_path: Path, model_dir: Path,
     assert json.loads((out / "replay.json").read_text())["n_bad"] == 1
 
 
-def test_replay_with_every_message_bad_is_an_error(tmp_path: Path, model_dir: Path,
+def test_replay_with_every_message_bad_is_an_error(tmp_path: Path, tiny_model_dir: Path,
                                                    capsys: pytest.CaptureFixture[str]) -> None:
     bag = _write_raw_bag(tmp_path / "bag", [(10**9, CORRUPT), (2 * 10**9, b"")])
-    rc = main(["replay", str(bag), "--model", str(model_dir), "--out", str(tmp_path / "o")])
+    rc = main(["replay", str(bag), "--model", str(tiny_model_dir), "--out", str(tmp_path / "o")])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1
     assert err[0].startswith("error: no maps to replay: all 2 maps cannot be read (first: ")
@@ -250,19 +230,19 @@ def test_replay_with_every_message_bad_is_an_error(tmp_path: Path, model_dir: Pa
     assert not (tmp_path / "o").exists()
 
 
-def test_replay_skips_a_broken_map_file(tmp_path: Path, sources, estimator,
+def test_replay_skips_a_broken_map_file(tmp_path: Path, sources, tiny_estimator,
                                         capsys: pytest.CaptureFixture[str]) -> None:
     d = tmp_path / "maps"
     shutil.copytree(sources["directory"], d)
     broken = sorted(d.glob("*.npz"))[0]
     broken.write_bytes(b"not a zip file")
     _, maps = open_source(d)
-    result = replay(maps, estimator)
+    result = replay(maps, tiny_estimator)
     assert (result.n_maps, len(result.samples), result.n_bad) == (6, 5, 1)
     assert result.bad[0].source == broken.name and broken.name in result.bad[0].reason
     assert result.summary()["bad"] == [{"source": broken.name, "reason": result.bad[0].reason}]
     with pytest.raises(BagError, match="all 1 maps cannot be read"):
-        replay(open_source(_only(tmp_path / "one", broken))[1], estimator)
+        replay(open_source(_only(tmp_path / "one", broken))[1], tiny_estimator)
 
 
 def _only(d: Path, broken: Path) -> Path:
@@ -271,11 +251,11 @@ def _only(d: Path, broken: Path) -> Path:
     return d
 
 
-def test_cli_replay_rows_on_stdout_without_out(tmp_path: Path, sources, model_dir: Path,
+def test_cli_replay_rows_on_stdout_without_out(tmp_path: Path, sources, tiny_model_dir: Path,
                                                capsys: pytest.CaptureFixture[str],
                                                monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.chdir(tmp_path)
-    rc = main(["replay", str(sources["ros1"]), "--model", str(model_dir), "--min-known-m2", "0",
+    rc = main(["replay", str(sources["ros1"]), "--model", str(tiny_model_dir), "--min-known-m2", "0",
                "--criterion", "cnn-conservative:k=3:theta=0.01", "--json"])
     assert rc == 0
     lines = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
@@ -291,7 +271,7 @@ def test_cli_replay_rows_on_stdout_without_out(tmp_path: Path, sources, model_di
     summary = lines[-1]
     assert summary["stop_index"] == 2 and summary["n_maps"] == 6 and "files" not in summary
     assert list(tmp_path.iterdir()) == []  # no files without --out
-    rc = main(["replay", str(sources["ros1"]), "--model", str(model_dir), "--min-known-m2", "0",
+    rc = main(["replay", str(sources["ros1"]), "--model", str(tiny_model_dir), "--min-known-m2", "0",
                "--criterion", "cnn-conservative:k=3:theta=0.01"])
     text = capsys.readouterr().out.splitlines()
     assert rc == 0
@@ -318,10 +298,10 @@ def test_cli_replay_checks_arguments_and_output_before_the_work(tmp_path: Path, 
     assert existing.read_text() == "keep me"
 
 
-def test_replay_does_not_stop_on_a_tiny_first_map(model_dir: Path) -> None:
+def test_replay_does_not_stop_on_a_tiny_first_map(tiny_model_dir: Path) -> None:
     from mapcomplete.model.infer import CompletenessEstimator
 
-    est = CompletenessEstimator.load(model_dir, threshold=0.01)  # default min_known_m2
+    est = CompletenessEstimator.load(tiny_model_dir, threshold=0.01)  # default min_known_m2
     tiny = TimedMap(0.0, OccupancyGrid(np.full((1, 1), F, np.uint8), 0.05))
     room = TimedMap(30.0, OccupancyGrid(_exploration()[5].grid.cells, 0.25))  # 30 m2 known
     result = replay([tiny, room], est, criterion="cnn", threshold=0.01)  # theta 0.01: the tiny map alone would stop it

@@ -22,7 +22,7 @@ from mapcomplete.mapio.rosbag import (
 )
 from mapcomplete.ros2.replay import open_source, replay, write_timeseries_csv
 
-torch = pytest.importorskip("torch")
+pytest.importorskip("torch")
 
 F, O = int(Cell.FREE), int(Cell.OCCUPIED)
 T0_S = 1_000.0
@@ -43,24 +43,6 @@ def _maps() -> list[TimedMap]:
         cells[:, 0] = O
         out.append(TimedMap(T0_S + 30.0 * i, OccupancyGrid(cells, 0.05, Pose2D(-0.6, -0.5, 0.0))))
     return out
-
-
-@pytest.fixture(scope="module")
-def model_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    from mapcomplete.model.checkpoint import save_checkpoint
-    from mapcomplete.model.nets import create_model
-
-    torch.manual_seed(0)
-    d = tmp_path_factory.mktemp("model")
-    save_checkpoint(d / "model.pt", create_model("tiny", task="two-head", image_size=32))
-    return d
-
-
-@pytest.fixture(scope="module")
-def estimator(model_dir: Path):
-    from mapcomplete.model.infer import CompletenessEstimator
-
-    return CompletenessEstimator.load(model_dir, threshold=0.5, min_known_m2=0.0)
 
 
 @pytest.fixture(scope="module")
@@ -115,54 +97,54 @@ def test_writer_refuses_bad_counts(tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize("kind", ["ros1", "ros2_mcap"])
-def test_explorer_count_decides_frontiers_source_explorer(kind: str, bags: dict[str, Path], estimator) -> None:
+def test_explorer_count_decides_frontiers_source_explorer(kind: str, bags: dict[str, Path], tiny_estimator) -> None:
     crit = "frontiers:source=explorer"
     counts = read_counts(bags[kind], topic=COUNT_TOPIC)
     # maps at 0, 30, ..., 150 s get counts 4 (0 s old), 4 (30 s), 2 (20 s), 0 (25 s), none (55, 85 s)
-    res = replay(open_source(bags[kind])[1], estimator, criterion=crit, frontier_counts=counts)
+    res = replay(open_source(bags[kind])[1], tiny_estimator, criterion=crit, frontier_counts=counts)
     assert res.n_frontiers == [4, 4, 2, 0, None, None]
     assert res.stop_index == 3 and res.stop_t_rel_s == pytest.approx(90.0)
     assert res.summary()["frontier_count_topic"] == COUNT_TOPIC
     assert res.summary()["maps_with_frontier_count"] == 4
     # counts older than 20 s are not used: no map sees the 0 recorded at 65 s -> never stops
-    res = replay(open_source(bags[kind])[1], estimator, criterion=crit, frontier_counts=counts,
+    res = replay(open_source(bags[kind])[1], tiny_estimator, criterion=crit, frontier_counts=counts,
                  frontier_count_max_age_s=20.0)
     assert res.n_frontiers == [4, None, 2, None, None, None]
     assert res.stop_index is None
     # without counts the explorer's end never comes (the map alone cannot tell it)
-    res = replay(open_source(bags[kind])[1], estimator, criterion=crit)
+    res = replay(open_source(bags[kind])[1], tiny_estimator, criterion=crit)
     assert res.n_frontiers == [None] * 6 and res.stop_index is None
     assert "frontier_count_topic" not in res.summary()
 
 
-def test_plain_frontiers_uses_a_fresh_count_else_the_map(bags: dict[str, Path], estimator) -> None:
+def test_plain_frontiers_uses_a_fresh_count_else_the_map(bags: dict[str, Path], tiny_estimator) -> None:
     counts = read_counts(bags["ros2_sqlite3"], topic=COUNT_TOPIC)
     # the map of this room always has frontiers (its right side is open): only the count can stop it
-    res = replay(open_source(bags["ros2_sqlite3"])[1], estimator, criterion="frontiers")
+    res = replay(open_source(bags["ros2_sqlite3"])[1], tiny_estimator, criterion="frontiers")
     assert res.stop_index is None
-    res = replay(open_source(bags["ros2_sqlite3"])[1], estimator, criterion="frontiers", frontier_counts=counts)
+    res = replay(open_source(bags["ros2_sqlite3"])[1], tiny_estimator, criterion="frontiers", frontier_counts=counts)
     assert res.stop_index == 3
 
 
-def test_bad_max_age_is_refused(bags: dict[str, Path], estimator) -> None:
+def test_bad_max_age_is_refused(bags: dict[str, Path], tiny_estimator) -> None:
     counts = read_counts(bags["ros2_sqlite3"], topic=COUNT_TOPIC)
     for bad in (0.0, -1.0, float("nan"), float("inf")):
         with pytest.raises(ConfigError, match="frontier_count_max_age_s: expected a finite number of seconds > 0"):
-            replay(open_source(bags["ros2_sqlite3"])[1], estimator, frontier_counts=counts,
+            replay(open_source(bags["ros2_sqlite3"])[1], tiny_estimator, frontier_counts=counts,
                    frontier_count_max_age_s=bad)
 
 
-def test_csv_has_the_count_column(tmp_path: Path, bags: dict[str, Path], estimator) -> None:
+def test_csv_has_the_count_column(tmp_path: Path, bags: dict[str, Path], tiny_estimator) -> None:
     counts = read_counts(bags["ros2_sqlite3"], topic=COUNT_TOPIC)
-    res = replay(open_source(bags["ros2_sqlite3"])[1], estimator, frontier_counts=counts,
+    res = replay(open_source(bags["ros2_sqlite3"])[1], tiny_estimator, frontier_counts=counts,
                  frontier_count_max_age_s=20.0)
     rows = list(csv.DictReader(write_timeseries_csv(res, tmp_path / "t.csv").open()))
     assert [r["n_frontiers"] for r in rows] == ["4", "", "2", "", "", ""]
 
 
-def test_cli_replay_with_a_frontier_count_topic(bags: dict[str, Path], model_dir: Path,
+def test_cli_replay_with_a_frontier_count_topic(bags: dict[str, Path], tiny_model_dir: Path,
                                                 capsys: pytest.CaptureFixture[str]) -> None:
-    rc = main(["replay", str(bags["ros1"]), "--model", str(model_dir), "--min-known-m2", "0", "--json",
+    rc = main(["replay", str(bags["ros1"]), "--model", str(tiny_model_dir), "--min-known-m2", "0", "--json",
                "--criterion", "frontiers:source=explorer", "--frontier-count-topic", COUNT_TOPIC])
     assert rc == 0
     lines = [json.loads(x) for x in capsys.readouterr().out.splitlines()]
