@@ -74,11 +74,8 @@ def register(sub: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from mapcomplete.errors import ConfigError
-    from mapcomplete.ros2.core import RateGate, make_criterion
-    from mapcomplete.ros2.replay import (
-        DEFAULT_FRONTIER_COUNT_MAX_AGE_S,
-        check_frontier_count_max_age,
-    )
+    from mapcomplete.ros2.core import DEFAULT_FRONTIER_COUNT_MAX_AGE_S, RateGate, make_criterion
+    from mapcomplete.ros2.replay import check_frontier_count_max_age
 
     # Arguments and the output folder first: a typo must not cost a model load or a long replay.
     make_criterion(args.criterion, threshold=args.threshold)
@@ -164,9 +161,9 @@ def _rows(result: Any) -> list[dict[str, Any]]:
     """One dict per evaluated map: the sample, its index, time since the first map and the (latched) stop."""
     t0 = result.start_s
     stop = result.stop_index
-    counts = result.n_frontiers if len(result.n_frontiers) == len(result.samples) else [None] * len(result.samples)
     return [{"type": "map", "index": i, **s.to_dict(), "t_rel_s": s.stamp_s - t0, "n_frontiers": n,
-             "stop": stop is not None and i >= stop} for i, (s, n) in enumerate(zip(result.samples, counts))]
+             "stop": stop is not None and i >= stop}
+            for i, (s, n) in enumerate(zip(result.samples, result.sample_frontier_counts))]
 
 
 def _print_json_rows(result: Any, summary: dict[str, Any]) -> None:

@@ -40,6 +40,7 @@ from mapcomplete.stopping import (
 )
 
 __all__ = [
+    "DEFAULT_FRONTIER_COUNT_MAX_AGE_S",
     "Ros2UnavailableError",
     "require_rclpy",
     "PredictionLike",
@@ -54,6 +55,10 @@ __all__ = [
     "saliency_image",
     "image_fields",
 ]
+
+#: How old (s) the explorer's last frontier count may be and still be the criterion's ``n_frontiers``
+#: (the node's ``frontier_count_max_age_s``, ``replay``'s ``--frontier-count-max-age-s``).
+DEFAULT_FRONTIER_COUNT_MAX_AGE_S = 30.0
 
 RCLPY_MISSING = "rclpy not found: source your ROS 2 setup.bash (e.g. source /opt/ros/humble/setup.bash)"
 #: ``sensor_msgs/Image`` encodings :func:`saliency_image` produces.

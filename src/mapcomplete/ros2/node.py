@@ -50,6 +50,7 @@ from typing import Any
 from mapcomplete.errors import ConfigError, GridError, MapCompleteError
 from mapcomplete.grid import OccupancyGrid
 from mapcomplete.ros2.core import (
+    DEFAULT_FRONTIER_COUNT_MAX_AGE_S,
     IMAGE_ENCODINGS,
     CompletenessSample,
     EstimatorLike,
@@ -79,7 +80,7 @@ DEFAULT_PARAMETERS: dict[str, Any] = {
     "publish_resume": False,
     "resume_topic": "explore/resume",
     "frontier_count_topic": "",
-    "frontier_count_max_age_s": 30.0,
+    "frontier_count_max_age_s": DEFAULT_FRONTIER_COUNT_MAX_AGE_S,
 }
 
 

@@ -29,6 +29,7 @@ from mapcomplete.mapio.rosbag import (
 )
 from mapcomplete.mapio.sequence import read_map_sequence
 from mapcomplete.ros2.core import (
+    DEFAULT_FRONTIER_COUNT_MAX_AGE_S,
     CompletenessSample,
     EstimatorLike,
     RateGate,
@@ -38,7 +39,7 @@ from mapcomplete.ros2.core import (
 )
 from mapcomplete.stopping import Criterion
 
-__all__ = ["CSV_COLUMNS", "DEFAULT_FRONTIER_COUNT_MAX_AGE_S", "MAX_BAD_LISTED", "MapStream", "ReplayResult",
+__all__ = ["CSV_COLUMNS", "MAX_BAD_LISTED", "MapStream", "ReplayResult",
            "check_frontier_count_max_age", "open_source", "replay",
            "write_timeseries_csv"]
 
@@ -46,8 +47,6 @@ __all__ = ["CSV_COLUMNS", "DEFAULT_FRONTIER_COUNT_MAX_AGE_S", "MAX_BAD_LISTED", 
 CSV_COLUMNS = ("stamp_s", "t_rel_s", "p_explored", "area_fraction", "explored", "known_m2", "latency_ms", "source",
                "judgeable", "p_calibrated", "known_free_m2", "estimated_total_free_m2", "remaining_free_m2",
                "remaining_free_m2_low", "remaining_free_m2_high", "coverage_rate_m2_s", "eta_s", "n_frontiers")
-#: Default ``frontier_count_max_age_s`` of :func:`replay`: the ROS 2 node's default.
-DEFAULT_FRONTIER_COUNT_MAX_AGE_S = 30.0
 #: How many skipped maps :meth:`ReplayResult.summary` lists with their reasons (all are counted).
 MAX_BAD_LISTED = 5
 
@@ -123,6 +122,13 @@ class ReplayResult:
     every_s: float | None = None
     settings: dict[str, Any] = field(default_factory=dict)
     n_frontiers: list[int | None] = field(default_factory=list)
+
+    @property
+    def sample_frontier_counts(self) -> list[int | None]:
+        """:attr:`n_frontiers` aligned with :attr:`samples` (all ``None`` when it was not recorded)."""
+        if len(self.n_frontiers) == len(self.samples):
+            return list(self.n_frontiers)
+        return [None] * len(self.samples)
 
     @property
     def n_bad(self) -> int:
@@ -283,8 +289,7 @@ def write_timeseries_csv(result: ReplayResult, path: str | os.PathLike[str]) -> 
     def opt(v: float | None, fmt: str = ".3f") -> str:
         return "" if v is None else format(v, fmt)
 
-    counts = result.n_frontiers if len(result.n_frontiers) == len(result.samples) else [None] * len(result.samples)
-    for s, n in zip(result.samples, counts):
+    for s, n in zip(result.samples, result.sample_frontier_counts):
         w.writerow([
             f"{s.stamp_s:.9f}", f"{s.stamp_s - t0:.9f}", f"{s.p_explored:.6f}",
             "" if s.area_fraction is None else f"{s.area_fraction:.6f}",
