@@ -19,6 +19,9 @@ Reading (:func:`read_occupancy_grids`) takes ROS 1 ``.bag`` files, ROS 2 bag
 directories (sqlite3 or mcap storage) and single ``.db3``/``.mcap`` files,
 through :class:`rosbags.highlevel.AnyReader`. Bags that carry no message
 definitions (ROS 2 before Iron) are decoded with the ROS 2 Humble type store.
+:func:`read_counts` reads a ``std_msgs/Int32`` topic recorded beside the maps (an explorer's
+number of reachable frontiers) by recording time, for ``replay`` to give each map the count a
+node would have held; :func:`write_occupancy_grid_bag` writes such topics too (``counts``).
 """
 
 from __future__ import annotations
