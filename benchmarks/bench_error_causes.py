@@ -95,7 +95,9 @@ def _run_rows(job: tuple[str, str, str, str, float]) -> list[dict[str, Any]]:
         visible = None
         if not explored and a_t >= rule.alpha:
             visible = _largest_cluster_visible(g.cells, truth, DEFAULT_EPS_CELLS, DEFAULT_MIN_SAMPLES)
-        pocket = float(map_stats_vector(g, version="map-v2")[j_pocket]) if i in preds else 0.0
+        # the door pocket classifies finished maps only (the model computes the statistics too, but
+        # does not return them)
+        pocket = float(map_stats_vector(g, version="map-v2")[j_pocket]) if explored and i in preds else 0.0
         rows.append({"env": rec.env, "p": p, "explored": explored, "A_t": a_t, "visible": visible,
                      "door_pocket_m2": pocket, "cluster_m2": float(rec.largest_cluster_m2[i])})
     return rows
