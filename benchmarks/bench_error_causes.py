@@ -13,8 +13,9 @@ each error is put in one class:
   ``A_t ≥ α`` and the largest unknown cluster of ground-truth free space touches a known free
   cell (8-neighbour: the map shows a frontier into it); ``hidden pocket`` — ``A_t ≥ α`` and it
   does not (nothing in the map leads to it: behind a wall, an unreachable corner);
-  Those maps (``A_t ≥ α``, not explored) are also binned by their largest cluster's area, with
-  the share called explored in each bin;
+  Those maps (``A_t ≥ α``, not explored) are also binned by their largest cluster's area, and
+  the ones of at most 5 m² by its width (twice the largest distance inside it to its edge: a
+  thin strip of sensor shadow along a wall against a corner), with the share called explored;
 * **false not-explored** (p < θ, truth explored): ``door pocket`` — the map has a doorway
   statistic ``largest_door_pocket_m2`` ≥ 1 m² (an enclosed unknown region behind a door-sized
   frontier: a courtyard, a shaft, a SLAM map's own unmapped part), or ``other``.
@@ -43,6 +44,9 @@ CLASSES_FE = ("far", "visible pocket", "hidden pocket")
 CLASSES_FN = ("door pocket", "other")
 #: Bins of the largest unknown truth-free cluster (m²) of the not-explored maps with A_t ≥ α.
 CLUSTER_BINS_M2 = (1.0, 2.0, 5.0, 20.0, 100.0, float("inf"))
+#: Bins of that cluster's width (m), for the clusters of at most ``SMALL_CLUSTER_M2``.
+WIDTH_BINS_M = (0.0, 0.2, 0.4, 0.8, 1.6, float("inf"))
+SMALL_CLUSTER_M2 = 5.0
 
 
 def _env_path(envs: Path, name: str, resolution_m: float) -> Path:
@@ -50,9 +54,11 @@ def _env_path(envs: Path, name: str, resolution_m: float) -> Path:
     return (sub if sub.is_dir() else envs) / f"{name}.yaml"
 
 
-def _largest_cluster_visible(partial: Any, truth: Any, eps_cells: float, min_samples: int) -> bool | None:
-    """Whether the largest DBSCAN cluster of unknown truth-free cells has a known free 8-neighbour
-    (``None`` when there is no cluster)."""
+def _largest_cluster(partial: Any, truth: Any, eps_cells: float, min_samples: int
+                     ) -> tuple[bool | None, float | None]:
+    """Of the largest DBSCAN cluster of unknown truth-free cells: whether it has a known free
+    8-neighbour, and its width in cells (twice the largest distance from a cluster cell to the
+    nearest cell outside it); ``(None, None)`` when there is no cluster."""
     from scipy import ndimage
 
     from mapcomplete.dataset.labels import dbscan_grid_labels
@@ -60,13 +66,14 @@ def _largest_cluster_visible(partial: Any, truth: Any, eps_cells: float, min_sam
 
     mask = truth & (partial == int(Cell.UNKNOWN))
     if not mask.any():
-        return None
+        return None, None
     lab = dbscan_grid_labels(mask, eps_cells=eps_cells, min_samples=min_samples)
     if (lab < 0).all():
-        return None
-    biggest = int(np.bincount(lab[lab >= 0]).argmax())
-    ring = ndimage.binary_dilation(lab == biggest, structure=np.ones((3, 3), bool))
-    return bool((ring & (partial == int(Cell.FREE))).any())
+        return None, None
+    cluster = lab == int(np.bincount(lab[lab >= 0]).argmax())
+    ring = ndimage.binary_dilation(cluster, structure=np.ones((3, 3), bool))
+    width = 2.0 * float(ndimage.distance_transform_edt(np.pad(cluster, 1)).max())
+    return bool((ring & (partial == int(Cell.FREE))).any()), width
 
 
 def _run_rows(job: tuple[str, str, str, str, float]) -> list[dict[str, Any]]:
@@ -92,14 +99,15 @@ def _run_rows(job: tuple[str, str, str, str, float]) -> list[dict[str, Any]]:
         p = float(preds[i].p_explored) if i in preds else 0.0
         explored = bool(rec.explored[i])
         a_t = float(rec.area_fraction[i])
-        visible = None
+        visible, width = None, None
         if not explored and a_t >= rule.alpha:
-            visible = _largest_cluster_visible(g.cells, truth, DEFAULT_EPS_CELLS, DEFAULT_MIN_SAMPLES)
+            visible, width = _largest_cluster(g.cells, truth, DEFAULT_EPS_CELLS, DEFAULT_MIN_SAMPLES)
         # the door pocket classifies finished maps only (the model computes the statistics too, but
         # does not return them)
         pocket = float(map_stats_vector(g, version="map-v2")[j_pocket]) if explored and i in preds else 0.0
         rows.append({"env": rec.env, "p": p, "explored": explored, "A_t": a_t, "visible": visible,
-                     "door_pocket_m2": pocket, "cluster_m2": float(rec.largest_cluster_m2[i])})
+                     "door_pocket_m2": pocket, "cluster_m2": float(rec.largest_cluster_m2[i]),
+                     "cluster_width_m": None if width is None else width * rec.resolution_m})
     return rows
 
 
@@ -138,9 +146,17 @@ def summarize(rows: list[dict[str, Any]], theta: float) -> dict[str, Any]:
         called = sum(1 for r in inside if r["p"] >= theta)
         by_size[f"({lo:g}, {hi:g}] m2"] = {"maps": len(inside), "called_explored": called,
                                           "share_called_explored": round(called / len(inside), 3) if inside else None}
+    small = [r for r in pockets if r["cluster_m2"] <= SMALL_CLUSTER_M2 and r["cluster_width_m"] is not None]
+    by_width = {}
+    for lo, hi in zip(WIDTH_BINS_M[:-1], WIDTH_BINS_M[1:]):
+        inside = [r for r in small if lo < r["cluster_width_m"] <= hi]
+        called = sum(1 for r in inside if r["p"] >= theta)
+        by_width[f"({lo:g}, {hi:g}] m"] = {"maps": len(inside), "called_explored": called,
+                                          "share_called_explored": round(called / len(inside), 3) if inside else None}
     return {
         "maps": n,
         "not_explored_with_A_over_alpha_by_cluster_m2": by_size,
+        "clusters_up_to_5m2_by_width_m": by_width,
         "accuracy": round(1.0 - (sum(fe.values()) + sum(fn.values())) / n, 4) if n else None,
         "false_explored": {c: {"maps": fe[c], "share_of_maps": round(fe[c] / n, 4) if n else None,
                                "of_this_kind_called_explored": round(fe[c] / base_ne[c], 3) if base_ne[c] else None}
