@@ -130,6 +130,18 @@ def _base_class(r: dict[str, Any]) -> str:
     return "door pocket" if r["door_pocket_m2"] >= 1.0 else "other"
 
 
+def _called_explored_by(rows: list[dict[str, Any]], key: str, edges: tuple[float, ...], theta: float,
+                        unit: str) -> dict[str, Any]:
+    """Per bin ``(lo, hi]`` of ``row[key]``: the maps and how many of them were called explored."""
+    out = {}
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        inside = [r for r in rows if lo < r[key] <= hi]
+        called = sum(1 for r in inside if r["p"] >= theta)
+        out[f"({lo:g}, {hi:g}] {unit}"] = {"maps": len(inside), "called_explored": called,
+                                          "share_called_explored": round(called / len(inside), 3) if inside else None}
+    return out
+
+
 def summarize(rows: list[dict[str, Any]], theta: float) -> dict[str, Any]:
     n = len(rows)
     errors = [_class_of(r, theta) for r in rows]
@@ -140,19 +152,9 @@ def summarize(rows: list[dict[str, Any]], theta: float) -> dict[str, Any]:
     base_ne = {c: sum(1 for r in not_explored if _base_class(r) == c) for c in CLASSES_FE}
     base_e = {c: sum(1 for r in explored if _base_class(r) == c) for c in CLASSES_FN}
     pockets = [r for r in not_explored if r["A_t"] >= 0.7]
-    by_size = {}
-    for lo, hi in zip(CLUSTER_BINS_M2[:-1], CLUSTER_BINS_M2[1:]):
-        inside = [r for r in pockets if lo < r["cluster_m2"] <= hi]
-        called = sum(1 for r in inside if r["p"] >= theta)
-        by_size[f"({lo:g}, {hi:g}] m2"] = {"maps": len(inside), "called_explored": called,
-                                          "share_called_explored": round(called / len(inside), 3) if inside else None}
     small = [r for r in pockets if r["cluster_m2"] <= SMALL_CLUSTER_M2 and r["cluster_width_m"] is not None]
-    by_width = {}
-    for lo, hi in zip(WIDTH_BINS_M[:-1], WIDTH_BINS_M[1:]):
-        inside = [r for r in small if lo < r["cluster_width_m"] <= hi]
-        called = sum(1 for r in inside if r["p"] >= theta)
-        by_width[f"({lo:g}, {hi:g}] m"] = {"maps": len(inside), "called_explored": called,
-                                          "share_called_explored": round(called / len(inside), 3) if inside else None}
+    by_size = _called_explored_by(pockets, "cluster_m2", CLUSTER_BINS_M2, theta, "m2")
+    by_width = _called_explored_by(small, "cluster_width_m", WIDTH_BINS_M, theta, "m")
     return {
         "maps": n,
         "not_explored_with_A_over_alpha_by_cluster_m2": by_size,
