@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from handmade_maps import walled_room
 from mapcomplete.errors import EvaluationError
 from mapcomplete.evaluation.errorcauses import (
     MapFacts,
@@ -16,25 +17,18 @@ from mapcomplete.evaluation.errorcauses import (
 )
 from mapcomplete.grid import Cell
 
-U, F, O = int(Cell.UNKNOWN), int(Cell.FREE), int(Cell.OCCUPIED)
-
-
-def _room(rows: int = 14, cols: int = 14) -> tuple[np.ndarray, np.ndarray]:
-    """A walled square: the truth's free interior, and a partial map that knows all of it."""
-    full = np.full((rows, cols), O, np.uint8)
-    full[1:-1, 1:-1] = F
-    return full == F, full.copy()
+U, O = int(Cell.UNKNOWN), int(Cell.OCCUPIED)
 
 
 def test_visible_pocket_by_hand() -> None:
-    truth, partial = _room()
+    truth, partial = walled_room(14, 14)
     partial[2:6, 2:6] = U  # a 4 x 4 corner the robot did not see, next to known free cells
     pk = largest_pocket(partial, truth, resolution_m=0.5)
     assert pk == Pocket(area_m2=16 * 0.25, width_m=4 * 0.5, visible=True)
 
 
 def test_hidden_pocket_behind_a_wall() -> None:
-    truth, partial = _room()
+    truth, partial = walled_room(14, 14)
     partial[1:-1, 8] = O  # a known wall splits the room; the part behind it is all unknown
     partial[1:-1, 9:-1] = U
     pk = largest_pocket(partial, truth, resolution_m=0.5)
@@ -44,14 +38,14 @@ def test_hidden_pocket_behind_a_wall() -> None:
 
 
 def test_no_pocket_when_nothing_or_only_slivers_are_unknown() -> None:
-    truth, partial = _room()
+    truth, partial = walled_room(14, 14)
     assert largest_pocket(partial, truth, resolution_m=0.05) is None
     partial[1:-1, 1] = U  # a one-cell strip of shadow along the wall: DBSCAN noise
     assert largest_pocket(partial, truth, resolution_m=0.05) is None
 
 
 def test_bad_input_is_an_evaluation_error() -> None:
-    truth, partial = _room()
+    truth, partial = walled_room(14, 14)
     with pytest.raises(EvaluationError, match="truth_free_mask: expected a bool array of shape"):
         largest_pocket(partial, truth[:3], resolution_m=0.05)
     with pytest.raises(EvaluationError, match="resolution_m"):

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from sklearn.cluster import DBSCAN
 
+from handmade_maps import walled_room
 from mapcomplete.dataset.labels import (
     DEFAULT_MIN_SAMPLES,
     LabelRule,
@@ -23,9 +24,7 @@ U, F, O = int(Cell.UNKNOWN), int(Cell.FREE), int(Cell.OCCUPIED)
 
 def _building(rows: int = 30, cols: int = 40) -> tuple[np.ndarray, np.ndarray]:
     """A walled rectangle: truth-free interior (rows-2)*(cols-2) cells, fully mapped copy."""
-    full = np.full((rows, cols), O, np.uint8)
-    full[1:-1, 1:-1] = F
-    return full == F, full.copy()
+    return walled_room(rows, cols)
 
 
 def test_area_fraction_by_hand() -> None:

@@ -155,7 +155,7 @@ def atomic_save_npz(path: str | os.PathLike[str], **arrays: Any) -> None:
                     np.lib.format.write_array(member, np.asanyarray(value), allow_pickle=False)
 
 
-def _use_run_length(member: IO[bytes]) -> bool:
+def _use_run_length(member: IO[bytes]) -> None:
     """Make a zip member opened for writing, before its first byte, compress with ``Z_RLE``.
 
     zipfile has no public way to choose zlib's strategy. Its member writer keeps the compressor
@@ -164,10 +164,8 @@ def _use_run_length(member: IO[bytes]) -> bool:
     gives a valid deflate member. Where the attribute is missing (another Python), the default
     compressor stays: the same file contents, just slower to write. ``tests/test_sim_snapshot.py``
     checks that the swap happens on the Python the lock file installs."""
-    if not isinstance(getattr(member, "_compressor", None), type(zlib.compressobj())):
-        return False
-    member._compressor = zlib.compressobj(1, zlib.DEFLATED, -15, 8, zlib.Z_RLE)  # type: ignore[attr-defined]
-    return True
+    if isinstance(getattr(member, "_compressor", None), type(zlib.compressobj())):
+        member._compressor = zlib.compressobj(1, zlib.DEFLATED, -15, 8, zlib.Z_RLE)  # type: ignore[attr-defined]
 
 
 def _write_streamed(member: IO[bytes], value: StreamedArray, name: str) -> None:
