@@ -9,7 +9,9 @@ unshared core) on the 720 x 640-cell partial map of ``bench_model.py`` and, with
 up to ``--max-maps`` maps of the data sets' split (evenly spread over the manifest: early,
 middle and final maps of every size), next to the model image preprocessing of the same maps
 (``map_to_model_image`` at 128 px, ``open-frontier``) for scale. Prints one JSON object: median
-and 90th percentile ms, and ms per million cells of the known box.
+and 90th percentile ms, and ms per million cells of the known box. With ``--model M``, also a whole prediction of model M
+(``CompletenessEstimator.predict``, one thread: statistics, image and network) per map, and the
+share of maps predicted within 10 ms.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import emit  # noqa: E402
 from bench_model import partial_map  # noqa: E402
 from mapcomplete.dataset.store import DatasetStore  # noqa: E402
+from mapcomplete.grid import OccupancyGrid  # noqa: E402
 from mapcomplete.grid.image import map_to_model_image  # noqa: E402
 from mapcomplete.grid.stats import STATS_VERSIONS, map_stats_vector  # noqa: E402
 
@@ -52,6 +55,9 @@ def main() -> None:
     ap.add_argument("--max-maps", type=int, default=300)
     ap.add_argument("--reps", type=int, default=5)
     ap.add_argument("--version", default="map-v1", choices=STATS_VERSIONS)
+    ap.add_argument("--model", default=None, metavar="M",
+                    help="also time a whole prediction of model M (dir or file; 'shipped' for the shipped one), "
+                         "one thread: statistics, image and network")
     args = ap.parse_args()
 
     def map_stats(grid: Any) -> Any:
@@ -69,7 +75,12 @@ def main() -> None:
         rows = [(d, r) for d in args.data for r in DatasetStore(d).rows(args.split)]
         pick = np.linspace(0, len(rows) - 1, min(args.max_maps, len(rows))).round().astype(int)
         stores = {d: DatasetStore(d, cache_runs=2) for d in args.data}
-        stats_ms, prep_ms, mcells = [], [], []
+        est = None
+        if args.model:
+            from mapcomplete.model.infer import CompletenessEstimator
+
+            est = CompletenessEstimator.load(None if args.model == "shipped" else args.model, num_threads=1)
+        stats_ms, prep_ms, mcells, pred_ms = [], [], [], []
         for i in pick:
             d, r = rows[int(i)]
             grid = stores[d].load_grid(r)
@@ -79,6 +90,10 @@ def main() -> None:
             prep_ms.append(cpu_ms(lambda grid=grid: map_to_model_image(grid, size=128, resize="open-frontier"),
                                   args.reps))
             mcells.append(box_cells(grid) / 1e6)
+            if est is not None:
+                # a new grid object for every call: the estimator keeps the statistics of the latest one
+                copies = iter([OccupancyGrid(grid.cells, grid.resolution_m, grid.origin) for _ in range(args.reps + 1)])
+                pred_ms.append(cpu_ms(lambda copies=copies: est.predict(next(copies)), args.reps))
         s, p, m = np.array(stats_ms), np.array(prep_ms), np.array(mcells)
         out["data"] = {
             "sets": args.data, "split": args.split, "n_maps": int(len(s)),
@@ -88,6 +103,11 @@ def main() -> None:
             "map_stats_ms_per_mcell_median": float(np.median(s / np.maximum(m, 1e-9))),
             "preprocess_cpu_ms_median": float(np.median(p)), "preprocess_cpu_ms_p90": float(np.percentile(p, 90)),
         }
+        if pred_ms:
+            q = np.array(pred_ms)
+            out["data"].update({"model": args.model, "predict_cpu_ms_median": float(np.median(q)),
+                                "predict_cpu_ms_p90": float(np.percentile(q, 90)), "predict_cpu_ms_max": float(q.max()),
+                                "predict_within_10ms": float(np.mean(q <= 10.0))})
     emit("map_stats", out)
 
 

@@ -33,6 +33,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
 
+from mapcomplete.grid._kernels import door_blocks, label4, open_unknown_blocks
+
 __all__ = ["DoorStats", "DOOR_STATS_NAMES", "NO_DOORS", "DOOR_MIN_M", "OPEN_R_M", "REACH_M", "OpenUnknown",
            "blocks_max", "door_stats_of_box", "door_stats_of_open"]
 
@@ -76,16 +78,6 @@ DOOR_STATS_NAMES: tuple[str, ...] = tuple(f.name for f in fields(DoorStats))
 NO_DOORS = DoorStats(0.0, 0, 0.0, 0.0, 0)
 
 
-def _blocks_all(mask: NDArray[np.bool_], f: int) -> NDArray[np.bool_]:
-    """``[H/f, W/f]``: True where every cell of the f × f block is (H, W multiples of f)."""
-    out: NDArray[np.bool_] = mask[0::f, 0::f].copy()
-    for i in range(f):
-        for j in range(f):
-            if i or j:
-                out &= mask[i::f, j::f]
-    return out
-
-
 def blocks_max(labels: NDArray[np.int32], f: int) -> NDArray[np.int32]:
     """``[H/f, W/f]``: the largest label in each f × f block."""
     out: NDArray[np.int32] = labels[0::f, 0::f].copy()
@@ -127,11 +119,7 @@ class OpenUnknown:
         hh, ww = h + 2 * pad, w + 2 * pad
         hh += (-hh) % f
         ww += (-ww) % f
-        unk = np.ones((hh, ww), dtype=bool)
-        unk[pad:pad + h, pad:pad + w] = unknown
-        coarse = _blocks_all(unk, f)
-        eroded = ndimage.distance_transform_cdt(coarse, metric="chessboard") > rc
-        opened = (ndimage.distance_transform_cdt(~eroded, metric="chessboard") <= rc) & coarse
+        opened = open_unknown_blocks(np.ascontiguousarray(unknown, dtype=np.bool_).view(np.uint8), f, pad, hh, ww, rc)
         return cls(opened, f, block_m, pad, (h, w), (hh, ww), res)
 
     def padded(self, box_values: NDArray[np.int32]) -> NDArray[np.int32]:
@@ -176,14 +164,21 @@ def door_stats_of_open(space: OpenUnknown, frontier_labels: NDArray[np.int32],
     if doors.size == 0:
         return NO_DOORS
     opened, f, block_m = space.opened, space.factor, space.block_m
-    comp, n = ndimage.label(opened)
+    comp, n = label4(opened)
     if n == 0:
         return NO_DOORS
     sizes = np.bincount(comp.ravel(), minlength=n + 1).astype(np.float64) * block_m * block_m
     outer = space.touches_border(comp, n)
     k = 1 + max(0, int(round(REACH_M / block_m)))
-    door_labels = space.padded(np.where(np.isin(frontier_labels, doors), frontier_labels, 0).astype(np.int32))
-    grown = ndimage.grey_dilation(blocks_max(door_labels, f), size=(2 * k + 1, 2 * k + 1))
+    is_door = np.zeros(lengths_m.size + 1, dtype=bool)
+    is_door[doors] = True
+    labels = np.ascontiguousarray(frontier_labels, dtype=np.int32)
+    if space.pad // f >= k:
+        # the margin holds no label, so the edge of the frame (where ndimage reflects) never matters
+        grown = door_blocks(labels, is_door, f, space.pad, opened.shape[0], opened.shape[1], k)
+    else:  # pragma: no cover - the margin is rc + 3 blocks, k at most 2 for any resolution
+        door_labels = space.padded(np.where(is_door[labels], labels, 0).astype(np.int32))
+        grown = ndimage.grey_dilation(blocks_max(door_labels, f), size=(2 * k + 1, 2 * k + 1))
     touch = (grown > 0) & opened
     if not touch.any():
         return NO_DOORS

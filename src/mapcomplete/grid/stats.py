@@ -31,9 +31,9 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import ndimage
 
 from mapcomplete.errors import GridError
+from mapcomplete.grid._kernels import frontier_groups_and_pockets, known_box_counts
 from mapcomplete.grid.behind import (
     BEHIND_STATS_NAMES,
     MIN_FRONTIER_M,
@@ -60,8 +60,6 @@ MAP_STATS_VERSION = "map-v1"
 
 #: Number of longest frontiers reported one by one.
 N_LONGEST = 4
-
-_EIGHT = np.ones((3, 3), dtype=bool)
 
 
 @dataclass(frozen=True)
@@ -117,16 +115,6 @@ STATS_INPUTS: dict[str, int] = {"none": 0, MAP_STATS_VERSION: len(MAP_STATS_NAME
                                  MAP_V3: len(MAP_V3_NAMES)}
 
 
-def _four_neighbour_of(mask: NDArray[np.bool_]) -> NDArray[np.bool_]:
-    """Cells with a 4-neighbour in ``mask`` (outside the array counts as not in it)."""
-    out = np.zeros_like(mask)
-    out[1:, :] |= mask[:-1, :]
-    out[:-1, :] |= mask[1:, :]
-    out[:, 1:] |= mask[:, :-1]
-    out[:, :-1] |= mask[:, 1:]
-    return out
-
-
 def _empty(known_free_m2: float = 0.0, occupied_m2: float = 0.0, box_m2: float = 0.0,
            box_unknown: float = 0.0) -> MapStats:
     return MapStats(known_free_m2, occupied_m2, box_m2, box_unknown, 0.0, 0, 0, 0, 0.0, 0.0, 0.0, 0.0, 0.0,
@@ -136,8 +124,9 @@ def _empty(known_free_m2: float = 0.0, occupied_m2: float = 0.0, box_m2: float =
 def map_stats(grid: OccupancyGrid | NDArray[np.uint8], *, resolution_m: float | None = None) -> MapStats:
     """Statistics of ``grid`` (an :class:`OccupancyGrid`, or cells ``[rows, cols]`` with ``resolution_m``).
 
-    A map without a known cell gives all zeros. Cost: two connected-component labellings of
-    the known box, about 40 ms per million cells on one core.
+    A map without a known cell gives all zeros. Cost: one pass of a numba kernel over the known
+    box (:mod:`mapcomplete.grid._kernels`: frontier groups and unknown pockets together), a few
+    milliseconds per million cells on one core.
     """
     return _map_stats(grid, resolution_m=resolution_m, version=MAP_STATS_VERSION)[0]
 
@@ -164,19 +153,11 @@ def _map_stats(grid: OccupancyGrid | NDArray[np.uint8], *, resolution_m: float |
         raise GridError(f"resolution_m: expected a positive number of metres, got {res!r}")
     res = float(res)
     cell_m2 = res * res
-    unknown = cells == int(Cell.UNKNOWN)
-    known_rows = np.flatnonzero(~unknown.all(axis=1))
-    if known_rows.size == 0:
+    r0, r1, c0, c1, n_free, n_occ, n_unk = known_box_counts(
+        np.ascontiguousarray(cells, dtype=np.uint8), int(Cell.FREE), int(Cell.UNKNOWN), int(Cell.OCCUPIED))
+    if r1 == 0:
         return _empty(), empty_extras
-    known_cols = np.flatnonzero(~unknown.all(axis=0))
-    r0, r1 = int(known_rows[0]), int(known_rows[-1]) + 1
-    c0, c1 = int(known_cols[0]), int(known_cols[-1]) + 1
     box = cells[r0:r1, c0:c1]
-    unk = unknown[r0:r1, c0:c1]
-    free = box == int(Cell.FREE)
-    n_free = int(np.count_nonzero(free))
-    n_occ = int(np.count_nonzero(box == int(Cell.OCCUPIED)))
-    n_unk = int(np.count_nonzero(unk))
     free_m2 = n_free * cell_m2
     box_m2 = box.size * cell_m2
     base = _empty(free_m2, n_occ * cell_m2, box_m2, n_unk / box.size)
@@ -184,26 +165,19 @@ def _map_stats(grid: OccupancyGrid | NDArray[np.uint8], *, resolution_m: float |
         return base, empty_extras
     # frontier cells: FREE with an UNKNOWN 4-neighbour; the box holds every known cell, and the
     # cells just outside it are unknown, so a free cell on the box edge next to the outside is
-    # a frontier exactly when it is one in the whole grid
-    outside_unknown = np.zeros((box.shape[0] + 2, box.shape[1] + 2), dtype=bool)
-    outside_unknown[1:-1, 1:-1] = unk
-    if r0 > 0:
-        outside_unknown[0, 1:-1] = True
-    if r1 < cells.shape[0]:
-        outside_unknown[-1, 1:-1] = True
-    if c0 > 0:
-        outside_unknown[1:-1, 0] = True
-    if c1 < cells.shape[1]:
-        outside_unknown[1:-1, -1] = True
-    frontier = free & _four_neighbour_of(outside_unknown)[1:-1, 1:-1]
-    labels, n = ndimage.label(frontier, structure=_EIGHT)
+    # a frontier exactly when it is one in the whole grid. One pass gives the frontier groups
+    # and the unknown pockets (grid._kernels)
+    labels, group_cells, pockets = frontier_groups_and_pockets(
+        np.ascontiguousarray(box, dtype=np.uint8), int(Cell.FREE), int(Cell.UNKNOWN),
+        r0 > 0, r1 < cells.shape[0], c0 > 0, c1 < cells.shape[1])
+    n = group_cells.size - 1
     if n == 0:
         return base, empty_extras
-    group_m = np.bincount(labels.ravel())[1:].astype(np.float64) * res
+    group_m = group_cells[1:].astype(np.float64) * res
     extras: _Extras = None
     if empty_extras is not None:
         if np.any(group_m >= (MIN_FRONTIER_M if behind else DOOR_MIN_M)):
-            space = OpenUnknown.of_box(unk, res)
+            space = OpenUnknown.of_box(box == int(Cell.UNKNOWN), res)
             extras = (door_stats_of_open(space, labels, group_m),
                       behind_stats_of_open(space, labels, group_m) if behind else None)
         else:
@@ -212,19 +186,14 @@ def _map_stats(grid: OccupancyGrid | NDArray[np.uint8], *, resolution_m: float |
     longest = np.zeros(N_LONGEST)
     longest[: min(N_LONGEST, lengths.size)] = lengths[:N_LONGEST]
     total_m = float(lengths.sum())
-    # unknown pockets inside the known box
-    pockets, n_pockets = ndimage.label(unk)
-    sizes = np.bincount(pockets.ravel(), minlength=n_pockets + 1).astype(np.float64) * cell_m2
-    on_border = np.zeros(n_pockets + 1, dtype=bool)
-    for edge in (pockets[0], pockets[-1], pockets[:, 0], pockets[:, -1]):
-        on_border[edge] = True
-    at_frontier = np.zeros(n_pockets + 1, dtype=bool)
-    at_frontier[pockets[_four_neighbour_of(frontier) & unk]] = True
+    # unknown pockets inside the known box, in the order of their first cell; a pocket is at a
+    # frontier when one of its cells has a FREE 4-neighbour (that neighbour is a frontier cell)
+    sizes = pockets[:, 0].astype(np.float64) * cell_m2
+    on_border = pockets[:, 1] == 1
+    at_frontier = pockets[:, 2] == 1
     inner = ~on_border
-    inner[0] = False  # label 0: known cells
     inner_at = inner & at_frontier
     outer_at = on_border & at_frontier
-    outer_at[0] = False
     return MapStats(
         known_free_m2=free_m2,
         occupied_m2=base.occupied_m2,

@@ -1,0 +1,369 @@
+"""numba kernels of the map statistics (:mod:`mapcomplete.grid.stats`).
+
+One raster pass over a map's known box finds the frontier cells, groups them 8-connected and
+groups the unknown cells 4-connected, with a union-find over provisional labels in which the
+smaller label is always the parent. A component's first cell in row-major order has no
+earlier neighbour of its own component, so it makes the component's smallest provisional
+label, which is then its root: numbering the roots in increasing order numbers the
+components by their first cell in row-major order, as ``scipy.ndimage.label`` does. The
+slow reference (``scipy.ndimage.label`` and numpy masks) is ``tests/reference_map_stats.py``;
+``tests/test_map_stats_kernel.py`` checks that both give the same labels and values.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["frontier_groups_and_pockets"]
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _root(parent: NDArray[np.int32], x: int) -> int:  # pragma: no cover - numba
+    while parent[x] != x:
+        parent[x] = parent[parent[x]]  # path halving
+        x = parent[x]
+    return x
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _union(parent: NDArray[np.int32], a: int, b: int) -> int:  # pragma: no cover - numba
+    """Join the sets of ``a`` and ``b``; the smaller root becomes the parent. Returns it."""
+    ra = _root(parent, a)
+    rb = _root(parent, b)
+    if ra < rb:
+        parent[rb] = ra
+        return ra
+    parent[ra] = rb
+    return rb
+
+
+_FREE_BIT = 1  # the cell is FREE
+_UNKNOWN_BIT = 2  # the cell is UNKNOWN, or lies beyond an edge the caller says is unknown
+_POCKET_BIT = 4  # the cell is an UNKNOWN cell of the box
+
+
+@numba.njit(cache=True, nogil=True)
+def frontier_groups_and_pockets(box: NDArray[np.uint8], free: int, unknown: int, unknown_above: bool,
+                                unknown_below: bool, unknown_left: bool, unknown_right: bool
+                                ) -> tuple[NDArray[np.int32], NDArray[np.int64], NDArray[np.int64]]:  # pragma: no cover
+    """Frontier groups and unknown pockets of a known box ``[rows, cols]`` of cell codes.
+
+    A frontier cell is a ``free`` cell with an ``unknown`` 4-neighbour; beyond the box's top,
+    bottom, left and right edges a neighbour counts as unknown when ``unknown_above`` … say so
+    (the box is cut from a larger grid whose cells there are unknown). Returns
+
+    * ``labels`` ``int32 [rows, cols]``: the 8-connected frontier groups numbered from 1 by
+      their first cell in row-major order (``scipy.ndimage.label`` with a 3 × 3 structure),
+      0 elsewhere;
+    * ``group_cells`` ``int64 [n + 1]``: cells per group (index 0 unused, 0);
+    * ``pockets`` ``int64 [m, 3]``: one row per 4-connected group of unknown cells, in the
+      order of their first cells (``scipy.ndimage.label``'s numbering): its cells, 1 if it has
+      a cell on the box's border, 1 if one of its cells has a ``free`` 4-neighbour in the box.
+    """
+    h, w = box.shape
+    # the box's cells as bits, with a frame of one cell: neighbour tests without edge tests
+    lut = np.zeros(256, np.uint8)
+    lut[free & 255] = _FREE_BIT
+    lut[unknown & 255] = _UNKNOWN_BIT | _POCKET_BIT
+    bits = np.zeros((h + 2, w + 2), np.uint8)
+    for r in range(h):
+        row = bits[r + 1]
+        for c in range(w):
+            row[c + 1] = lut[box[r, c]]
+    for c in range(w):
+        if unknown_above:
+            bits[0, c + 1] = _UNKNOWN_BIT
+        if unknown_below:
+            bits[h + 1, c + 1] = _UNKNOWN_BIT
+    for r in range(h):
+        if unknown_left:
+            bits[r + 1, 0] = _UNKNOWN_BIT
+        if unknown_right:
+            bits[r + 1, w + 1] = _UNKNOWN_BIT
+    labels = np.zeros((h, w), np.int32)
+    cap = (h * w) // 2 + 2
+    fpar = np.empty(cap, np.int32)
+    nf = 0
+    n_cells = 0
+    cells_at = np.empty(h * w, np.int64)  # the frontier cells, flat, in row-major order
+    # unknown groups: labels of the previous and the current row only
+    upar = np.empty(cap, np.int32)
+    usize = np.empty(cap, np.int64)
+    uborder = np.empty(cap, np.bool_)
+    ufree = np.empty(cap, np.bool_)
+    nu = 0
+    prev = np.zeros(w + 1, np.int32)  # index c + 1 for column c; index 0 stays 0
+    cur = np.zeros(w + 1, np.int32)
+    for r in range(h):
+        up = bits[r]
+        row = bits[r + 1]
+        down = bits[r + 2]
+        edge_row = r == 0 or r == h - 1
+        for c in range(w):
+            v = row[c + 1]
+            around = up[c + 1] | down[c + 1] | row[c] | row[c + 2]
+            if v & _POCKET_BIT:
+                a = cur[c]
+                b = prev[c + 1]
+                if a == 0 and b == 0:
+                    nu += 1
+                    lab = nu
+                    upar[lab] = lab
+                    usize[lab] = 0
+                    uborder[lab] = False
+                    ufree[lab] = False
+                elif a != 0 and b != 0 and a != b:
+                    lab = _union(upar, a, b)
+                else:
+                    lab = a if a != 0 else b
+                cur[c + 1] = lab
+                usize[lab] += 1
+                if edge_row or c == 0 or c == w - 1:
+                    uborder[lab] = True
+                if around & _FREE_BIT:
+                    ufree[lab] = True
+                continue
+            cur[c + 1] = 0
+            if not (v & _FREE_BIT) or not (around & _UNKNOWN_BIT):
+                continue
+            # a frontier cell; its earlier 8-neighbours: W, NW, N, NE
+            lab = labels[r, c - 1] if c > 0 else 0
+            if r > 0:
+                for cc in range(max(0, c - 1), min(w, c + 2)):
+                    other = labels[r - 1, cc]
+                    if other != 0:
+                        lab = other if lab == 0 else (_union(fpar, lab, other) if lab != other else lab)
+            if lab == 0:
+                nf += 1
+                lab = nf
+                fpar[lab] = lab
+            labels[r, c] = lab
+            cells_at[n_cells] = r * w + c
+            n_cells += 1
+        prev, cur = cur, prev
+    # frontier groups: number the roots in increasing order, relabel, count
+    final = np.zeros(nf + 1, np.int32)
+    n = 0
+    for lab in range(1, nf + 1):
+        root = _root(fpar, lab)
+        if root == lab:
+            n += 1
+            final[lab] = n
+        else:
+            final[lab] = final[root]
+    group_cells = np.zeros(n + 1, np.int64)
+    flat = labels.reshape(-1)
+    for i in range(n_cells):
+        g = final[flat[cells_at[i]]]
+        flat[cells_at[i]] = g
+        group_cells[g] += 1
+    # unknown groups: fold every provisional label into its root
+    m = 0
+    for lab in range(1, nu + 1):
+        root = _root(upar, lab)
+        if root != lab:
+            usize[root] += usize[lab]
+            uborder[root] = uborder[root] or uborder[lab]
+            ufree[root] = ufree[root] or ufree[lab]
+        else:
+            m += 1
+    pockets = np.empty((m, 3), np.int64)
+    i = 0
+    for lab in range(1, nu + 1):
+        if upar[lab] == lab:
+            pockets[i, 0] = usize[lab]
+            pockets[i, 1] = 1 if uborder[lab] else 0
+            pockets[i, 2] = 1 if ufree[lab] else 0
+            i += 1
+    return labels, group_cells, pockets
+
+
+@numba.njit(cache=True, nogil=True)
+def _window_counts(mask: NDArray[np.uint8], rc: int, out: NDArray[np.int32]) -> None:  # pragma: no cover
+    """``out[i, j]`` = the cells of ``mask`` (0 / 1) in the square of half-side ``rc`` around
+    ``(i, j)``, cut at the array's edge (a summed-area table, then one look-up per cell)."""
+    h, w = mask.shape
+    sat = np.zeros((h + 1, w + 1), np.int32)
+    for i in range(h):
+        run = 0
+        for j in range(w):
+            run += mask[i, j]
+            sat[i + 1, j + 1] = sat[i, j + 1] + run
+    for i in range(h):
+        i0 = max(0, i - rc)
+        i1 = min(h, i + rc + 1)
+        for j in range(w):
+            j0 = max(0, j - rc)
+            j1 = min(w, j + rc + 1)
+            out[i, j] = sat[i1, j1] - sat[i0, j1] - sat[i1, j0] + sat[i0, j0]
+
+
+@numba.njit(cache=True, nogil=True)
+def open_unknown_blocks(unknown: NDArray[np.uint8], f: int, pad: int, hh: int, ww: int, rc: int
+                        ) -> NDArray[np.bool_]:  # pragma: no cover
+    """The open unknown blocks of :class:`mapcomplete.grid.doors.OpenUnknown`, in one kernel.
+
+    ``unknown`` ``[rows, cols]`` (0 / 1) is the known box, placed at ``(pad, pad)`` in a frame of
+    ``hh x ww`` cells (multiples of ``f``) that is unknown everywhere else. A block of ``f x f``
+    cells is unknown when all its cells are; the open blocks are the unknown blocks that a
+    square of ``2 rc + 1`` unknown blocks covers. Equal to two chessboard distance transforms
+    (``scipy.ndimage.distance_transform_cdt``, which ignores what lies beyond the frame): an
+    erosion and a dilation by the square, each cut at the frame's edge, with that transform's
+    answer for a frame without any eroded block (every unknown block)."""
+    h, w = unknown.shape
+    bh, bw = hh // f, ww // f
+    coarse = np.ones((bh, bw), np.uint8)
+    col_block = np.empty(w, np.int64)
+    for c in range(w):
+        col_block[c] = (c + pad) // f
+    for r in range(h):
+        row = coarse[(r + pad) // f]
+        for c in range(w):
+            row[col_block[c]] &= unknown[r, c]  # no branch: map cells come in no order
+    counts = np.empty((bh, bw), np.int32)
+    known = np.empty((bh, bw), np.uint8)
+    for i in range(bh):
+        for j in range(bw):
+            known[i, j] = 1 - coarse[i, j]
+    _window_counts(known, rc, counts)
+    eroded = np.empty((bh, bw), np.uint8)
+    any_eroded = False
+    for i in range(bh):
+        for j in range(bw):
+            e = counts[i, j] == 0
+            eroded[i, j] = e
+            any_eroded = any_eroded or e
+    opened = np.empty((bh, bw), np.bool_)
+    if not any_eroded:
+        for i in range(bh):
+            for j in range(bw):
+                opened[i, j] = coarse[i, j] != 0
+        return opened
+    _window_counts(eroded, rc, counts)
+    for i in range(bh):
+        for j in range(bw):
+            opened[i, j] = counts[i, j] > 0 and coarse[i, j] != 0
+    return opened
+
+
+@numba.njit(cache=True, nogil=True)
+def label4(mask: NDArray[np.bool_]) -> tuple[NDArray[np.int32], int]:  # pragma: no cover
+    """4-connected components of ``mask`` numbered from 1 by their first cell in row-major
+    order, 0 elsewhere, and their number: ``scipy.ndimage.label(mask)``."""
+    h, w = mask.shape
+    labels = np.zeros((h, w), np.int32)
+    parent = np.empty((h * w) // 2 + 2, np.int32)
+    n = 0
+    merged = False
+    for r in range(h):
+        for c in range(w):
+            if not mask[r, c]:
+                continue
+            a = labels[r, c - 1] if c > 0 else 0
+            b = labels[r - 1, c] if r > 0 else 0
+            if a == 0 and b == 0:
+                n += 1
+                parent[n] = n
+                labels[r, c] = n
+            elif a != 0 and b != 0 and a != b:
+                labels[r, c] = _union(parent, a, b)
+                merged = True
+            else:
+                labels[r, c] = a if a != 0 else b
+    if not merged:
+        return labels, n
+    final = np.zeros(n + 1, np.int32)
+    m = 0
+    for lab in range(1, n + 1):
+        root = _root(parent, lab)
+        if root == lab:
+            m += 1
+            final[lab] = m
+        else:
+            final[lab] = final[root]
+    for r in range(h):
+        for c in range(w):
+            labels[r, c] = final[labels[r, c]]
+    return labels, m
+
+
+@numba.njit(cache=True, nogil=True)
+def door_blocks(frontier_labels: NDArray[np.int32], is_door: NDArray[np.bool_], f: int, pad: int, bh: int, bw: int,
+                k: int) -> NDArray[np.int32]:  # pragma: no cover
+    """``int32 [bh, bw]``: the largest door label within ``k`` blocks (chessboard) of each block.
+
+    ``frontier_labels`` ``[rows, cols]`` of the known box (groups from 1), placed at
+    ``(pad, pad)`` in a frame of ``bh x bw`` blocks of ``f x f`` cells that holds no label
+    elsewhere; a group is a door where ``is_door[label]``. A block's value is the largest door
+    label among its cells, then the largest within the square of half-side ``k`` (cut at the
+    frame's edge)."""
+    h, w = frontier_labels.shape
+    blocks = np.zeros((bh, bw), np.int32)
+    for r in range(h):
+        row = blocks[(r + pad) // f]
+        for c in range(w):
+            lab = frontier_labels[r, c]
+            if lab != 0 and is_door[lab]:
+                j = (c + pad) // f
+                if lab > row[j]:
+                    row[j] = lab
+    # the square's maximum: along rows, then along columns
+    tmp = np.zeros((bh, bw), np.int32)
+    for i in range(bh):
+        for j in range(bw):
+            v = blocks[i, j]
+            if v != 0:
+                for jj in range(max(0, j - k), min(bw, j + k + 1)):
+                    if v > tmp[i, jj]:
+                        tmp[i, jj] = v
+    out = np.zeros((bh, bw), np.int32)
+    for i in range(bh):
+        for j in range(bw):
+            v = tmp[i, j]
+            if v != 0:
+                for ii in range(max(0, i - k), min(bh, i + k + 1)):
+                    if v > out[ii, j]:
+                        out[ii, j] = v
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def known_box_counts(cells: NDArray[np.uint8], free: int, unknown: int, occupied: int
+                     ) -> tuple[int, int, int, int, int, int, int]:  # pragma: no cover
+    """The known box of ``cells`` ``[rows, cols]`` — ``r0, r1, c0, c1``, the bounding box of the
+    cells that are not ``unknown``, ends exclusive; all 0 when every cell is unknown — and its
+    ``free``, ``occupied`` and ``unknown`` cell counts."""
+    h, w = cells.shape
+    r0, r1, c0, c1 = h, 0, w, 0
+    for r in range(h):
+        row = cells[r]
+        first = -1
+        for c in range(w):
+            if row[c] != unknown:
+                first = c
+                break
+        if first < 0:
+            continue
+        last = first
+        for c in range(w - 1, first, -1):
+            if row[c] != unknown:
+                last = c
+                break
+        r0 = min(r0, r)
+        r1 = r + 1
+        c0 = min(c0, first)
+        c1 = max(c1, last + 1)
+    if r1 == 0:
+        return 0, 0, 0, 0, 0, 0, 0
+    n_free = 0
+    n_occ = 0
+    for r in range(r0, r1):
+        row = cells[r]
+        for c in range(c0, c1):
+            v = row[c]
+            n_free += v == free
+            n_occ += v == occupied
+    n_unk = (r1 - r0) * (c1 - c0) - n_free - n_occ
+    return r0, r1, c0, c1, n_free, n_occ, n_unk
