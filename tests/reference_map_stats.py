@@ -26,7 +26,7 @@ def four_neighbour_of(mask: NDArray[np.bool_]) -> NDArray[np.bool_]:
 
 
 def frontier_groups_and_pockets(box: NDArray[np.uint8], above: bool, below: bool, left: bool, right: bool
-                                ) -> tuple[NDArray[np.int32], NDArray[np.int64], NDArray[np.int64]]:
+                                ) -> tuple[NDArray[np.int32], NDArray[np.int64], NDArray[np.int64], int, int]:
     """What ``grid._kernels.frontier_groups_and_pockets`` returns, pockets in label order."""
     unk = box == int(Cell.UNKNOWN)
     free = box == int(Cell.FREE)
@@ -48,7 +48,7 @@ def frontier_groups_and_pockets(box: NDArray[np.uint8], above: bool, below: bool
     at_frontier = np.zeros(m + 1, dtype=bool)
     at_frontier[pockets[four_neighbour_of(frontier) & unk]] = True
     table = np.stack([sizes, on_border, at_frontier], axis=1).astype(np.int64)[1:]
-    return labels.astype(np.int32), group_cells, table
+    return labels.astype(np.int32), group_cells, table, int(free.sum()), int(unk.sum())
 
 
 def open_unknown_blocks(unknown: NDArray[np.bool_], f: int, pad: int, hh: int, ww: int, rc: int
@@ -67,14 +67,11 @@ def open_unknown_blocks(unknown: NDArray[np.bool_], f: int, pad: int, hh: int, w
     return (ndimage.distance_transform_cdt(~eroded, metric="chessboard") <= rc) & coarse
 
 
-def known_box_counts(cells: NDArray[np.uint8]) -> tuple[int, int, int, int, int, int, int]:
-    """What ``grid._kernels.known_box_counts`` returns, by numpy."""
+def known_box(cells: NDArray[np.uint8]) -> tuple[int, int, int, int]:
+    """What ``grid._kernels.known_box`` returns, by numpy."""
     unknown = cells == int(Cell.UNKNOWN)
     rows = np.flatnonzero(~unknown.all(axis=1))
     if rows.size == 0:
-        return 0, 0, 0, 0, 0, 0, 0
+        return 0, 0, 0, 0
     cols = np.flatnonzero(~unknown.all(axis=0))
-    r0, r1, c0, c1 = int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1
-    box = cells[r0:r1, c0:c1]
-    return (r0, r1, c0, c1, int((box == int(Cell.FREE)).sum()), int((box == int(Cell.OCCUPIED)).sum()),
-            int((box == int(Cell.UNKNOWN)).sum()))
+    return int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1

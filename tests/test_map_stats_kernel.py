@@ -42,11 +42,12 @@ def _cases():
 @pytest.mark.parametrize("case", range(len(_cases())))
 def test_kernel_equals_the_reference(case):
     box, edges = _cases()[case]
-    labels, groups, pockets = _kernel(box, edges)
-    ref_labels, ref_groups, ref_pockets = reference(box, *edges)
+    labels, groups, pockets, n_free, n_unknown = _kernel(box, edges)
+    ref_labels, ref_groups, ref_pockets, ref_free, ref_unknown = reference(box, *edges)
     np.testing.assert_array_equal(labels, ref_labels)  # the same groups, numbered the same way
     np.testing.assert_array_equal(groups, ref_groups)
     np.testing.assert_array_equal(pockets, ref_pockets)  # the same pockets, in label order
+    assert (n_free, n_unknown) == (ref_free, ref_unknown)
 
 
 def test_by_hand():
@@ -58,7 +59,8 @@ def test_by_hand():
         [O, F, O, O, F, O],
         [O, O, O, O, O, U],
     ], np.uint8)
-    labels, groups, pockets = _kernel(box, (False, False, False, False))
+    labels, groups, pockets, n_free, n_unknown = _kernel(box, (False, False, False, False))
+    assert (n_free, n_unknown) == (5, 2)
     np.testing.assert_array_equal(labels, [
         [0, 0, 0, 0, 0, 0],
         [0, 0, 1, 0, 2, 0],
@@ -74,7 +76,7 @@ def test_by_hand():
     # beyond the right edge: the free cell at (1, 4) is not on the edge, so still two groups
     free_edge = box.copy()
     free_edge[1, 5] = F
-    lab2, grp2, _ = _kernel(free_edge, (False, False, False, True))
+    lab2, grp2 = _kernel(free_edge, (False, False, False, True))[:2]
     assert grp2.tolist() == [0, 1, 2] and lab2[1, 5] == 2
 
 
@@ -87,7 +89,7 @@ def test_comb_shaped_pocket_is_one():
     box[1:5, 3] = U
     box[1:5, 5] = U
     box[4, 1:6] = U
-    labels, groups, pockets = _kernel(box, (False,) * 4)
+    labels, groups, pockets, _, _ = _kernel(box, (False,) * 4)
     ref = reference(box, False, False, False, False)
     np.testing.assert_array_equal(labels, ref[0])
     assert groups.tolist() == [0, int((labels == 1).sum())] and pockets.tolist() == [[14, 0, 1]]
@@ -100,9 +102,10 @@ def test_empty_and_uniform_boxes():
             got = _kernel(box, edges)
             ref = reference(box, *edges)
             for a, b in zip(got, ref):
-                np.testing.assert_array_equal(a, b)
-    labels, groups, pockets = _kernel(np.zeros((0, 0), np.uint8), (False,) * 4)
+                np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    labels, groups, pockets, n_free, n_unknown = _kernel(np.zeros((0, 0), np.uint8), (False,) * 4)
     assert labels.shape == (0, 0) and groups.tolist() == [0] and pockets.shape == (0, 3)
+    assert n_free == n_unknown == 0
 
 
 def test_statistics_unchanged_on_a_real_looking_map():
@@ -178,20 +181,20 @@ def test_opening_edge_cases_of_the_distance_transforms():
     assert not got[:, 4].any() and got[:, 7:].all()
 
 
-def test_known_box_counts():
-    from mapcomplete.grid._kernels import known_box_counts
-    from reference_map_stats import known_box_counts as reference_counts
+def test_known_box():
+    from mapcomplete.grid._kernels import known_box
+    from reference_map_stats import known_box as reference_box
 
     def fast(cells):
-        return known_box_counts(np.ascontiguousarray(cells, np.uint8), F, U, O)
+        return known_box(np.ascontiguousarray(cells, np.uint8), U)
 
     # by hand: the known cells span rows 1-2 and columns 1-3
     cells = np.array([[U, U, U, U, U],
                       [U, F, U, U, U],
                       [U, U, O, F, U],
                       [U, U, U, U, U]], np.uint8)
-    assert fast(cells) == (1, 3, 1, 4, 2, 1, 3)
-    assert fast(np.full((3, 4), U, np.uint8)) == (0, 0, 0, 0, 0, 0, 0)
-    assert fast(np.zeros((0, 5), np.uint8)) == (0, 0, 0, 0, 0, 0, 0)
+    assert fast(cells) == (1, 3, 1, 4)
+    assert fast(np.full((3, 4), U, np.uint8)) == (0, 0, 0, 0)
+    assert fast(np.zeros((0, 5), np.uint8)) == (0, 0, 0, 0)
     for box, _ in _cases():
-        assert fast(box) == reference_counts(box)
+        assert fast(box) == reference_box(box)

@@ -16,7 +16,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["frontier_groups_and_pockets"]
+__all__ = ["frontier_groups_and_pockets", "open_unknown_blocks", "label4", "door_blocks", "known_box"]
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
@@ -47,7 +47,7 @@ _POCKET_BIT = 4  # the cell is an UNKNOWN cell of the box
 @numba.njit(cache=True, nogil=True)
 def frontier_groups_and_pockets(box: NDArray[np.uint8], free: int, unknown: int, unknown_above: bool,
                                 unknown_below: bool, unknown_left: bool, unknown_right: bool
-                                ) -> tuple[NDArray[np.int32], NDArray[np.int64], NDArray[np.int64]]:  # pragma: no cover
+                                ) -> tuple[NDArray[np.int32], NDArray[np.int64], NDArray[np.int64], int, int]:  # pragma: no cover
     """Frontier groups and unknown pockets of a known box ``[rows, cols]`` of cell codes.
 
     A frontier cell is a ``free`` cell with an ``unknown`` 4-neighbour; beyond the box's top,
@@ -60,18 +60,25 @@ def frontier_groups_and_pockets(box: NDArray[np.uint8], free: int, unknown: int,
     * ``group_cells`` ``int64 [n + 1]``: cells per group (index 0 unused, 0);
     * ``pockets`` ``int64 [m, 3]``: one row per 4-connected group of unknown cells, in the
       order of their first cells (``scipy.ndimage.label``'s numbering): its cells, 1 if it has
-      a cell on the box's border, 1 if one of its cells has a ``free`` 4-neighbour in the box.
+      a cell on the box's border, 1 if one of its cells has a ``free`` 4-neighbour in the box;
+    * the numbers of ``free`` and of ``unknown`` cells in the box.
     """
     h, w = box.shape
     # the box's cells as bits, with a frame of one cell: neighbour tests without edge tests
-    lut = np.zeros(256, np.uint8)
-    lut[free & 255] = _FREE_BIT
-    lut[unknown & 255] = _UNKNOWN_BIT | _POCKET_BIT
     bits = np.zeros((h + 2, w + 2), np.uint8)
+    f8 = np.uint8(free)
+    u8 = np.uint8(unknown)
+    n_free = 0
+    n_unknown = 0
     for r in range(h):
         row = bits[r + 1]
+        src = box[r]
+        for c in range(w):  # comparisons only, no look-up or branch: the compiler vectorises it
+            v = src[c]
+            row[c + 1] = np.uint8(v == f8) * np.uint8(_FREE_BIT) | np.uint8(v == u8) * np.uint8(_UNKNOWN_BIT | _POCKET_BIT)
         for c in range(w):
-            row[c + 1] = lut[box[r, c]]
+            n_free += row[c + 1] & 1
+            n_unknown += row[c + 1] >> 2
     for c in range(w):
         if unknown_above:
             bits[0, c + 1] = _UNKNOWN_BIT
@@ -96,14 +103,24 @@ def frontier_groups_and_pockets(box: NDArray[np.uint8], free: int, unknown: int,
     nu = 0
     prev = np.zeros(w + 1, np.int32)  # index c + 1 for column c; index 0 stays 0
     cur = np.zeros(w + 1, np.int32)
+    around = np.empty(w, np.uint8)  # the bits of a cell's four neighbours, or-ed
+    work = np.empty(w, np.uint8)
     for r in range(h):
         up = bits[r]
         row = bits[r + 1]
         down = bits[r + 2]
         edge_row = r == 0 or r == h - 1
+        # which cells need work (unknown ones, free ones next to unknown): a pass the compiler
+        # vectorises, then a loop whose test is mostly the same way (free insides skip)
         for c in range(w):
             v = row[c + 1]
-            around = up[c + 1] | down[c + 1] | row[c] | row[c + 2]
+            around[c] = up[c + 1] | down[c + 1] | row[c] | row[c + 2]
+            work[c] = (v & _POCKET_BIT) | ((v & _FREE_BIT) & (around[c] >> 1))
+        for c in range(w):
+            if work[c] == 0:
+                cur[c + 1] = 0
+                continue
+            v = row[c + 1]
             if v & _POCKET_BIT:
                 a = cur[c]
                 b = prev[c + 1]
@@ -122,12 +139,10 @@ def frontier_groups_and_pockets(box: NDArray[np.uint8], free: int, unknown: int,
                 usize[lab] += 1
                 if edge_row or c == 0 or c == w - 1:
                     uborder[lab] = True
-                if around & _FREE_BIT:
+                if around[c] & _FREE_BIT:
                     ufree[lab] = True
                 continue
             cur[c + 1] = 0
-            if not (v & _FREE_BIT) or not (around & _UNKNOWN_BIT):
-                continue
             # a frontier cell; its earlier 8-neighbours: W, NW, N, NE
             lab = labels[r, c - 1] if c > 0 else 0
             if r > 0:
@@ -177,7 +192,7 @@ def frontier_groups_and_pockets(box: NDArray[np.uint8], free: int, unknown: int,
             pockets[i, 1] = 1 if uborder[lab] else 0
             pockets[i, 2] = 1 if ufree[lab] else 0
             i += 1
-    return labels, group_cells, pockets
+    return labels, group_cells, pockets, n_free, n_unknown
 
 
 @numba.njit(cache=True, nogil=True)
@@ -330,11 +345,10 @@ def door_blocks(frontier_labels: NDArray[np.int32], is_door: NDArray[np.bool_], 
 
 
 @numba.njit(cache=True, nogil=True)
-def known_box_counts(cells: NDArray[np.uint8], free: int, unknown: int, occupied: int
-                     ) -> tuple[int, int, int, int, int, int, int]:  # pragma: no cover
-    """The known box of ``cells`` ``[rows, cols]`` — ``r0, r1, c0, c1``, the bounding box of the
-    cells that are not ``unknown``, ends exclusive; all 0 when every cell is unknown — and its
-    ``free``, ``occupied`` and ``unknown`` cell counts."""
+def known_box(cells: NDArray[np.uint8], unknown: int) -> tuple[int, int, int, int]:  # pragma: no cover
+    """The known box of ``cells`` ``[rows, cols]``: ``r0, r1, c0, c1``, the bounding box of the
+    cells that are not ``unknown``, ends exclusive; all 0 when every cell is unknown. A row is
+    read from each end up to its first known cell."""
     h, w = cells.shape
     r0, r1, c0, c1 = h, 0, w, 0
     for r in range(h):
@@ -356,14 +370,5 @@ def known_box_counts(cells: NDArray[np.uint8], free: int, unknown: int, occupied
         c0 = min(c0, first)
         c1 = max(c1, last + 1)
     if r1 == 0:
-        return 0, 0, 0, 0, 0, 0, 0
-    n_free = 0
-    n_occ = 0
-    for r in range(r0, r1):
-        row = cells[r]
-        for c in range(c0, c1):
-            v = row[c]
-            n_free += v == free
-            n_occ += v == occupied
-    n_unk = (r1 - r0) * (c1 - c0) - n_free - n_occ
-    return r0, r1, c0, c1, n_free, n_occ, n_unk
+        return 0, 0, 0, 0
+    return r0, r1, c0, c1

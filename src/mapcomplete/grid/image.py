@@ -16,7 +16,9 @@ looks sealed. ``resize="open-frontier"`` keeps such openings: a pixel that holds
 cell is drawn free, whatever else it holds. A frontier cell here is a free cell whose unknown
 4-neighbour lies in an unknown *region* at the pixel's scale: at least a quarter of the window of
 one pixel around it is unknown, so an unknown speck inside a mapped room (a SLAM map's) opens
-nothing. Computed in the same pass over the cells as the plain rule, with a summed-area table.
+nothing. Computed in the same pass over the cells as the plain rule, with a summed-area table,
+on the known box itself (the padding is unknown by definition and is never built); the slow
+square-padded reference is ``tests/reference_image.py``.
 
 The same function serves training, evaluation and inference; the
 :class:`ImageTransform` it returns maps pixels back to grid cells (saliency).
@@ -33,6 +35,7 @@ from numpy.typing import NDArray
 
 from mapcomplete._validation import check_int_at_least
 from mapcomplete.errors import GridError
+from mapcomplete.grid._kernels import known_box
 from mapcomplete.grid.cells import Cell
 from mapcomplete.grid.occupancy import OccupancyGrid, as_cells
 
@@ -65,72 +68,95 @@ class ImageTransform:
         return self.side_cells / self.size
 
 
-@numba.njit(cache=True, nogil=True)
-def _unknown_around(known_sum: np.ndarray, r: int, c: int, h: int) -> int:  # pragma: no cover
-    """Unknown cells in the (2h+1)^2 window at (r, c); cells outside the square count as unknown."""
-    n = known_sum.shape[0] - 1
-    r0, r1, c0, c1 = max(r - h, 0), min(r + h + 1, n), max(c - h, 0), min(c + h + 1, n)
-    known = known_sum[r1, c1] - known_sum[r0, c1] - known_sum[r1, c0] + known_sum[r0, c0]
-    return int((2 * h + 1) * (2 * h + 1) - known)
+@numba.njit(cache=True, nogil=True, inline="always")
+def _known_in(known_sum: np.ndarray, r0: int, r1: int, c0: int, c1: int) -> int:  # pragma: no cover
+    """Known cells of the box in its rows ``[r0, r1)`` and columns ``[c0, c1)``, clipped to it."""
+    bh, bw = known_sum.shape[0] - 1, known_sum.shape[1] - 1
+    r0, r1, c0, c1 = max(r0, 0), min(r1, bh), max(c0, 0), min(c1, bw)
+    if r0 >= r1 or c0 >= c1:
+        return 0
+    return int(known_sum[r1, c1] - known_sum[r0, c1] - known_sum[r1, c0] + known_sum[r0, c0])
 
 
 @numba.njit(cache=True, nogil=True)
-def _resize_counts(square: np.ndarray, size: int, open_frontier: bool) -> np.ndarray:  # pragma: no cover
-    side = square.shape[0]
+def _resize_box(box: np.ndarray, pad_top: int, pad_left: int, side: int, size: int,
+                open_frontier: bool) -> np.ndarray:  # pragma: no cover
+    """The ``size x size`` image of the square of ``side`` cells that holds the known box ``box``
+    at ``(pad_top, pad_left)`` and unknown cells elsewhere (module docstring), from the box alone."""
+    bh, bw = box.shape
     out = np.full((size, size), 0.5, np.float32)
     if side <= size:
         for i in range(size):
-            r = (i * side) // size
+            r = (i * side) // size - pad_top
+            if r < 0 or r >= bh:
+                continue
             for j in range(size):
-                c = (j * side) // size
-                v = square[r, c]
-                if v == _OCC:
-                    out[i, j] = 0.0
-                elif v == _FREE:
-                    out[i, j] = 1.0
+                c = (j * side) // size - pad_left
+                if 0 <= c < bw:
+                    v = box[r, c]
+                    if v == _OCC:
+                        out[i, j] = 0.0
+                    elif v == _FREE:
+                        out[i, j] = 1.0
         return out
+    # the pixel of every square row and column, and how many of them each pixel covers
+    pix = np.empty(side, np.int64)
+    span = np.zeros(size, np.int64)
+    for r in range(side):
+        pix[r] = (r * size) // side
+        span[pix[r]] += 1
     n_occ = np.zeros((size, size), np.int32)
     n_free = np.zeros((size, size), np.int32)
-    n_unk = np.zeros((size, size), np.int32)
     n_front = np.zeros((size, size), np.int32)
     h = max(1, side // size // 2)  # half a pixel, in cells
-    need = (2 * h + 1) * (2 * h + 1) // 4  # a quarter of the window unknown: a region, not a speck
-    known_sum = np.zeros((side + 1, side + 1), np.int32)
+    window = (2 * h + 1) * (2 * h + 1)
+    need = window // 4  # a quarter of the window unknown: a region, not a speck
+    known_sum = np.zeros((bh + 1, bw + 1), np.int32)
     if open_frontier:
-        for r in range(side):
+        for r in range(bh):
             acc = 0
-            for c in range(side):
-                if square[r, c] != _UNK:
+            for c in range(bw):
+                if box[r, c] != _UNK:
                     acc += 1
                 known_sum[r + 1, c + 1] = known_sum[r, c + 1] + acc
-    for r in range(side):
-        i = (r * size) // side
-        for c in range(side):
-            j = (c * size) // side
-            v = square[r, c]
+    for rb in range(bh):
+        r = rb + pad_top
+        i = pix[r]
+        for cb in range(bw):
+            v = box[rb, cb]
+            if v == _UNK:
+                continue
+            j = pix[cb + pad_left]
             if v == _OCC:
                 n_occ[i, j] += 1
-            elif v == _FREE:
-                n_free[i, j] += 1
-                if open_frontier:
-                    # a frontier cell whose unknown 4-neighbour lies in an unknown region at the
-                    # pixel's scale (not a speck); the square's outside counts as unknown
-                    for dr, dc in ((-1, 0), (1, 0), (0, -1), (0, 1)):
-                        rr, cc = r + dr, c + dc
-                        outside = rr < 0 or cc < 0 or rr >= side or cc >= side
-                        if outside or square[rr, cc] == _UNK:
-                            if outside or _unknown_around(known_sum, rr, cc, h) >= need:
-                                n_front[i, j] += 1
-                                break
-            else:
-                n_unk[i, j] += 1
+                continue
+            n_free[i, j] += 1
+            if not open_frontier or n_front[i, j] > 0:
+                continue  # the pixel is drawn free already: more frontier cells change nothing
+            if (0 < rb < bh - 1 and 0 < cb < bw - 1 and box[rb - 1, cb] != _UNK and box[rb + 1, cb] != _UNK
+                    and box[rb, cb - 1] != _UNK and box[rb, cb + 1] != _UNK):
+                continue  # inside the box, every 4-neighbour known: not a frontier cell
+            # a frontier cell whose unknown 4-neighbour lies in an unknown region at the pixel's
+            # scale (not a speck); the square's outside counts as unknown, and so does every
+            # cell of the square outside the box
+            for dr, dc in ((-1, 0), (1, 0), (0, -1), (0, 1)):
+                nr, nc = rb + dr, cb + dc
+                sr, sc = nr + pad_top, nc + pad_left
+                if sr < 0 or sc < 0 or sr >= side or sc >= side:
+                    n_front[i, j] += 1
+                    break
+                if 0 <= nr < bh and 0 <= nc < bw and box[nr, nc] != _UNK:
+                    continue
+                if window - _known_in(known_sum, nr - h, nr + h + 1, nc - h, nc + h + 1) >= need:
+                    n_front[i, j] += 1
+                    break
     for i in range(size):
         for j in range(size):
             if n_front[i, j] > 0:
                 out[i, j] = 1.0
             elif n_occ[i, j] > 0:
                 out[i, j] = 0.0
-            elif n_free[i, j] >= n_unk[i, j]:
+            elif 2 * n_free[i, j] >= span[i] * span[j]:  # free >= unknown: the rest of the pixel's cells
                 out[i, j] = 1.0
     return out
 
@@ -148,18 +174,14 @@ def map_to_model_image(
     if resize not in RESIZE_RULES:
         raise GridError(f"resize: expected one of {', '.join(RESIZE_RULES)}, got {str(resize)[:40]!r}")
     cells = grid.cells if isinstance(grid, OccupancyGrid) else as_cells(grid, name="grid")
-    known = cells != int(Cell.UNKNOWN)
-    rows = np.flatnonzero(known.any(axis=1))
-    if rows.size == 0:
+    cells = np.ascontiguousarray(cells, dtype=np.uint8)
+    r0, r1, c0, c1 = known_box(cells, _UNK)
+    if r1 == 0:
         raise GridError("map_to_model_image: the map has no known cell")
-    cols = np.flatnonzero(known.any(axis=0))
-    r0, r1, c0, c1 = int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1
     h, w = r1 - r0, c1 - c0
     side = max(h, w)
     pad_top, pad_left = (side - h) // 2, (side - w) // 2
-    square = np.zeros((side, side), np.uint8)  # Cell.UNKNOWN == 0
-    square[pad_top : pad_top + h, pad_left : pad_left + w] = cells[r0:r1, c0:c1]
-    image = _resize_counts(square, s, resize == "open-frontier")
+    image = _resize_box(cells[r0:r1, c0:c1], pad_top, pad_left, side, s, resize == "open-frontier")
     return image, ImageTransform(row0=r0 - pad_top, col0=c0 - pad_left, side_cells=side, size=s)
 
 

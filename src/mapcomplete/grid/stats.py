@@ -33,7 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mapcomplete.errors import GridError
-from mapcomplete.grid._kernels import frontier_groups_and_pockets, known_box_counts
+from mapcomplete.grid._kernels import frontier_groups_and_pockets, known_box
 from mapcomplete.grid.behind import (
     BEHIND_STATS_NAMES,
     MIN_FRONTIER_M,
@@ -153,25 +153,23 @@ def _map_stats(grid: OccupancyGrid | NDArray[np.uint8], *, resolution_m: float |
         raise GridError(f"resolution_m: expected a positive number of metres, got {res!r}")
     res = float(res)
     cell_m2 = res * res
-    r0, r1, c0, c1, n_free, n_occ, n_unk = known_box_counts(
-        np.ascontiguousarray(cells, dtype=np.uint8), int(Cell.FREE), int(Cell.UNKNOWN), int(Cell.OCCUPIED))
+    r0, r1, c0, c1 = known_box(np.ascontiguousarray(cells, dtype=np.uint8), int(Cell.UNKNOWN))
     if r1 == 0:
         return _empty(), empty_extras
     box = cells[r0:r1, c0:c1]
+    # frontier cells: FREE with an UNKNOWN 4-neighbour; the box holds every known cell, and the
+    # cells just outside it are unknown, so a free cell on the box edge next to the outside is
+    # a frontier exactly when it is one in the whole grid. One pass gives the frontier groups,
+    # the unknown pockets and the cell counts (grid._kernels)
+    labels, group_cells, pockets, n_free, n_unk = frontier_groups_and_pockets(
+        np.ascontiguousarray(box, dtype=np.uint8), int(Cell.FREE), int(Cell.UNKNOWN),
+        r0 > 0, r1 < cells.shape[0], c0 > 0, c1 < cells.shape[1])
+    n_occ = box.size - n_free - n_unk
     free_m2 = n_free * cell_m2
     box_m2 = box.size * cell_m2
     base = _empty(free_m2, n_occ * cell_m2, box_m2, n_unk / box.size)
-    if n_free == 0 or n_unk == 0:
-        return base, empty_extras
-    # frontier cells: FREE with an UNKNOWN 4-neighbour; the box holds every known cell, and the
-    # cells just outside it are unknown, so a free cell on the box edge next to the outside is
-    # a frontier exactly when it is one in the whole grid. One pass gives the frontier groups
-    # and the unknown pockets (grid._kernels)
-    labels, group_cells, pockets = frontier_groups_and_pockets(
-        np.ascontiguousarray(box, dtype=np.uint8), int(Cell.FREE), int(Cell.UNKNOWN),
-        r0 > 0, r1 < cells.shape[0], c0 > 0, c1 < cells.shape[1])
     n = group_cells.size - 1
-    if n == 0:
+    if n_free == 0 or n_unk == 0 or n == 0:
         return base, empty_extras
     group_m = group_cells[1:].astype(np.float64) * res
     extras: _Extras = None
