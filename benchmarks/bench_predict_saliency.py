@@ -1,7 +1,7 @@
 """The ROS 2 node's path per map: ``predict`` then the saliency heat map of the same map.
 
-The shipped model takes the map statistics as a side input (16 ms median on the real val maps,
-over 0.1 s on large SLAM maps). The estimator keeps the side input of the latest grid, so the
+The shipped model takes the map statistics as a side input (7-8 ms median on the real val maps,
+up to 0.1 s and more on large SLAM maps). The estimator keeps the side input of the latest grid, so the
 node computes them once per map; this script measures the path with that reuse ("once") and with
 the statistics computed again for the saliency ("twice", what the node did before), best of
 ``--repeats``, on real maps (map_server YAML + image).

@@ -39,6 +39,23 @@ def _union(parent: NDArray[np.int32], a: int, b: int) -> int:  # pragma: no cove
     return rb
 
 
+@numba.njit(cache=True, nogil=True)
+def _number_roots(parent: NDArray[np.int32], n: int) -> tuple[NDArray[np.int32], int]:  # pragma: no cover
+    """``final[label]`` for provisional labels ``1..n``: the roots numbered from 1 in increasing
+    order (a root is its component's smallest label, made at its first cell in row-major order),
+    every other label its root's number; and the number of components."""
+    final = np.zeros(n + 1, np.int32)
+    m = 0
+    for lab in range(1, n + 1):
+        root = _root(parent, lab)
+        if root == lab:
+            m += 1
+            final[lab] = m
+        else:
+            final[lab] = final[root]
+    return final, m
+
+
 _FREE_BIT = 1  # the cell is FREE
 _UNKNOWN_BIT = 2  # the cell is UNKNOWN, or lies beyond an edge the caller says is unknown
 _POCKET_BIT = 4  # the cell is an UNKNOWN cell of the box
@@ -159,15 +176,7 @@ def frontier_groups_and_pockets(box: NDArray[np.uint8], free: int, unknown: int,
             n_cells += 1
         prev, cur = cur, prev
     # frontier groups: number the roots in increasing order, relabel, count
-    final = np.zeros(nf + 1, np.int32)
-    n = 0
-    for lab in range(1, nf + 1):
-        root = _root(fpar, lab)
-        if root == lab:
-            n += 1
-            final[lab] = n
-        else:
-            final[lab] = final[root]
+    final, n = _number_roots(fpar, nf)
     group_cells = np.zeros(n + 1, np.int64)
     flat = labels.reshape(-1)
     for i in range(n_cells):
@@ -289,15 +298,7 @@ def label4(mask: NDArray[np.bool_]) -> tuple[NDArray[np.int32], int]:  # pragma:
                 labels[r, c] = a if a != 0 else b
     if not merged:
         return labels, n
-    final = np.zeros(n + 1, np.int32)
-    m = 0
-    for lab in range(1, n + 1):
-        root = _root(parent, lab)
-        if root == lab:
-            m += 1
-            final[lab] = m
-        else:
-            final[lab] = final[root]
+    final, m = _number_roots(parent, n)
     for r in range(h):
         for c in range(w):
             labels[r, c] = final[labels[r, c]]
