@@ -31,7 +31,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import ndimage
 
 from mapcomplete.grid._kernels import door_blocks, label4, open_unknown_blocks
 
@@ -172,13 +171,10 @@ def door_stats_of_open(space: OpenUnknown, frontier_labels: NDArray[np.int32],
     k = 1 + max(0, int(round(REACH_M / block_m)))
     is_door = np.zeros(lengths_m.size + 1, dtype=bool)
     is_door[doors] = True
-    labels = np.ascontiguousarray(frontier_labels, dtype=np.int32)
-    if space.pad // f >= k:
-        # the margin holds no label, so the edge of the frame (where ndimage reflects) never matters
-        grown = door_blocks(labels, is_door, f, space.pad, opened.shape[0], opened.shape[1], k)
-    else:  # pragma: no cover - the margin is rc + 3 blocks, k at most 2 for any resolution
-        door_labels = space.padded(np.where(is_door[labels], labels, 0).astype(np.int32))
-        grown = ndimage.grey_dilation(blocks_max(door_labels, f), size=(2 * k + 1, 2 * k + 1))
+    # the frame's margin (rc + 3 >= 4 blocks, k <= 2 at any resolution) holds no label, so what
+    # lies beyond the frame's edge never reaches a block: no edge rule to choose
+    grown = door_blocks(np.ascontiguousarray(frontier_labels, dtype=np.int32), is_door, f, space.pad,
+                        opened.shape[0], opened.shape[1], k)
     touch = (grown > 0) & opened
     if not touch.any():
         return NO_DOORS
