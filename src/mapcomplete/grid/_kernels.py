@@ -12,11 +12,26 @@ slow reference (``scipy.ndimage.label`` and numpy masks) is ``tests/reference_ma
 
 from __future__ import annotations
 
+from typing import Any
+
 import numba
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["frontier_groups_and_pockets", "open_unknown_blocks", "label4", "door_blocks", "known_box"]
+__all__ = ["frozen_c", "frontier_groups_and_pockets", "open_unknown_blocks", "label4", "door_blocks", "known_box"]
+
+
+def frozen_c(a: Any, dtype: Any) -> NDArray[Any]:
+    """``a`` as a C-contiguous, read-only array of ``dtype`` (a view when it is one already,
+    else a copy). Every array a kernel here is given goes through it, so each kernel has one
+    numba type per argument and compiles once: a slice of a grid (non-contiguous), a grid's own
+    cells (read-only) and a fresh mask (writable) would each make numba compile another
+    version, seconds on a fresh install, at whichever map first brings the new kind."""
+    out = np.ascontiguousarray(a, dtype=dtype)
+    if out.flags.writeable:
+        out = out.view()
+        out.setflags(write=False)
+    return out
 
 
 @numba.njit(cache=True, nogil=True, inline="always")

@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from mapcomplete.grid._kernels import door_blocks, label4, open_unknown_blocks
+from mapcomplete.grid._kernels import door_blocks, frozen_c, label4, open_unknown_blocks
 
 __all__ = ["DoorStats", "DOOR_STATS_NAMES", "NO_DOORS", "DOOR_MIN_M", "OPEN_R_M", "REACH_M", "OpenUnknown",
            "blocks_max", "door_stats_of_box", "door_stats_of_open"]
@@ -118,7 +118,7 @@ class OpenUnknown:
         hh, ww = h + 2 * pad, w + 2 * pad
         hh += (-hh) % f
         ww += (-ww) % f
-        opened = open_unknown_blocks(np.ascontiguousarray(unknown, dtype=np.bool_).view(np.uint8), f, pad, hh, ww, rc)
+        opened = open_unknown_blocks(frozen_c(unknown, np.bool_).view(np.uint8), f, pad, hh, ww, rc)
         return cls(opened, f, block_m, pad, (h, w), (hh, ww), res)
 
     def padded(self, box_values: NDArray[np.int32]) -> NDArray[np.int32]:
@@ -163,7 +163,7 @@ def door_stats_of_open(space: OpenUnknown, frontier_labels: NDArray[np.int32],
     if doors.size == 0:
         return NO_DOORS
     opened, f, block_m = space.opened, space.factor, space.block_m
-    comp, n = label4(opened)
+    comp, n = label4(frozen_c(opened, np.bool_))
     if n == 0:
         return NO_DOORS
     sizes = np.bincount(comp.ravel(), minlength=n + 1).astype(np.float64) * block_m * block_m
@@ -173,7 +173,7 @@ def door_stats_of_open(space: OpenUnknown, frontier_labels: NDArray[np.int32],
     is_door[doors] = True
     # the frame's margin (rc + 3 >= 4 blocks, k <= 2 at any resolution) holds no label, so what
     # lies beyond the frame's edge never reaches a block: no edge rule to choose
-    grown = door_blocks(np.ascontiguousarray(frontier_labels, dtype=np.int32), is_door, f, space.pad,
+    grown = door_blocks(frozen_c(frontier_labels, np.int32), frozen_c(is_door, np.bool_), f, space.pad,
                         opened.shape[0], opened.shape[1], k)
     touch = (grown > 0) & opened
     if not touch.any():

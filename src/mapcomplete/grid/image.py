@@ -35,7 +35,7 @@ from numpy.typing import NDArray
 
 from mapcomplete._validation import check_int_at_least
 from mapcomplete.errors import GridError
-from mapcomplete.grid._kernels import known_box
+from mapcomplete.grid._kernels import frozen_c, known_box
 from mapcomplete.grid.cells import Cell
 from mapcomplete.grid.occupancy import OccupancyGrid, as_cells
 
@@ -174,14 +174,14 @@ def map_to_model_image(
     if resize not in RESIZE_RULES:
         raise GridError(f"resize: expected one of {', '.join(RESIZE_RULES)}, got {str(resize)[:40]!r}")
     cells = grid.cells if isinstance(grid, OccupancyGrid) else as_cells(grid, name="grid")
-    cells = np.ascontiguousarray(cells, dtype=np.uint8)
+    cells = frozen_c(cells, np.uint8)
     r0, r1, c0, c1 = known_box(cells, _UNK)
     if r1 == 0:
         raise GridError("map_to_model_image: the map has no known cell")
     h, w = r1 - r0, c1 - c0
     side = max(h, w)
     pad_top, pad_left = (side - h) // 2, (side - w) // 2
-    image = _resize_box(cells[r0:r1, c0:c1], pad_top, pad_left, side, s, resize == "open-frontier")
+    image = _resize_box(frozen_c(cells[r0:r1, c0:c1], np.uint8), pad_top, pad_left, side, s, resize == "open-frontier")
     return image, ImageTransform(row0=r0 - pad_top, col0=c0 - pad_left, side_cells=side, size=s)
 
 

@@ -33,7 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mapcomplete.errors import GridError
-from mapcomplete.grid._kernels import frontier_groups_and_pockets, known_box
+from mapcomplete.grid._kernels import frontier_groups_and_pockets, frozen_c, known_box
 from mapcomplete.grid.behind import (
     BEHIND_STATS_NAMES,
     MIN_FRONTIER_M,
@@ -153,7 +153,7 @@ def _map_stats(grid: OccupancyGrid | NDArray[np.uint8], *, resolution_m: float |
         raise GridError(f"resolution_m: expected a positive number of metres, got {res!r}")
     res = float(res)
     cell_m2 = res * res
-    r0, r1, c0, c1 = known_box(np.ascontiguousarray(cells, dtype=np.uint8), int(Cell.UNKNOWN))
+    r0, r1, c0, c1 = known_box(frozen_c(cells, np.uint8), int(Cell.UNKNOWN))
     if r1 == 0:
         return _empty(), empty_extras
     box = cells[r0:r1, c0:c1]
@@ -162,7 +162,7 @@ def _map_stats(grid: OccupancyGrid | NDArray[np.uint8], *, resolution_m: float |
     # a frontier exactly when it is one in the whole grid. One pass gives the frontier groups,
     # the unknown pockets and the cell counts (grid._kernels)
     labels, group_cells, pockets, n_free, n_unk = frontier_groups_and_pockets(
-        np.ascontiguousarray(box, dtype=np.uint8), int(Cell.FREE), int(Cell.UNKNOWN),
+        frozen_c(box, np.uint8), int(Cell.FREE), int(Cell.UNKNOWN),
         r0 > 0, r1 < cells.shape[0], c0 > 0, c1 < cells.shape[1])
     n_occ = box.size - n_free - n_unk
     free_m2 = n_free * cell_m2

@@ -283,10 +283,14 @@ class CompletenessEstimator:
         return est
 
     def _warm_up(self) -> None:
-        """One prediction on a small map, so that JIT compilation (numba preprocessing) and
-        session start-up are paid at load time, not by the robot's first map."""
-        cells = np.full((8, 8), int(Cell.FREE), np.uint8)
+        """One prediction on a small map, so that JIT compilation (numba preprocessing and map
+        statistics) and session start-up are paid at load time, not by the robot's first map.
+        The map's known box holds an unknown region behind a 1.55 m frontier, so the doorway
+        statistics' kernels run too."""
+        cells = np.full((32, 32), int(Cell.FREE), np.uint8)
         cells[0, :] = int(Cell.OCCUPIED)
+        cells[:, 20:30] = int(Cell.UNKNOWN)
+        cells[:, 30:] = int(Cell.OCCUPIED)
         self.predict(OccupancyGrid(cells, 0.05))
 
     @staticmethod
