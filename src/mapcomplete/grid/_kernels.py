@@ -18,7 +18,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["frozen_c", "frontier_groups_and_pockets", "open_unknown_blocks", "label4", "door_blocks", "known_box"]
+__all__ = ["frozen_c", "sat_sum", "frontier_groups_and_pockets", "open_unknown_blocks", "label4", "door_blocks", "known_box"]
 
 
 def frozen_c(a: Any, dtype: Any) -> NDArray[Any]:
@@ -219,6 +219,18 @@ def frontier_groups_and_pockets(box: NDArray[np.uint8], free: int, unknown: int,
     return labels, group_cells, pockets, n_free, n_unknown
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def sat_sum(sat: NDArray[np.int32], r0: int, r1: int, c0: int, c1: int) -> int:  # pragma: no cover
+    """The sum of the cells in rows ``[r0, r1)`` and columns ``[c0, c1)``, clipped to the array,
+    from its summed-area table ``sat`` ``[rows + 1, cols + 1]`` (``sat[i, j]``: the sum above and
+    left of cell ``(i, j)``)."""
+    h, w = sat.shape[0] - 1, sat.shape[1] - 1
+    r0, r1, c0, c1 = max(r0, 0), min(r1, h), max(c0, 0), min(c1, w)
+    if r0 >= r1 or c0 >= c1:
+        return 0
+    return int(sat[r1, c1] - sat[r0, c1] - sat[r1, c0] + sat[r0, c0])
+
+
 @numba.njit(cache=True, nogil=True)
 def _window_counts(mask: NDArray[np.uint8], rc: int, out: NDArray[np.int32]) -> None:  # pragma: no cover
     """``out[i, j]`` = the cells of ``mask`` (0 / 1) in the square of half-side ``rc`` around
@@ -231,12 +243,8 @@ def _window_counts(mask: NDArray[np.uint8], rc: int, out: NDArray[np.int32]) -> 
             run += mask[i, j]
             sat[i + 1, j + 1] = sat[i, j + 1] + run
     for i in range(h):
-        i0 = max(0, i - rc)
-        i1 = min(h, i + rc + 1)
         for j in range(w):
-            j0 = max(0, j - rc)
-            j1 = min(w, j + rc + 1)
-            out[i, j] = sat[i1, j1] - sat[i0, j1] - sat[i1, j0] + sat[i0, j0]
+            out[i, j] = sat_sum(sat, i - rc, i + rc + 1, j - rc, j + rc + 1)
 
 
 @numba.njit(cache=True, nogil=True)

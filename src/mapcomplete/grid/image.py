@@ -35,7 +35,7 @@ from numpy.typing import NDArray
 
 from mapcomplete._validation import check_int_at_least
 from mapcomplete.errors import GridError
-from mapcomplete.grid._kernels import frozen_c, known_box
+from mapcomplete.grid._kernels import frozen_c, known_box, sat_sum
 from mapcomplete.grid.cells import Cell
 from mapcomplete.grid.occupancy import OccupancyGrid, as_cells
 
@@ -66,16 +66,6 @@ class ImageTransform:
     @property
     def cells_per_pixel(self) -> float:
         return self.side_cells / self.size
-
-
-@numba.njit(cache=True, nogil=True, inline="always")
-def _known_in(known_sum: np.ndarray, r0: int, r1: int, c0: int, c1: int) -> int:  # pragma: no cover
-    """Known cells of the box in its rows ``[r0, r1)`` and columns ``[c0, c1)``, clipped to it."""
-    bh, bw = known_sum.shape[0] - 1, known_sum.shape[1] - 1
-    r0, r1, c0, c1 = max(r0, 0), min(r1, bh), max(c0, 0), min(c1, bw)
-    if r0 >= r1 or c0 >= c1:
-        return 0
-    return int(known_sum[r1, c1] - known_sum[r0, c1] - known_sum[r1, c0] + known_sum[r0, c0])
 
 
 @numba.njit(cache=True, nogil=True)
@@ -147,7 +137,7 @@ def _resize_box(box: np.ndarray, pad_top: int, pad_left: int, side: int, size: i
                     break
                 if 0 <= nr < bh and 0 <= nc < bw and box[nr, nc] != _UNK:
                     continue
-                if window - _known_in(known_sum, nr - h, nr + h + 1, nc - h, nc + h + 1) >= need:
+                if window - sat_sum(known_sum, nr - h, nr + h + 1, nc - h, nc + h + 1) >= need:
                     n_front[i, j] += 1
                     break
     for i in range(size):
