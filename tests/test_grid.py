@@ -34,6 +34,42 @@ def test_areas_and_extent() -> None:
     assert g.unknown_m2 == pytest.approx(2.0)
 
 
+def test_known_box_and_counts_written_out() -> None:
+    g = small()
+    assert g.known_bbox() == (1, 3, 1, 3)
+    assert (g.count(Cell.FREE), g.count(Cell.OCCUPIED), g.count(Cell.UNKNOWN)) == (2, 2, 8)
+    assert g.known_bbox() == (1, 3, 1, 3)  # the second call reads the kept summary
+    one = OccupancyGrid(np.array([[U, U, U], [U, U, O]], np.uint8), 0.1)
+    assert one.known_bbox() == (1, 2, 2, 3)
+    assert (one.count(Cell.FREE), one.count(Cell.OCCUPIED), one.count(Cell.UNKNOWN)) == (0, 1, 5)
+    none = OccupancyGrid.unknown((4, 5), 0.1)
+    assert none.known_bbox() is None
+    assert (none.count(Cell.FREE), none.count(Cell.OCCUPIED), none.count(Cell.UNKNOWN)) == (0, 0, 20)
+    full = OccupancyGrid(np.full((2, 3), F, np.uint8), 0.1)
+    assert full.known_bbox() == (0, 2, 0, 3) and full.count(Cell.FREE) == 6
+
+
+def test_known_box_and_counts_match_numpy() -> None:
+    import pickle
+
+    rng = np.random.default_rng(11)
+    for _ in range(60):
+        h, w = (int(v) for v in rng.integers(1, 40, 2))
+        cells = rng.choice(np.array([U, F, O], np.uint8), size=(h, w), p=rng.dirichlet([4, 1, 1]))
+        if rng.random() < 0.3:
+            cells[:, : int(rng.integers(0, w + 1))] = U
+        g = OccupancyGrid(cells, 0.05)
+        known = cells != U
+        rows, cols = np.flatnonzero(known.any(axis=1)), np.flatnonzero(known.any(axis=0))
+        want = None if rows.size == 0 else (int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1)
+        copy = pickle.loads(pickle.dumps(g))  # the kept summary travels with the grid, and stays true
+        trusted = OccupancyGrid._trusted(cells, 0.05, Pose2D())
+        for grid in (g, copy, trusted):
+            assert grid.known_bbox() == want
+            for state in Cell:
+                assert grid.count(state) == int(np.count_nonzero(cells == int(state)))
+
+
 def test_cells_are_read_only_copy() -> None:
     cells = np.zeros((2, 2), np.uint8)
     g = OccupancyGrid(cells, 0.1)

@@ -151,8 +151,25 @@ def test_opening_equals_two_distance_transforms(seed):
         for _ in range(int(rng.integers(0, 5))):  # known walls and rooms
             r0, c0 = int(rng.integers(0, h)), int(rng.integers(0, w))
             unknown[r0:r0 + int(rng.integers(1, 10)), c0:c0 + int(rng.integers(1, 10))] = bool(rng.integers(0, 2))
-        got = open_unknown_blocks(unknown.view(np.uint8), f, pad, hh, ww, rc)
+        got = open_unknown_blocks(unknown.view(np.uint8), 1, f, pad, hh, ww, rc)
         np.testing.assert_array_equal(got, reference_opening(unknown, f, pad, hh, ww, rc))
+        # the same box as map cell codes (known cells FREE or OCCUPIED at random)
+        cells = np.where(unknown, U, np.where(rng.random((h, w)) < 0.5, F, O)).astype(np.uint8)
+        np.testing.assert_array_equal(open_unknown_blocks(cells, U, f, pad, hh, ww, rc), got)
+
+
+def test_open_unknown_of_cells_equals_of_box():
+    from mapcomplete.grid.doors import OpenUnknown
+
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        h, w = (int(v) for v in rng.integers(1, 60, 2))
+        cells = rng.choice(np.array([U, F, O], np.uint8), size=(h, w), p=rng.dirichlet([3, 2, 1]))
+        for res in (0.02, 0.05, 0.1):
+            a = OpenUnknown.of_cells(cells, res)
+            b = OpenUnknown.of_box(cells == U, res)
+            np.testing.assert_array_equal(a.opened, b.opened)
+            assert (a.factor, a.pad, a.box_shape, a.padded_shape) == (b.factor, b.pad, b.box_shape, b.padded_shape)
 
 
 def test_opening_edge_cases_of_the_distance_transforms():
@@ -164,7 +181,7 @@ def test_opening_edge_cases_of_the_distance_transforms():
     # distance transform then finds no eroded block at all and leaves every unknown block open
     checker = (np.add.outer(np.arange(6), np.arange(6)) % 2) == 0
     for unknown in (np.ones((6, 6), bool), checker):
-        got = open_unknown_blocks(unknown.view(np.uint8), 1, 0, 6, 6, 1)
+        got = open_unknown_blocks(unknown.view(np.uint8), 1, 1, 0, 6, 6, 1)
         np.testing.assert_array_equal(got, reference_opening(unknown, 1, 0, 6, 6, 1))
         np.testing.assert_array_equal(got, unknown)
     # one known cell in the middle of a 5 x 5 frame, square of 3: the eroded blocks are the
@@ -172,12 +189,12 @@ def test_opening_edge_cases_of_the_distance_transforms():
     unknown = np.ones((5, 5), bool)
     unknown[2, 2] = False
     expected = unknown.copy()
-    np.testing.assert_array_equal(open_unknown_blocks(unknown.view(np.uint8), 1, 0, 5, 5, 1), expected)
+    np.testing.assert_array_equal(open_unknown_blocks(unknown.view(np.uint8), 1, 1, 0, 5, 5, 1), expected)
     # a one-block-wide unknown strip between known cells drops out of the opening
     unknown = np.zeros((7, 9), bool)
     unknown[:, 4] = True
     unknown[:, 7:] = True
-    got = open_unknown_blocks(unknown.view(np.uint8), 1, 0, 7, 9, 1)
+    got = open_unknown_blocks(unknown.view(np.uint8), 1, 1, 0, 7, 9, 1)
     assert not got[:, 4].any() and got[:, 7:].all()
 
 
@@ -198,3 +215,16 @@ def test_known_box():
     assert fast(np.zeros((0, 5), np.uint8)) == (0, 0, 0, 0)
     for box, _ in _cases():
         assert fast(box) == reference_box(box)
+    # rows wider than the 64-cell chunks the kernel reads at once: one known cell at and around
+    # the chunk edges, from either end, and sparse random rows
+    for w in (63, 64, 65, 128, 129, 200):
+        for c in sorted({0, 1, 62, 63, 64, 65, 127, 128, w - 65, w - 64, w - 63, w - 2, w - 1}):
+            if 0 <= c < w:
+                cells = np.full((3, w), U, np.uint8)
+                cells[1, c] = O
+                assert fast(cells) == (1, 2, c, c + 1)
+    rng = np.random.default_rng(4)
+    for _ in range(40):
+        h, w = int(rng.integers(1, 6)), int(rng.integers(1, 300))
+        cells = np.where(rng.random((h, w)) < 0.01, F, U).astype(np.uint8)
+        assert fast(cells) == reference_box(cells)

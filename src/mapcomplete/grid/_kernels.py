@@ -18,7 +18,8 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["frozen_c", "sat_sum", "frontier_groups_and_pockets", "open_unknown_blocks", "label4", "door_blocks", "known_box"]
+__all__ = ["frozen_c", "sat_sum", "frontier_groups_and_pockets", "open_unknown_blocks", "label4", "door_blocks", "known_box",
+           "free_occupied_in_box"]
 
 
 def frozen_c(a: Any, dtype: Any) -> NDArray[Any]:
@@ -248,18 +249,20 @@ def _window_counts(mask: NDArray[np.uint8], rc: int, out: NDArray[np.int32]) -> 
 
 
 @numba.njit(cache=True, nogil=True)
-def open_unknown_blocks(unknown: NDArray[np.uint8], f: int, pad: int, hh: int, ww: int, rc: int
+def open_unknown_blocks(cells: NDArray[np.uint8], unknown: int, f: int, pad: int, hh: int, ww: int, rc: int
                         ) -> NDArray[np.bool_]:  # pragma: no cover
     """The open unknown blocks of :class:`mapcomplete.grid.doors.OpenUnknown`, in one kernel.
 
-    ``unknown`` ``[rows, cols]`` (0 / 1) is the known box, placed at ``(pad, pad)`` in a frame of
+    ``cells`` ``[rows, cols]`` is the known box (a cell is unknown where it equals ``unknown``:
+    a map's cell codes, or a 0 / 1 mask with ``unknown`` = 1), placed at ``(pad, pad)`` in a frame of
     ``hh x ww`` cells (multiples of ``f``) that is unknown everywhere else. A block of ``f x f``
     cells is unknown when all its cells are; the open blocks are the unknown blocks that a
     square of ``2 rc + 1`` unknown blocks covers. Equal to two chessboard distance transforms
     (``scipy.ndimage.distance_transform_cdt``, which ignores what lies beyond the frame): an
     erosion and a dilation by the square, each cut at the frame's edge, with that transform's
     answer for a frame without any eroded block (every unknown block)."""
-    h, w = unknown.shape
+    h, w = cells.shape
+    u8 = np.uint8(unknown)
     bh, bw = hh // f, ww // f
     coarse = np.ones((bh, bw), np.uint8)
     col_block = np.empty(w, np.int64)
@@ -268,7 +271,7 @@ def open_unknown_blocks(unknown: NDArray[np.uint8], f: int, pad: int, hh: int, w
     for r in range(h):
         row = coarse[(r + pad) // f]
         for c in range(w):
-            row[col_block[c]] &= unknown[r, c]  # no branch: map cells come in no order
+            row[col_block[c]] &= np.uint8(cells[r, c] == u8)  # no branch: map cells come in no order
     counts = np.empty((bh, bw), np.int32)
     known = np.empty((bh, bw), np.uint8)
     for i in range(bh):
@@ -368,27 +371,59 @@ def door_blocks(frontier_labels: NDArray[np.int32], is_door: NDArray[np.bool_], 
     return out
 
 
+_CHUNK = 64  # cells read per step when looking for a row's first known cell
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _first_known(row: NDArray[np.uint8], unknown: np.uint8) -> int:  # pragma: no cover
+    """The first column of ``row`` that is not ``unknown``, or -1. Whole chunks of cells are
+    or-ed without a branch (the compiler vectorises that), so an all-unknown row costs little."""
+    w = row.shape[0]
+    c = 0
+    while c + _CHUNK <= w:
+        acc = np.uint8(0)
+        for k in range(_CHUNK):
+            acc |= row[c + k] ^ unknown
+        if acc != 0:
+            break
+        c += _CHUNK
+    for k in range(c, w):
+        if row[k] != unknown:
+            return k
+    return -1
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _last_known(row: NDArray[np.uint8], unknown: np.uint8, stop: int) -> int:  # pragma: no cover
+    """The last column of ``row`` after ``stop`` that is not ``unknown``, or ``stop``."""
+    c = row.shape[0]
+    while c - _CHUNK > stop:
+        acc = np.uint8(0)
+        for k in range(c - _CHUNK, c):
+            acc |= row[k] ^ unknown
+        if acc != 0:
+            break
+        c -= _CHUNK
+    for k in range(c - 1, stop, -1):
+        if row[k] != unknown:
+            return k
+    return stop
+
+
 @numba.njit(cache=True, nogil=True)
 def known_box(cells: NDArray[np.uint8], unknown: int) -> tuple[int, int, int, int]:  # pragma: no cover
     """The known box of ``cells`` ``[rows, cols]``: ``r0, r1, c0, c1``, the bounding box of the
     cells that are not ``unknown``, ends exclusive; all 0 when every cell is unknown. A row is
     read from each end up to its first known cell."""
     h, w = cells.shape
+    u = np.uint8(unknown)
     r0, r1, c0, c1 = h, 0, w, 0
     for r in range(h):
         row = cells[r]
-        first = -1
-        for c in range(w):
-            if row[c] != unknown:
-                first = c
-                break
+        first = _first_known(row, u)
         if first < 0:
             continue
-        last = first
-        for c in range(w - 1, first, -1):
-            if row[c] != unknown:
-                last = c
-                break
+        last = _last_known(row, u, first)
         r0 = min(r0, r)
         r1 = r + 1
         c0 = min(c0, first)
@@ -396,3 +431,26 @@ def known_box(cells: NDArray[np.uint8], unknown: int) -> tuple[int, int, int, in
     if r1 == 0:
         return 0, 0, 0, 0
     return r0, r1, c0, c1
+
+
+@numba.njit(cache=True, nogil=True)
+def free_occupied_in_box(cells: NDArray[np.uint8], unknown: int, free: int, occupied: int
+                         ) -> tuple[int, int, int, int, int, int]:  # pragma: no cover
+    """:func:`known_box` of ``cells`` and the number of ``free`` and ``occupied`` cells, counted
+    over the box only (outside it every cell is ``unknown``): ``r0, r1, c0, c1, n_free, n_occ``."""
+    r0, r1, c0, c1 = known_box(cells, unknown)
+    f8 = np.uint8(free)
+    o8 = np.uint8(occupied)
+    n_free = 0
+    n_occ = 0
+    for r in range(r0, r1):
+        row = cells[r, c0:c1]
+        row_free = 0
+        row_occ = 0
+        for c in range(row.shape[0]):  # no branch: the compiler vectorises it
+            v = row[c]
+            row_free += v == f8
+            row_occ += v == o8
+        n_free += row_free
+        n_occ += row_occ
+    return r0, r1, c0, c1, n_free, n_occ

@@ -33,6 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mapcomplete.grid._kernels import door_blocks, frozen_c, label4, open_unknown_blocks
+from mapcomplete.grid.cells import Cell
 
 __all__ = ["DoorStats", "DOOR_STATS_NAMES", "NO_DOORS", "DOOR_MIN_M", "OPEN_R_M", "REACH_M", "OpenUnknown",
            "blocks_max", "door_stats_of_box", "door_stats_of_open"]
@@ -109,16 +110,26 @@ class OpenUnknown:
         """``unknown`` ``[rows, cols]`` of the known box; everything outside it counts as unknown
         (the grid's edge too), so a map cropped to its known cells and the same map with an
         unknown margin give the same space."""
+        return cls._of(frozen_c(unknown, np.bool_).view(np.uint8), 1, resolution_m)
+
+    @classmethod
+    def of_cells(cls, box: NDArray[np.uint8], resolution_m: float) -> OpenUnknown:
+        """:meth:`of_box` of the known box's cells ``[rows, cols]`` (:class:`~mapcomplete.grid.cells.Cell`
+        codes), without building the unknown mask first."""
+        return cls._of(frozen_c(box, np.uint8), int(Cell.UNKNOWN), resolution_m)
+
+    @classmethod
+    def _of(cls, cells: NDArray[np.uint8], unknown: int, resolution_m: float) -> OpenUnknown:
         res = float(resolution_m)
         f = max(1, int(round(BLOCK_M / res)))
         block_m = res * f
         rc = max(1, int(round(OPEN_R_M / block_m)))
         pad = f * (rc + 3)
-        h, w = unknown.shape
+        h, w = cells.shape
         hh, ww = h + 2 * pad, w + 2 * pad
         hh += (-hh) % f
         ww += (-ww) % f
-        opened = open_unknown_blocks(frozen_c(unknown, np.bool_).view(np.uint8), f, pad, hh, ww, rc)
+        opened = open_unknown_blocks(cells, unknown, f, pad, hh, ww, rc)
         return cls(opened, f, block_m, pad, (h, w), (hh, ww), res)
 
     def padded(self, box_values: NDArray[np.int32]) -> NDArray[np.int32]:
@@ -136,7 +147,7 @@ class OpenUnknown:
         first, last_r, last_c = pad // f, (pad + h - 1) // f, (pad + w - 1) // f
         outer = np.zeros(n + 1, dtype=bool)
         for edge in (comp[:first + 1], comp[last_r:], comp[:, :first + 1], comp[:, last_c:]):
-            outer[np.unique(edge)] = True
+            outer[edge.ravel()] = True
         outer[0] = False
         return outer
 
@@ -178,15 +189,20 @@ def door_stats_of_open(space: OpenUnknown, frontier_labels: NDArray[np.int32],
     touch = (grown > 0) & opened
     if not touch.any():
         return NO_DOORS
-    pairs = np.unique(np.stack([grown[touch], comp[touch]]), axis=1)
-    wide = sizes[pairs[1]] >= MIN_OPEN_M2
-    pairs = pairs[:, wide]
-    if pairs.shape[1] == 0:
+    # the (door, component) pairs that touch, kept where the component is wide; doors and
+    # pockets as flags over their labels, so both come out in increasing label order
+    door_of, comp_of = grown[touch], comp[touch]
+    wide = sizes[comp_of] >= MIN_OPEN_M2
+    if not wide.any():
         return NO_DOORS
-    open_doors = np.unique(pairs[0])
+    door_of, comp_of = door_of[wide], comp_of[wide]
+    flags = np.zeros(lengths_m.size + 1, dtype=bool)
+    flags[door_of] = True
+    open_doors = np.flatnonzero(flags)
     door_len = lengths_m[open_doors - 1]
-    pockets = np.unique(pairs[1][~outer[pairs[1]]])
-    pocket_m2 = sizes[pockets]
+    flags = np.zeros(n + 1, dtype=bool)
+    flags[comp_of[~outer[comp_of]]] = True
+    pocket_m2 = sizes[np.flatnonzero(flags)]
     return DoorStats(
         open_door_m=float(door_len.sum()),
         open_doors=int(open_doors.size),

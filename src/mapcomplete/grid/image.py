@@ -16,9 +16,11 @@ looks sealed. ``resize="open-frontier"`` keeps such openings: a pixel that holds
 cell is drawn free, whatever else it holds. A frontier cell here is a free cell whose unknown
 4-neighbour lies in an unknown *region* at the pixel's scale: at least a quarter of the window of
 one pixel around it is unknown, so an unknown speck inside a mapped room (a SLAM map's) opens
-nothing. Computed in the same pass over the cells as the plain rule, with a summed-area table,
-on the known box itself (the padding is unknown by definition and is never built); the slow
-square-padded reference is ``tests/reference_image.py``.
+nothing. Worked out on the known box itself (the padding is unknown by definition and is never
+built), one row of pixels at a time: the plain rule's counts first, then the frontier test only in
+the pixels that are not drawn free already and hold a free cell, with the rows of a summed-area
+table of the known cells that those tests can read (a ring of a pixel's height plus a window);
+the slow square-padded reference is ``tests/reference_image.py``.
 
 The same function serves training, evaluation and inference; the
 :class:`ImageTransform` it returns maps pixels back to grid cells (saliency).
@@ -35,7 +37,7 @@ from numpy.typing import NDArray
 
 from mapcomplete._validation import check_int_at_least
 from mapcomplete.errors import GridError
-from mapcomplete.grid._kernels import frozen_c, known_box, sat_sum
+from mapcomplete.grid._kernels import frozen_c, known_box
 from mapcomplete.grid.cells import Cell
 from mapcomplete.grid.occupancy import OccupancyGrid, as_cells
 
@@ -89,66 +91,112 @@ def _resize_box(box: np.ndarray, pad_top: int, pad_left: int, side: int, size: i
                     elif v == _FREE:
                         out[i, j] = 1.0
         return out
-    # the pixel of every square row and column, and how many of them each pixel covers
+    # the pixel of every square row and column, how many of them each pixel covers and where
+    # each pixel starts; the pixel of every box column
     pix = np.empty(side, np.int64)
     span = np.zeros(size, np.int64)
+    first = np.zeros(size + 1, np.int64)
     for r in range(side):
         pix[r] = (r * size) // side
         span[pix[r]] += 1
-    n_occ = np.zeros((size, size), np.int32)
-    n_free = np.zeros((size, size), np.int32)
-    n_front = np.zeros((size, size), np.int32)
+    for i in range(size):
+        first[i + 1] = first[i] + span[i]
+    col_pix = np.empty(bw, np.int64)
+    for cb in range(bw):
+        col_pix[cb] = pix[cb + pad_left]
     h = max(1, side // size // 2)  # half a pixel, in cells
     window = (2 * h + 1) * (2 * h + 1)
     need = window // 4  # a quarter of the window unknown: a region, not a speck
-    known_sum = np.zeros((bh + 1, bw + 1), np.int32)
-    if open_frontier:
-        for r in range(bh):
+    # the known cells' summed-area table over the box, kept as a ring of the rows the current
+    # pixel row's tests can read (row k: the known cells above box row k, left of each column)
+    ring_rows = int(span.max()) + 2 * h + 4
+    ring = np.zeros((ring_rows, bw + 1), np.int32)
+    next_k = 1  # the next table row to work out (row 0 is all 0)
+    n_occ = np.zeros(size, np.int32)
+    n_free = np.zeros(size, np.int32)
+    for i in range(size):
+        b0 = max(first[i] - pad_top, 0)
+        b1 = min(first[i + 1] - pad_top, bh)
+        if b0 >= b1:
+            continue
+        # the plain rule: counts of the pixel row's cells
+        n_occ[:] = 0
+        n_free[:] = 0
+        for rb in range(b0, b1):
+            for cb in range(bw):
+                v = box[rb, cb]
+                if v == _OCC:
+                    n_occ[col_pix[cb]] += 1
+                elif v == _FREE:
+                    n_free[col_pix[cb]] += 1
+        for j in range(size):
+            if n_occ[j] > 0:
+                out[i, j] = 0.0
+            elif n_free[j] > 0 and 2 * n_free[j] >= span[i] * span[j]:  # free >= unknown: the rest of its cells
+                out[i, j] = 1.0
+        if not open_frontier:
+            continue
+        # a frontier cell draws its pixel free; only pixels not free already, with a free cell, ask
+        k_max = min(b1 + h + 1, bh)
+        while next_k <= k_max:
+            src = box[next_k - 1]
+            prev = ring[(next_k - 1) % ring_rows]
+            cur = ring[next_k % ring_rows]
             acc = 0
             for c in range(bw):
-                if box[r, c] != _UNK:
+                if src[c] != _UNK:
                     acc += 1
-                known_sum[r + 1, c + 1] = known_sum[r, c + 1] + acc
-    for rb in range(bh):
-        r = rb + pad_top
-        i = pix[r]
-        for cb in range(bw):
-            v = box[rb, cb]
-            if v == _UNK:
+                cur[c + 1] = prev[c + 1] + acc
+            next_k += 1
+        for j in range(size):
+            if out[i, j] == 1.0 or n_free[j] == 0:
                 continue
-            j = pix[cb + pad_left]
-            if v == _OCC:
-                n_occ[i, j] += 1
+            c_lo = max(first[j] - pad_left, 0)
+            c_hi = min(first[j + 1] - pad_left, bw)
+            if _has_open_frontier(box, b0, b1, c_lo, c_hi, pad_top, pad_left, side, ring, ring_rows, h,
+                                  window, need):
+                out[i, j] = 1.0
+    return out
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _ring_known(ring: np.ndarray, ring_rows: int, bh: int, bw: int, r0: int, r1: int, c0: int,
+                c1: int) -> int:  # pragma: no cover
+    """Known cells of the box in rows ``[r0, r1)``, columns ``[c0, c1)`` (clipped to the box),
+    from the ring of summed-area rows."""
+    r0, r1, c0, c1 = max(r0, 0), min(r1, bh), max(c0, 0), min(c1, bw)
+    if r0 >= r1 or c0 >= c1:
+        return 0
+    lo = ring[r0 % ring_rows]
+    hi = ring[r1 % ring_rows]
+    return int(hi[c1] - lo[c1] - hi[c0] + lo[c0])
+
+
+@numba.njit(cache=True, nogil=True)
+def _has_open_frontier(box: np.ndarray, b0: int, b1: int, c_lo: int, c_hi: int, pad_top: int, pad_left: int,
+                       side: int, ring: np.ndarray, ring_rows: int, h: int, window: int,
+                       need: int) -> bool:  # pragma: no cover
+    """Whether box rows ``[b0, b1)`` × columns ``[c_lo, c_hi)`` (one pixel's cells) hold a free cell
+    whose unknown 4-neighbour lies in an unknown region at the pixel's scale (module docstring);
+    the square's outside counts as unknown, and so does every cell of the square outside the box."""
+    bh, bw = box.shape
+    for rb in range(b0, b1):
+        for cb in range(c_lo, c_hi):
+            if box[rb, cb] != _FREE:
                 continue
-            n_free[i, j] += 1
-            if not open_frontier or n_front[i, j] > 0:
-                continue  # the pixel is drawn free already: more frontier cells change nothing
             if (0 < rb < bh - 1 and 0 < cb < bw - 1 and box[rb - 1, cb] != _UNK and box[rb + 1, cb] != _UNK
                     and box[rb, cb - 1] != _UNK and box[rb, cb + 1] != _UNK):
                 continue  # inside the box, every 4-neighbour known: not a frontier cell
-            # a frontier cell whose unknown 4-neighbour lies in an unknown region at the pixel's
-            # scale (not a speck); the square's outside counts as unknown, and so does every
-            # cell of the square outside the box
             for dr, dc in ((-1, 0), (1, 0), (0, -1), (0, 1)):
                 nr, nc = rb + dr, cb + dc
                 sr, sc = nr + pad_top, nc + pad_left
                 if sr < 0 or sc < 0 or sr >= side or sc >= side:
-                    n_front[i, j] += 1
-                    break
+                    return True
                 if 0 <= nr < bh and 0 <= nc < bw and box[nr, nc] != _UNK:
                     continue
-                if window - sat_sum(known_sum, nr - h, nr + h + 1, nc - h, nc + h + 1) >= need:
-                    n_front[i, j] += 1
-                    break
-    for i in range(size):
-        for j in range(size):
-            if n_front[i, j] > 0:
-                out[i, j] = 1.0
-            elif n_occ[i, j] > 0:
-                out[i, j] = 0.0
-            elif 2 * n_free[i, j] >= span[i] * span[j]:  # free >= unknown: the rest of the pixel's cells
-                out[i, j] = 1.0
-    return out
+                if window - _ring_known(ring, ring_rows, bh, bw, nr - h, nr + h + 1, nc - h, nc + h + 1) >= need:
+                    return True
+    return False
 
 
 def map_to_model_image(
@@ -163,9 +211,13 @@ def map_to_model_image(
     s = check_int_at_least("size", size, 1)
     if resize not in RESIZE_RULES:
         raise GridError(f"resize: expected one of {', '.join(RESIZE_RULES)}, got {str(resize)[:40]!r}")
-    cells = grid.cells if isinstance(grid, OccupancyGrid) else as_cells(grid, name="grid")
-    cells = frozen_c(cells, np.uint8)
-    r0, r1, c0, c1 = known_box(cells, _UNK)
+    if isinstance(grid, OccupancyGrid):
+        cells = frozen_c(grid.cells, np.uint8)
+        found = grid.known_bbox()  # worked out once per grid, shared with the map statistics
+        r0, r1, c0, c1 = found if found is not None else (0, 0, 0, 0)
+    else:
+        cells = frozen_c(as_cells(grid, name="grid"), np.uint8)
+        r0, r1, c0, c1 = known_box(cells, _UNK)
     if r1 == 0:
         raise GridError("map_to_model_image: the map has no known cell")
     h, w = r1 - r0, c1 - c0

@@ -145,8 +145,30 @@ class OccupancyGrid:
         out: NDArray[np.bool_] = self.cells != int(Cell.UNKNOWN)
         return out
 
+    def _summary(self) -> tuple[tuple[int, int, int, int] | None, int, int]:
+        """``(known box or None, free cells, occupied cells)``, worked out once per grid (the
+        cells are read-only, so it stays true; two threads racing compute the same value). One
+        numba pass: the box from each row's ends, the counts over the box only (every cell
+        outside it is unknown)."""
+        summary: tuple[tuple[int, int, int, int] | None, int, int] | None = self.__dict__.get("_summary_cache")
+        if summary is None:
+            from mapcomplete.grid._kernels import free_occupied_in_box  # numba: loaded at first use
+
+            r0, r1, c0, c1, n_free, n_occ = free_occupied_in_box(
+                self.cells, int(Cell.UNKNOWN), int(Cell.FREE), int(Cell.OCCUPIED))
+            summary = ((r0, r1, c0, c1) if r1 > 0 else None, n_free, n_occ)
+            object.__setattr__(self, "_summary_cache", summary)
+        return summary
+
     def count(self, state: Cell) -> int:
-        return int(np.count_nonzero(self.cells == int(state)))
+        """Number of cells in ``state``."""
+        _, n_free, n_occ = self._summary()
+        st = Cell(state)
+        if st == Cell.FREE:
+            return n_free
+        if st == Cell.OCCUPIED:
+            return n_occ
+        return int(self.cells.size) - n_free - n_occ
 
     def area_m2(self, state: Cell) -> float:
         """Area covered by the cells in ``state``, m²."""
@@ -220,12 +242,7 @@ class OccupancyGrid:
     # --------------------------------------------------------------- cropping
     def known_bbox(self) -> tuple[int, int, int, int] | None:
         """``(row0, row1, col0, col1)`` (half-open) of the known cells, or ``None`` if none is known."""
-        known = self.known_mask
-        rows = np.flatnonzero(known.any(axis=1))
-        if rows.size == 0:
-            return None
-        cols = np.flatnonzero(known.any(axis=0))
-        return (int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1)
+        return self._summary()[0]
 
     def crop(self, row0: int, row1: int, col0: int, col1: int) -> OccupancyGrid:
         """The sub-grid ``cells[row0:row1, col0:col1]`` with its origin moved accordingly."""

@@ -153,7 +153,11 @@ def _map_stats(grid: OccupancyGrid | NDArray[np.uint8], *, resolution_m: float |
         raise GridError(f"resolution_m: expected a positive number of metres, got {res!r}")
     res = float(res)
     cell_m2 = res * res
-    r0, r1, c0, c1 = known_box(frozen_c(cells, np.uint8), int(Cell.UNKNOWN))
+    if isinstance(grid, OccupancyGrid):
+        found = grid.known_bbox()  # worked out once per grid, shared with the model image
+        r0, r1, c0, c1 = found if found is not None else (0, 0, 0, 0)
+    else:
+        r0, r1, c0, c1 = known_box(frozen_c(cells, np.uint8), int(Cell.UNKNOWN))
     if r1 == 0:
         return _empty(), empty_extras
     box = cells[r0:r1, c0:c1]
@@ -175,7 +179,7 @@ def _map_stats(grid: OccupancyGrid | NDArray[np.uint8], *, resolution_m: float |
     extras: _Extras = None
     if empty_extras is not None:
         if np.any(group_m >= (MIN_FRONTIER_M if behind else DOOR_MIN_M)):
-            space = OpenUnknown.of_box(box == int(Cell.UNKNOWN), res)
+            space = OpenUnknown.of_cells(box, res)
             extras = (door_stats_of_open(space, labels, group_m),
                       behind_stats_of_open(space, labels, group_m) if behind else None)
         else:

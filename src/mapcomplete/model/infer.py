@@ -143,7 +143,7 @@ def _known_m2(grid: OccupancyGrid | NDArray[np.uint8]) -> float | None:
     """Free + occupied area of ``grid`` in m² (``None`` for a bare cell array: no cell size)."""
     if not isinstance(grid, OccupancyGrid):
         return None
-    return float(np.count_nonzero(grid.known_mask)) * grid.cell_area_m2
+    return float(grid.count(Cell.FREE) + grid.count(Cell.OCCUPIED)) * grid.cell_area_m2
 
 
 def _check_min_known_m2(value: Any) -> float:

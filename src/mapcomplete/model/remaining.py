@@ -26,11 +26,9 @@ from collections import deque
 from dataclasses import asdict, dataclass
 from typing import Any
 
-import numpy as np
-
 from mapcomplete._validation import check_positive_finite
 from mapcomplete.errors import ConfigError
-from mapcomplete.grid import Cell, OccupancyGrid
+from mapcomplete.grid import OccupancyGrid
 
 __all__ = [
     "MIN_AREA_FRACTION",
@@ -49,7 +47,7 @@ DEFAULT_RATE_WINDOW_S = 300.0
 
 def known_free_m2(grid: OccupancyGrid) -> float:
     """Free area of the map, m²."""
-    return float(np.count_nonzero(grid.cells == int(Cell.FREE))) * grid.cell_area_m2
+    return grid.free_m2
 
 
 @dataclass(frozen=True)
