@@ -3,7 +3,8 @@
 The numpy / ``scipy.ndimage`` way ``grid.stats`` computed them before the numba kernel:
 frontier cells by shifted masks, ``ndimage.label`` with a 3 × 3 structure for the groups, and
 ``ndimage.label`` (4-connected) for the unknown pockets, each pocket at a frontier when one of
-its cells is a 4-neighbour of a frontier cell. Used by ``tests/test_map_stats_kernel.py`` only.
+its cells is a 4-neighbour of a frontier cell; and the doorway statistics' door blocks as a block
+maximum and a grey dilation of the whole frame. Used by ``tests/test_map_stats_kernel.py`` only.
 """
 
 from __future__ import annotations
@@ -26,7 +27,8 @@ def four_neighbour_of(mask: NDArray[np.bool_]) -> NDArray[np.bool_]:
 
 
 def frontier_groups_and_pockets(box: NDArray[np.uint8], above: bool, below: bool, left: bool, right: bool
-                                ) -> tuple[NDArray[np.int32], NDArray[np.int64], NDArray[np.int64], int, int]:
+                                ) -> tuple[NDArray[np.int32], NDArray[np.int64], NDArray[np.int64], int, int,
+                                           NDArray[np.int64]]:
     """What ``grid._kernels.frontier_groups_and_pockets`` returns, pockets in label order."""
     unk = box == int(Cell.UNKNOWN)
     free = box == int(Cell.FREE)
@@ -48,7 +50,8 @@ def frontier_groups_and_pockets(box: NDArray[np.uint8], above: bool, below: bool
     at_frontier = np.zeros(m + 1, dtype=bool)
     at_frontier[pockets[four_neighbour_of(frontier) & unk]] = True
     table = np.stack([sizes, on_border, at_frontier], axis=1).astype(np.int64)[1:]
-    return labels.astype(np.int32), group_cells, table, int(free.sum()), int(unk.sum())
+    return (labels.astype(np.int32), group_cells, table, int(free.sum()), int(unk.sum()),
+            np.flatnonzero(labels).astype(np.int64))
 
 
 def open_unknown_blocks(unknown: NDArray[np.bool_], f: int, pad: int, hh: int, ww: int, rc: int
@@ -75,3 +78,18 @@ def known_box(cells: NDArray[np.uint8]) -> tuple[int, int, int, int]:
         return 0, 0, 0, 0
     cols = np.flatnonzero(~unknown.all(axis=0))
     return int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1
+
+
+def door_pairs(frontier_labels: NDArray[np.int32], is_door: NDArray[np.bool_], f: int, pad: int, k: int,
+               opened: NDArray[np.bool_], comp: NDArray[np.int32]) -> set[tuple[int, int]]:
+    """What ``grid._kernels.door_pairs`` returns, as a set: the door labels placed in the frame,
+    the largest per block, grown by a (2k+1)-block square cut at the frame's edge (scipy's grey
+    dilation with a constant 0 outside), and the (door, component) pairs of the open blocks."""
+    bh, bw = opened.shape
+    h, w = frontier_labels.shape
+    framed = np.zeros((bh * f, bw * f), np.int32)
+    framed[pad:pad + h, pad:pad + w] = np.where(is_door[frontier_labels], frontier_labels, 0)
+    blocks = framed.reshape(bh, f, bw, f).max(axis=(1, 3))
+    grown = ndimage.grey_dilation(blocks, size=(2 * k + 1, 2 * k + 1), mode="constant", cval=0)
+    touch = (grown > 0) & opened
+    return set(zip(grown[touch].tolist(), comp[touch].tolist()))

@@ -42,9 +42,10 @@ def _cases():
 @pytest.mark.parametrize("case", range(len(_cases())))
 def test_kernel_equals_the_reference(case):
     box, edges = _cases()[case]
-    labels, groups, pockets, n_free, n_unknown = _kernel(box, edges)
-    ref_labels, ref_groups, ref_pockets, ref_free, ref_unknown = reference(box, *edges)
+    labels, groups, pockets, n_free, n_unknown, cells = _kernel(box, edges)
+    ref_labels, ref_groups, ref_pockets, ref_free, ref_unknown, ref_cells = reference(box, *edges)
     np.testing.assert_array_equal(labels, ref_labels)  # the same groups, numbered the same way
+    np.testing.assert_array_equal(cells, ref_cells)
     np.testing.assert_array_equal(groups, ref_groups)
     np.testing.assert_array_equal(pockets, ref_pockets)  # the same pockets, in label order
     assert (n_free, n_unknown) == (ref_free, ref_unknown)
@@ -59,7 +60,7 @@ def test_by_hand():
         [O, F, O, O, F, O],
         [O, O, O, O, O, U],
     ], np.uint8)
-    labels, groups, pockets, n_free, n_unknown = _kernel(box, (False, False, False, False))
+    labels, groups, pockets, n_free, n_unknown, _ = _kernel(box, (False, False, False, False))
     assert (n_free, n_unknown) == (5, 2)
     np.testing.assert_array_equal(labels, [
         [0, 0, 0, 0, 0, 0],
@@ -89,7 +90,7 @@ def test_comb_shaped_pocket_is_one():
     box[1:5, 3] = U
     box[1:5, 5] = U
     box[4, 1:6] = U
-    labels, groups, pockets, _, _ = _kernel(box, (False,) * 4)
+    labels, groups, pockets, _, _, _ = _kernel(box, (False,) * 4)
     ref = reference(box, False, False, False, False)
     np.testing.assert_array_equal(labels, ref[0])
     assert groups.tolist() == [0, int((labels == 1).sum())] and pockets.tolist() == [[14, 0, 1]]
@@ -103,7 +104,7 @@ def test_empty_and_uniform_boxes():
             ref = reference(box, *edges)
             for a, b in zip(got, ref):
                 np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
-    labels, groups, pockets, n_free, n_unknown = _kernel(np.zeros((0, 0), np.uint8), (False,) * 4)
+    labels, groups, pockets, n_free, n_unknown, _ = _kernel(np.zeros((0, 0), np.uint8), (False,) * 4)
     assert labels.shape == (0, 0) and groups.tolist() == [0] and pockets.shape == (0, 3)
     assert n_free == n_unknown == 0
 
@@ -228,3 +229,28 @@ def test_known_box():
         h, w = int(rng.integers(1, 6)), int(rng.integers(1, 300))
         cells = np.where(rng.random((h, w)) < 0.01, F, U).astype(np.uint8)
         assert fast(cells) == reference_box(cells)
+
+
+def test_door_pairs_equal_the_block_maximum_and_dilation():
+    from mapcomplete.grid._kernels import door_pairs, frozen_c, label4
+    from mapcomplete.grid.doors import OpenUnknown
+    from reference_map_stats import door_pairs as reference_pairs
+
+    rng = np.random.default_rng(21)
+    n_pairs = 0
+    for _ in range(40):
+        shape = tuple(int(v) for v in rng.integers(4, 70, 2))
+        box = _random_box(rng, shape, (0.55, 0.1, 0.35), 8)
+        labels, groups, _, _, _, cells = _kernel(box, (True, True, True, True))
+        is_door = rng.random(groups.size) < 0.6
+        is_door[0] = False
+        for res in (0.02, 0.05, 0.1):
+            space = OpenUnknown.of_cells(box, res)
+            comp, _ = label4(frozen_c(space.opened, np.bool_))
+            for k in (1, 2):
+                got = door_pairs(frozen_c(cells, np.int64), frozen_c(labels, np.int32), frozen_c(is_door, np.bool_),
+                                 space.factor, space.pad, k, frozen_c(space.opened, np.bool_), frozen_c(comp, np.int32))
+                want = reference_pairs(labels, is_door, space.factor, space.pad, k, space.opened, comp)
+                assert set(zip(got[0].tolist(), got[1].tolist())) == want
+                n_pairs += len(want)
+    assert n_pairs > 100  # the cases hold doors next to open space, not only empty answers

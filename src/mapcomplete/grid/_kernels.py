@@ -18,7 +18,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["frozen_c", "sat_sum", "frontier_groups_and_pockets", "open_unknown_blocks", "label4", "door_blocks", "known_box",
+__all__ = ["frozen_c", "sat_sum", "frontier_groups_and_pockets", "open_unknown_blocks", "label4", "door_pairs", "known_box",
            "free_occupied_in_box"]
 
 
@@ -80,7 +80,8 @@ _POCKET_BIT = 4  # the cell is an UNKNOWN cell of the box
 @numba.njit(cache=True, nogil=True)
 def frontier_groups_and_pockets(box: NDArray[np.uint8], free: int, unknown: int, unknown_above: bool,
                                 unknown_below: bool, unknown_left: bool, unknown_right: bool
-                                ) -> tuple[NDArray[np.int32], NDArray[np.int64], NDArray[np.int64], int, int]:  # pragma: no cover
+                                ) -> tuple[NDArray[np.int32], NDArray[np.int64], NDArray[np.int64], int, int,
+                                           NDArray[np.int64]]:  # pragma: no cover
     """Frontier groups and unknown pockets of a known box ``[rows, cols]`` of cell codes.
 
     A frontier cell is a ``free`` cell with an ``unknown`` 4-neighbour; beyond the box's top,
@@ -94,7 +95,9 @@ def frontier_groups_and_pockets(box: NDArray[np.uint8], free: int, unknown: int,
     * ``pockets`` ``int64 [m, 3]``: one row per 4-connected group of unknown cells, in the
       order of their first cells (``scipy.ndimage.label``'s numbering): its cells, 1 if it has
       a cell on the box's border, 1 if one of its cells has a ``free`` 4-neighbour in the box;
-    * the numbers of ``free`` and of ``unknown`` cells in the box.
+    * the numbers of ``free`` and of ``unknown`` cells in the box;
+    * ``frontier_cells`` ``int64 [k]``: the frontier cells' flat indices into the box, in
+      row-major order (``np.flatnonzero(labels)``), for passes over the frontier alone.
     """
     h, w = box.shape
     # the box's cells as bits, with a frame of one cell: neighbour tests without edge tests
@@ -217,7 +220,7 @@ def frontier_groups_and_pockets(box: NDArray[np.uint8], free: int, unknown: int,
             pockets[i, 1] = 1 if uborder[lab] else 0
             pockets[i, 2] = 1 if ufree[lab] else 0
             i += 1
-    return labels, group_cells, pockets, n_free, n_unknown
+    return labels, group_cells, pockets, n_free, n_unknown, cells_at[:n_cells].copy()
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
@@ -332,43 +335,60 @@ def label4(mask: NDArray[np.bool_]) -> tuple[NDArray[np.int32], int]:  # pragma:
 
 
 @numba.njit(cache=True, nogil=True)
-def door_blocks(frontier_labels: NDArray[np.int32], is_door: NDArray[np.bool_], f: int, pad: int, bh: int, bw: int,
-                k: int) -> NDArray[np.int32]:  # pragma: no cover
-    """``int32 [bh, bw]``: the largest door label within ``k`` blocks (chessboard) of each block.
+def door_pairs(frontier_cells: NDArray[np.int64], frontier_labels: NDArray[np.int32], is_door: NDArray[np.bool_],
+               f: int, pad: int, k: int, opened: NDArray[np.bool_], comp: NDArray[np.int32]
+               ) -> NDArray[np.int64]:  # pragma: no cover
+    """``int64 [2, m]``: the (door label, open component) pairs of the doorway statistics.
 
-    ``frontier_labels`` ``[rows, cols]`` of the known box (groups from 1), placed at
-    ``(pad, pad)`` in a frame of ``bh x bw`` blocks of ``f x f`` cells that holds no label
-    elsewhere; a group is a door where ``is_door[label]``. A block's value is the largest door
-    label among its cells, then the largest within the square of half-side ``k`` (cut at the
-    frame's edge)."""
+    ``frontier_labels`` ``[rows, cols]`` of the known box (groups from 1) and ``frontier_cells``
+    (its nonzero cells, flat) are placed at ``(pad, pad)`` in the frame of ``opened`` / ``comp``
+    (``[bh, bw]`` blocks of ``f x f`` cells; ``comp`` the open blocks' components), which holds no
+    label elsewhere; a group is a door where ``is_door[label]``. A block's door is the largest door
+    label among its cells, then the largest within the square of half-side ``k`` around it (cut at
+    the frame's edge); every open block with a door gives the pair (its door, its component).
+    Pairs may repeat. Only the blocks within ``k`` of a door block are visited, so the cost
+    follows the frontier, not the map."""
     h, w = frontier_labels.shape
+    bh, bw = opened.shape
+    flat = frontier_labels.reshape(-1)
     blocks = np.zeros((bh, bw), np.int32)
-    for r in range(h):
-        row = blocks[(r + pad) // f]
-        for c in range(w):
-            lab = frontier_labels[r, c]
-            if lab != 0 and is_door[lab]:
-                j = (c + pad) // f
-                if lab > row[j]:
-                    row[j] = lab
-    # the square's maximum: along rows, then along columns
-    tmp = np.zeros((bh, bw), np.int32)
-    for i in range(bh):
-        for j in range(bw):
-            v = blocks[i, j]
-            if v != 0:
-                for jj in range(max(0, j - k), min(bw, j + k + 1)):
-                    if v > tmp[i, jj]:
-                        tmp[i, jj] = v
-    out = np.zeros((bh, bw), np.int32)
-    for i in range(bh):
-        for j in range(bw):
-            v = tmp[i, j]
-            if v != 0:
-                for ii in range(max(0, i - k), min(bh, i + k + 1)):
-                    if v > out[ii, j]:
-                        out[ii, j] = v
-    return out
+    listed = np.empty(frontier_cells.shape[0], np.int64)  # the door blocks, each once
+    n_listed = 0
+    for i in range(frontier_cells.shape[0]):
+        idx = frontier_cells[i]
+        lab = flat[idx]
+        if lab == 0 or not is_door[lab]:
+            continue
+        r = idx // w
+        br = (r + pad) // f
+        bc = (idx - r * w + pad) // f
+        if blocks[br, bc] == 0:
+            listed[n_listed] = br * bw + bc
+            n_listed += 1
+        if lab > blocks[br, bc]:
+            blocks[br, bc] = lab
+    grown = np.zeros((bh, bw), np.int32)
+    for t in range(n_listed):
+        br = listed[t] // bw
+        bc = listed[t] - br * bw
+        v = blocks[br, bc]
+        for ii in range(max(0, br - k), min(bh, br + k + 1)):
+            for jj in range(max(0, bc - k), min(bw, bc + k + 1)):
+                if v > grown[ii, jj]:
+                    grown[ii, jj] = v
+    side = 2 * k + 1
+    pairs = np.empty((2, max(1, n_listed * side * side)), np.int64)
+    m = 0
+    for t in range(n_listed):
+        br = listed[t] // bw
+        bc = listed[t] - br * bw
+        for ii in range(max(0, br - k), min(bh, br + k + 1)):
+            for jj in range(max(0, bc - k), min(bw, bc + k + 1)):
+                if opened[ii, jj]:
+                    pairs[0, m] = grown[ii, jj]
+                    pairs[1, m] = comp[ii, jj]
+                    m += 1
+    return pairs[:, :m].copy()
 
 
 _CHUNK = 64  # cells read per step when looking for a row's first known cell

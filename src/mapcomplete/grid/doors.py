@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from mapcomplete.grid._kernels import door_blocks, frozen_c, label4, open_unknown_blocks
+from mapcomplete.grid._kernels import door_pairs, frozen_c, label4, open_unknown_blocks
 from mapcomplete.grid.cells import Cell
 
 __all__ = ["DoorStats", "DOOR_STATS_NAMES", "NO_DOORS", "DOOR_MIN_M", "OPEN_R_M", "REACH_M", "OpenUnknown",
@@ -167,9 +167,12 @@ def door_stats_of_box(unknown: NDArray[np.bool_], frontier_labels: NDArray[np.in
 
 
 def door_stats_of_open(space: OpenUnknown, frontier_labels: NDArray[np.int32],
-                       lengths_m: NDArray[np.float64]) -> DoorStats:
+                       lengths_m: NDArray[np.float64], *,
+                       frontier_cells: NDArray[np.int64] | None = None) -> DoorStats:
     """:func:`door_stats_of_box` on the box's already worked-out open unknown ``space``. Called by
-    :func:`mapcomplete.grid.stats.map_stats_vector`."""
+    :func:`mapcomplete.grid.stats.map_stats_vector`, which passes ``frontier_cells`` (the
+    frontier cells' flat indices into the box, ``np.flatnonzero(frontier_labels)``) from its
+    frontier pass; without them they are found here."""
     doors = np.flatnonzero(lengths_m >= DOOR_MIN_M) + 1
     if doors.size == 0:
         return NO_DOORS
@@ -184,14 +187,14 @@ def door_stats_of_open(space: OpenUnknown, frontier_labels: NDArray[np.int32],
     is_door[doors] = True
     # the frame's margin (rc + 3 >= 4 blocks, k <= 2 at any resolution) holds no label, so what
     # lies beyond the frame's edge never reaches a block: no edge rule to choose
-    grown = door_blocks(frozen_c(frontier_labels, np.int32), frozen_c(is_door, np.bool_), f, space.pad,
-                        opened.shape[0], opened.shape[1], k)
-    touch = (grown > 0) & opened
-    if not touch.any():
+    cells = np.flatnonzero(frontier_labels) if frontier_cells is None else frontier_cells
+    pairs = door_pairs(frozen_c(cells, np.int64), frozen_c(frontier_labels, np.int32), frozen_c(is_door, np.bool_),
+                       f, space.pad, k, frozen_c(opened, np.bool_), frozen_c(comp, np.int32))
+    if pairs.shape[1] == 0:
         return NO_DOORS
     # the (door, component) pairs that touch, kept where the component is wide; doors and
     # pockets as flags over their labels, so both come out in increasing label order
-    door_of, comp_of = grown[touch], comp[touch]
+    door_of, comp_of = pairs[0], pairs[1]
     wide = sizes[comp_of] >= MIN_OPEN_M2
     if not wide.any():
         return NO_DOORS

@@ -165,7 +165,7 @@ def _map_stats(grid: OccupancyGrid | NDArray[np.uint8], *, resolution_m: float |
     # cells just outside it are unknown, so a free cell on the box edge next to the outside is
     # a frontier exactly when it is one in the whole grid. One pass gives the frontier groups,
     # the unknown pockets and the cell counts (grid._kernels)
-    labels, group_cells, pockets, n_free, n_unk = frontier_groups_and_pockets(
+    labels, group_cells, pockets, n_free, n_unk, frontier_cells = frontier_groups_and_pockets(
         frozen_c(box, np.uint8), int(Cell.FREE), int(Cell.UNKNOWN),
         r0 > 0, r1 < cells.shape[0], c0 > 0, c1 < cells.shape[1])
     n_occ = box.size - n_free - n_unk
@@ -180,7 +180,7 @@ def _map_stats(grid: OccupancyGrid | NDArray[np.uint8], *, resolution_m: float |
     if empty_extras is not None:
         if np.any(group_m >= (MIN_FRONTIER_M if behind else DOOR_MIN_M)):
             space = OpenUnknown.of_cells(box, res)
-            extras = (door_stats_of_open(space, labels, group_m),
+            extras = (door_stats_of_open(space, labels, group_m, frontier_cells=frontier_cells),
                       behind_stats_of_open(space, labels, group_m) if behind else None)
         else:
             extras = empty_extras
