@@ -388,7 +388,8 @@ def door_pairs(frontier_cells: NDArray[np.int64], frontier_labels: NDArray[np.in
                     pairs[0, m] = grown[ii, jj]
                     pairs[1, m] = comp[ii, jj]
                     m += 1
-    return pairs[:, :m].copy()
+    out: NDArray[np.int64] = pairs[:, :m].copy()
+    return out
 
 
 _CHUNK = 64  # cells read per step when looking for a row's first known cell
