@@ -175,3 +175,20 @@ def test_predict_and_saliency_of_one_map_compute_its_statistics_once(tmp_path: P
     np.testing.assert_array_equal(est.side_input(grid), side_input(grid, "map-v2"))
     est.predict(OccupancyGrid(building(), RES))
     assert len(calls) == 2
+
+
+def test_door_statistics_with_and_without_the_frontier_cells_agree_and_bad_cells_are_named() -> None:
+    from mapcomplete.grid._kernels import frontier_groups_and_pockets, frozen_c
+    from mapcomplete.grid.doors import OpenUnknown, door_stats_of_open
+
+    box = frozen_c(building()[M:M + 60, M:M + 100], np.uint8)
+    labels, groups, _, _, _, cells = frontier_groups_and_pockets(box, F, U, True, True, True, True)
+    lengths = groups[1:].astype(np.float64) * RES
+    space = OpenUnknown.of_cells(box, RES)
+    given = door_stats_of_open(space, labels, lengths, frontier_cells=cells)
+    assert given == door_stats_of_open(space, labels, lengths)
+    assert given.open_doors == 1 and given.largest_door_pocket_m2 > 10.0
+    with pytest.raises(GridError, match=r"frontier_cells: flat indices must lie in \[0, 6000\)"):
+        door_stats_of_open(space, labels, lengths, frontier_cells=np.array([0, 6000]))
+    with pytest.raises(GridError, match="expected a 1-D integer array"):
+        door_stats_of_open(space, labels, lengths, frontier_cells=cells.astype(np.float64))

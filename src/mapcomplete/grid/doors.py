@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from mapcomplete.errors import GridError
 from mapcomplete.grid._kernels import door_pairs, frozen_c, label4, open_unknown_blocks
 from mapcomplete.grid.cells import Cell
 
@@ -187,7 +188,15 @@ def door_stats_of_open(space: OpenUnknown, frontier_labels: NDArray[np.int32],
     is_door[doors] = True
     # the frame's margin (rc + 3 >= 4 blocks, k <= 2 at any resolution) holds no label, so what
     # lies beyond the frame's edge never reaches a block: no edge rule to choose
-    cells = np.flatnonzero(frontier_labels) if frontier_cells is None else frontier_cells
+    if frontier_cells is None:
+        cells = np.flatnonzero(frontier_labels)
+    else:
+        cells = np.asarray(frontier_cells)
+        if cells.ndim != 1 or not np.issubdtype(cells.dtype, np.integer):
+            raise GridError(f"frontier_cells: expected a 1-D integer array, got shape {cells.shape}, dtype {cells.dtype}")
+        if cells.size and (int(cells.min()) < 0 or int(cells.max()) >= frontier_labels.size):
+            raise GridError(f"frontier_cells: flat indices must lie in [0, {frontier_labels.size}) of the "
+                            f"{frontier_labels.shape} labels, got [{int(cells.min())}, {int(cells.max())}]")
     pairs = door_pairs(frozen_c(cells, np.int64), frozen_c(frontier_labels, np.int32), frozen_c(is_door, np.bool_),
                        f, space.pad, k, frozen_c(opened, np.bool_), frozen_c(comp, np.int32))
     if pairs.shape[1] == 0:
