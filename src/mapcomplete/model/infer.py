@@ -399,7 +399,7 @@ class CompletenessEstimator:
         """The model's side input ``[K]`` of ``grid`` (``[0]`` for an image-only model). The map
         statistics are in metres, so a model that takes them needs an :class:`OccupancyGrid`.
         The values of the latest grid are kept (a weak reference to it: grids are immutable), so
-        :meth:`predict` and the saliency of the same map compute them once (``map-v2``: 8 ms median
+        :meth:`predict` and the saliency of the same map compute them once (``map-v2``: 4–6 ms median
         on real validation maps, about 0.1 s on the largest)."""
         if not self.n_stats:
             return np.zeros(0, np.float32)
