@@ -37,9 +37,9 @@ from numpy.typing import NDArray
 
 from mapcomplete._validation import check_int_at_least
 from mapcomplete.errors import GridError
-from mapcomplete.grid._kernels import frozen_c, known_box
+from mapcomplete.grid._kernels import frozen_c
 from mapcomplete.grid.cells import Cell
-from mapcomplete.grid.occupancy import OccupancyGrid, as_cells
+from mapcomplete.grid.occupancy import OccupancyGrid, as_cells, known_box_of
 
 __all__ = ["ImageTransform", "RESIZE_RULES", "map_to_model_image", "image_to_grid_cells", "rotate_cells"]
 
@@ -211,13 +211,8 @@ def map_to_model_image(
     s = check_int_at_least("size", size, 1)
     if resize not in RESIZE_RULES:
         raise GridError(f"resize: expected one of {', '.join(RESIZE_RULES)}, got {str(resize)[:40]!r}")
-    if isinstance(grid, OccupancyGrid):
-        cells = frozen_c(grid.cells, np.uint8)
-        found = grid.known_bbox()  # worked out once per grid, shared with the map statistics
-        r0, r1, c0, c1 = found if found is not None else (0, 0, 0, 0)
-    else:
-        cells = frozen_c(as_cells(grid, name="grid"), np.uint8)
-        r0, r1, c0, c1 = known_box(cells, _UNK)
+    cells = frozen_c(grid.cells if isinstance(grid, OccupancyGrid) else as_cells(grid, name="grid"), np.uint8)
+    r0, r1, c0, c1 = known_box_of(grid, cells)
     if r1 == 0:
         raise GridError("map_to_model_image: the map has no known cell")
     h, w = r1 - r0, c1 - c0

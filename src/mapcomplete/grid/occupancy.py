@@ -23,7 +23,7 @@ from mapcomplete._validation import check_2d, check_int_at_least, check_positive
 from mapcomplete.errors import GridError
 from mapcomplete.grid.cells import CELL_DTYPE, MODEL_VALUE, Cell
 
-__all__ = ["Pose2D", "OccupancyGrid", "as_cells"]
+__all__ = ["Pose2D", "OccupancyGrid", "as_cells", "known_box_of"]
 
 _VALID = np.array([int(c) for c in Cell], dtype=np.int64)
 _MAX_VALID = int(_VALID.max())
@@ -277,3 +277,16 @@ class OccupancyGrid:
         for state, value in MODEL_VALUE.items():
             lut[int(state)] = value
         return lut[self.cells]
+
+
+def known_box_of(grid: Any, cells: NDArray[np.uint8]) -> tuple[int, int, int, int]:
+    """``(row0, row1, col0, col1)`` (half-open) of the known cells of ``grid``, all 0 when none is
+    known: an :class:`OccupancyGrid`'s kept box (worked out once per grid, so the model image and
+    the map statistics share it), else the kernel's on ``cells``, ``grid`` checked as cells."""
+    if isinstance(grid, OccupancyGrid):
+        found = grid.known_bbox()
+        return found if found is not None else (0, 0, 0, 0)
+    from mapcomplete.grid._kernels import frozen_c, known_box  # numba: loaded at first use
+
+    r0, r1, c0, c1 = known_box(frozen_c(cells, np.uint8), int(Cell.UNKNOWN))
+    return int(r0), int(r1), int(c0), int(c1)

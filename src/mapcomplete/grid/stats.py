@@ -33,7 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mapcomplete.errors import GridError
-from mapcomplete.grid._kernels import frontier_groups_and_pockets, frozen_c, known_box
+from mapcomplete.grid._kernels import frontier_groups_and_pockets, frozen_c
 from mapcomplete.grid.behind import (
     BEHIND_STATS_NAMES,
     MIN_FRONTIER_M,
@@ -50,7 +50,7 @@ from mapcomplete.grid.doors import (
     OpenUnknown,
     door_stats_of_open,
 )
-from mapcomplete.grid.occupancy import OccupancyGrid, as_cells
+from mapcomplete.grid.occupancy import OccupancyGrid, as_cells, known_box_of
 
 __all__ = ["MAP_STATS_VERSION", "MAP_STATS_NAMES", "MAP_V2", "MAP_V2_NAMES", "MAP_V3", "MAP_V3_NAMES",
            "STATS_VERSIONS", "STATS_INPUTS",
@@ -153,11 +153,7 @@ def _map_stats(grid: OccupancyGrid | NDArray[np.uint8], *, resolution_m: float |
         raise GridError(f"resolution_m: expected a positive number of metres, got {res!r}")
     res = float(res)
     cell_m2 = res * res
-    if isinstance(grid, OccupancyGrid):
-        found = grid.known_bbox()  # worked out once per grid, shared with the model image
-        r0, r1, c0, c1 = found if found is not None else (0, 0, 0, 0)
-    else:
-        r0, r1, c0, c1 = known_box(frozen_c(cells, np.uint8), int(Cell.UNKNOWN))
+    r0, r1, c0, c1 = known_box_of(grid, cells)
     if r1 == 0:
         return _empty(), empty_extras
     box = cells[r0:r1, c0:c1]
