@@ -369,3 +369,34 @@ def test_set_ups_evaluated_on_two_processes_give_the_figures_of_one(realmaps: Pa
                                 .replace(str(tmp_path / d), "OUT")) for d in ("two", "one"))
         got.pop("timing_s"), want.pop("timing_s")  # wall times
         assert got == want
+
+
+def test_cli_dataset_real_builds_training_data_of_a_split(realmaps: Path, tmp_path: Path,
+                                                          capsys: pytest.CaptureFixture[str]) -> None:
+    """`dataset real`: the maps of a split less the excluded buildings, one data set per set-up with
+    the snapshot period asked for, every map keeping its building's split; a second run resumes."""
+    out = tmp_path / "r"
+    argv = ["dataset", "real", "--realmaps", str(realmaps), "--split-file", str(realmaps / "split.yaml"),
+            "--split", "test", "--setups", "coarse", "--exclude", "plan", "--runs-per-env", "1",
+            "--snapshot-every", "120", "--workers", "1", "--seed", "5", "--out", str(out), "--json"]
+    assert main(argv) == 0
+    head = json.loads(capsys.readouterr().out)
+    assert head["maps"] == ["kth/tworooms.yaml"] and set(head["data"]) == {"coarse"}
+    assert head["builds"]["coarse"]["n_runs_built"] == 1
+    build = json.loads((out / "data" / "coarse" / "build.json").read_text())["params"]
+    assert build["snapshot_every_s"] == 120.0 and build["seed"] == 5 and build["protocol"] == "batch"
+    assert build["env_splits"] == {"kth-tworooms": "test"}
+    rows = DatasetStore(out / "data" / "coarse").rows(None)
+    assert rows and {r.env for r in rows} == {"kth-tworooms"} and {r.split for r in rows} == {"test"}
+    assert main(argv) == 0
+    assert json.loads(capsys.readouterr().out)["builds"]["coarse"]["n_runs_built"] == 0
+    for bad, msg in ((["--exclude", "nowhere"], "error: --exclude: no map of building 'nowhere' in split(s) test\n"),
+                     (["--exclude", "plan,tworooms"], "error: no real map left in split(s) test after --exclude\n"),
+                     (["--setups", "bogus"], "error: unknown robot set-up 'bogus'; valid names: coarse,"),
+                     (["--snapshot-every", "0"], "error: --snapshot-every: expected seconds > 0, got 0.0\n")):
+        args = [*argv]
+        i = args.index(bad[0])
+        args[i + 1] = bad[1]
+        assert main(args) == 2
+        err = capsys.readouterr().err
+        assert err.startswith(msg) and err.count("\n") == 1

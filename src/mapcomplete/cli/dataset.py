@@ -1,4 +1,5 @@
-"""``mapcomplete dataset build|info``: build a labelled data set of partial maps, print its card."""
+"""``mapcomplete dataset build|real|merge|cases|info``: build labelled data sets of partial maps (simulated
+explorations of environments or of the real maps of a split), merge them, print a card."""
 
 from __future__ import annotations
 
@@ -85,6 +86,35 @@ def register(sub: Any) -> None:
     c.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the rooms and corners drawn (default 0)")
     c.add_argument("--json", action="store_true", help="print the counts as JSON")
     c.set_defaults(func=run_cases)
+
+    r = dsub.add_parser(
+        "real", help="explore the real maps of a split with robot set-ups and label every snapshot",
+        description="Import the real maps of a split of the real-building split file (read from --realmaps, never "
+                    "copied), explore each with the named robot set-ups (sensor, cell size, strategy, start; "
+                    "'mapcomplete realbench --list-setups') and label the snapshots: OUT/envs/res-R/ and one data "
+                    "set per set-up in OUT/data/SETUP/, each map keeping its building's split. Training data from "
+                    "real buildings ('dataset merge' them into a training set). Resumable.")
+    r.add_argument("--realmaps", required=True, metavar="DIR", help="the real-map folder (e.g. ../shared/realmaps)")
+    r.add_argument("--split", default="train", metavar="S[,S...]",
+                   help="split(s) to explore: train, val, test, comma-separated (default train)")
+    r.add_argument("--split-file", default=None, metavar="FILE",
+                   help="the split file (default configs/realmaps-split.yaml)")
+    r.add_argument("--setups", default="reference", metavar="A,B,...",
+                   help="robot set-ups, comma-separated (default reference)")
+    r.add_argument("--exclude", default=None, metavar="BUILDING[,...]",
+                   help="buildings of the split file to leave out (e.g. infinite-corridor)")
+    r.add_argument("--runs-per-env", type=int, default=2, metavar="K", help="runs per map and set-up (default 2)")
+    r.add_argument("--protocol", choices=("batch", "online"), default="batch",
+                   help="batch: a snapshot every 600 s; online: every 30 s (default: batch)")
+    r.add_argument("--snapshot-every", type=float, default=None, metavar="S",
+                   help="seconds between snapshots (default: from --protocol)")
+    r.add_argument("--idle-snapshots", action="store_true",
+                   help="also keep the maps of the idle period between the end of exploration and T")
+    r.add_argument("--seed", type=int, default=0, metavar="S", help="base seed of the run seeds (default 0)")
+    r.add_argument("--workers", type=int, default=None, metavar="N", help="processes (default: all CPUs)")
+    r.add_argument("--out", required=True, metavar="DIR", help="output folder (created or resumed)")
+    r.add_argument("--json", action="store_true", help="print the data sets and their build reports as JSON")
+    r.set_defaults(func=run_real)
 
     i = dsub.add_parser("info", help="print a data set's card (counts, A_t histogram, runs per environment)",
                         description="Print counts per class and split, the A_t histogram, runs per "
@@ -188,6 +218,48 @@ def run_cases(args: argparse.Namespace) -> int:
     elif not args.quiet:
         print(f"{args.out}: {counts['maps']} maps ({counts['room_missing']} room missing, {counts['corners']} "
               f"corners) from {counts['runs']} runs; {counts['runs_without_rooms']} runs without room polygons")
+    return 0
+
+
+def run_real(args: argparse.Namespace) -> int:
+    from mapcomplete.cli.common import progress_enabled
+    from mapcomplete.envs.realmaps import load_realmaps_split, select_real_maps
+    from mapcomplete.errors import ConfigError
+    from mapcomplete.evaluation.realdata import build_real_data, get_setups
+
+    ensure_output_dir(args.out)
+    setups = get_setups(args.setups)  # unknown names fail before any map is read
+    if args.runs_per_env < 1:
+        raise ConfigError(f"--runs-per-env: expected an integer >= 1, got {args.runs_per_env}")
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError(f"--workers: expected an integer >= 1, got {args.workers}")
+    if args.snapshot_every is not None and not args.snapshot_every > 0:
+        raise ConfigError(f"--snapshot-every: expected seconds > 0, got {args.snapshot_every}")
+    splits = [s.strip() for s in args.split.split(",") if s.strip()]
+    if not splits:
+        raise ConfigError("--split: at least one of train, val, test")
+    load_realmaps_split(args.split_file)  # a missing or bad split file is named before the folder
+    maps = [m for s in splits for m in select_real_maps(args.realmaps, s, split_file=args.split_file)]
+    excluded = [b.strip() for b in (args.exclude or "").split(",") if b.strip()]
+    unknown = sorted(set(excluded) - {m.building for m in maps})
+    if unknown:
+        raise ConfigError(f"--exclude: no map of building {unknown[0]!r} in split(s) {', '.join(splits)}")
+    maps = [m for m in maps if m.building not in excluded]
+    if not maps:
+        raise ConfigError(f"no real map left in split(s) {', '.join(splits)} after --exclude")
+    data = build_real_data(args.realmaps, args.out, maps=maps, setups=setups, runs_per_env=args.runs_per_env,
+                           seed=args.seed, workers=args.workers, protocol=args.protocol,
+                           snapshot_every_s=args.snapshot_every, idle_snapshots=args.idle_snapshots,
+                           progress=progress_enabled(args))
+    if args.json:
+        print_json({"out": str(args.out), "maps": [m.map for m in data.maps],
+                    "data": {k: str(v) for k, v in data.data_dirs.items()}, "builds": data.builds,
+                    "timing_s": data.timing_s})
+        return 0
+    for name, d in data.data_dirs.items():
+        b = data.builds[name]
+        print(f"{d}: {b['n_snapshots']} snapshots from {b['n_runs']} runs of {b['n_envs']} environments "
+              f"({b['n_runs_built']} built now; discarded {b['n_discarded']})")
     return 0
 
 

@@ -370,6 +370,7 @@ def build_real_data(
     seed: int = 0,
     workers: int | None = None,
     protocol: str = "online",
+    snapshot_every_s: float | None = None,
     idle_snapshots: bool = True,
     robot_radius_m: float = 0.2,
     split_file: str | os.PathLike[str] | None = None,
@@ -381,7 +382,8 @@ def build_real_data(
     ``out_dir/envs/res-R/``, data sets to ``out_dir/data/SETUP/`` (the data-set builder's
     layout, resumable). Each environment keeps its real-building split in the manifest
     (``env_splits``), so a data set of the ``train`` and ``val`` maps trains a model directly
-    (``mapcomplete train --data out_dir/data/SETUP``).
+    (``mapcomplete train --data out_dir/data/SETUP``). ``snapshot_every_s`` overrides the
+    protocol's snapshot period (training data: 120 s).
     """
     from mapcomplete.dataset.build import build_dataset
 
@@ -409,7 +411,7 @@ def build_real_data(
         cfg["motion"] = {"robot_radius_m": float(robot_radius_m)}
         report = build_dataset(envs_dirs[s.resolution_m], out / "data" / s.name, runs_per_env=runs_per_env,
                                protocol=protocol,  # type: ignore[arg-type]
-                               seed=seed, workers=workers, sim_config=cfg, strategy=s.strategy,
+                               snapshot_every_s=snapshot_every_s, seed=seed, workers=workers, sim_config=cfg, strategy=s.strategy,
                                idle_snapshots=idle_snapshots, env_splits=env_splits, progress=progress,
                                on_run_done=count, start=s.start)
         data_dirs[s.name] = out / "data" / s.name
