@@ -118,3 +118,20 @@ def test_third_party_info_logs_stay_off_stderr(tmp_path: Path) -> None:
     assert proc.returncode == 130, proc.stderr
     assert "FakeTensor" not in proc.stderr
     assert proc.stderr.splitlines() == ["our own progress line", "error: interrupted"]
+
+
+def test_count_options_below_one_are_one_error_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """`check_count`: a count option below 1 is refused naming the option and the value; None
+    (not given) and 1 pass."""
+    from mapcomplete.cli.common import check_count
+    from mapcomplete.errors import ConfigError
+
+    check_count("--workers", None)
+    check_count("--workers", 1)
+    with pytest.raises(ConfigError, match=r"^--workers: expected an integer >= 1, got 0$"):
+        check_count("--workers", 0)
+    for argv, msg in ((["envs", "generate", "--count", "0", "--seed", "1", "--out", str(tmp_path / "e")], "--count"),
+                      (["dataset", "real", "--realmaps", str(tmp_path), "--runs-per-env", "-2",
+                        "--out", str(tmp_path / "r")], "--runs-per-env")):
+        assert main(argv) == 2
+        assert capsys.readouterr().err.startswith(f"error: {msg}: expected an integer >= 1, got ")

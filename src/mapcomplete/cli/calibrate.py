@@ -13,7 +13,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from mapcomplete.cli.common import parse_split, print_json
+from mapcomplete.cli.common import check_count, parse_split, print_json
 from mapcomplete.errors import ConfigError, DatasetError, ModelError
 
 ORDER = 59
@@ -105,8 +105,7 @@ def run(args: argparse.Namespace) -> int:
     )
     from mapcomplete.model.infer import DEFAULT_MODEL_DIR, CompletenessEstimator
 
-    if args.batch_size < 1:
-        raise ConfigError(f"--batch-size: expected an integer >= 1, got {args.batch_size}")
+    check_count("--batch-size", args.batch_size)
     store = DatasetStore(args.data)
     estimator = CompletenessEstimator.load(args.model, backend=args.backend, calibration=False)
     target = Path(args.out) if args.out else calibration_path_for(args.model or DEFAULT_MODEL_DIR)

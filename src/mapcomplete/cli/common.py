@@ -10,11 +10,12 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from mapcomplete.errors import OutputError
+from mapcomplete.errors import ConfigError, OutputError
 from mapcomplete.grid import OccupancyGrid
 
 __all__ = [
     "add_map_options",
+    "check_count",
     "load_map_arg",
     "print_json",
     "progress_enabled",
@@ -42,6 +43,13 @@ def load_map_arg(path: str, args: argparse.Namespace) -> OccupancyGrid:
 def parse_split(text: str) -> str | tuple[str, ...]:
     """A ``--split`` value: one split name, or several comma-separated (``train,val``)."""
     return tuple(s.strip() for s in text.split(",")) if "," in text else text
+
+
+def check_count(option: str, value: int | None) -> None:
+    """A count option (``--workers``, ``--runs-per-env`` ...) must be >= 1 when given: else a
+    :class:`ConfigError` naming the option and the value."""
+    if value is not None and value < 1:
+        raise ConfigError(f"{option}: expected an integer >= 1, got {value}")
 
 
 def print_json(obj: Any) -> None:

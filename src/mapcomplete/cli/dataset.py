@@ -7,7 +7,7 @@ import argparse
 import sys
 from typing import Any
 
-from mapcomplete.cli.common import ensure_output_dir, ensure_output_file, print_json
+from mapcomplete.cli.common import check_count, ensure_output_dir, ensure_output_file, print_json
 
 ORDER = 40
 
@@ -229,10 +229,8 @@ def run_real(args: argparse.Namespace) -> int:
 
     ensure_output_dir(args.out)
     setups = get_setups(args.setups)  # unknown names fail before any map is read
-    if args.runs_per_env < 1:
-        raise ConfigError(f"--runs-per-env: expected an integer >= 1, got {args.runs_per_env}")
-    if args.workers is not None and args.workers < 1:
-        raise ConfigError(f"--workers: expected an integer >= 1, got {args.workers}")
+    check_count("--runs-per-env", args.runs_per_env)
+    check_count("--workers", args.workers)
     if args.snapshot_every is not None and not args.snapshot_every > 0:
         raise ConfigError(f"--snapshot-every: expected seconds > 0, got {args.snapshot_every}")
     splits = [s.strip() for s in args.split.split(",") if s.strip()]

@@ -6,7 +6,7 @@ import argparse
 import sys
 from typing import Any
 
-from mapcomplete.cli.common import ensure_output_dir, ensure_output_file, print_json
+from mapcomplete.cli.common import check_count, ensure_output_dir, ensure_output_file, print_json
 from mapcomplete.errors import ConfigError
 
 ORDER = 20
@@ -69,8 +69,7 @@ def run_generate(args: argparse.Namespace) -> int:
     from mapcomplete.cli.common import progress_enabled
     from mapcomplete.envs import generate_environments, save_environment
 
-    if args.count < 1:
-        raise ConfigError(f"--count: expected an integer >= 1, got {args.count}")
+    check_count("--count", args.count)
     ensure_output_dir(args.out)
     written = []
     gen = generate_environments(args.count, seed=args.seed, family=args.family, size=args.size,
@@ -129,8 +128,7 @@ def run_show(args: argparse.Namespace) -> int:
     from mapcomplete.envs import list_environments, load_environment
     from mapcomplete.envs.render import save_montage
 
-    if args.max < 1:
-        raise ConfigError(f"--max: expected an integer >= 1, got {args.max}")
+    check_count("--max", args.max)
     ensure_output_file(args.out)
     paths = list_environments(args.dir)[: args.max]
     envs = [load_environment(p) for p in paths]

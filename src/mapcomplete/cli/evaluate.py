@@ -11,7 +11,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from mapcomplete.cli.common import ensure_output_dir, print_json, progress_enabled
+from mapcomplete.cli.common import check_count, ensure_output_dir, print_json, progress_enabled
 from mapcomplete.errors import ConfigError
 
 ORDER = 60
@@ -83,8 +83,7 @@ def run(args: argparse.Namespace) -> int:
     ensure_output_dir(args.out)
     specs = DEFAULT_CRITERIA if args.criteria is None else [s for s in args.criteria.split(",") if s.strip()]
     make_criteria(specs)  # fail on a bad criterion before loading anything heavy
-    if args.batch_size < 1:
-        raise ConfigError(f"--batch-size: expected an integer >= 1, got {args.batch_size}")
+    check_count("--batch-size", args.batch_size)
     from mapcomplete.model.infer import CompletenessEstimator
 
     estimator = CompletenessEstimator.load(args.model, backend=args.backend)

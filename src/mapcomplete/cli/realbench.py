@@ -12,7 +12,7 @@ import argparse
 import sys
 from typing import Any
 
-from mapcomplete.cli.common import ensure_output_dir, print_json, progress_enabled
+from mapcomplete.cli.common import check_count, ensure_output_dir, print_json, progress_enabled
 from mapcomplete.errors import ConfigError
 
 ORDER = 65
@@ -91,10 +91,8 @@ def run(args: argparse.Namespace) -> int:
     ensure_output_dir(args.out)  # an unwritable output is the one error, before any work
     splits = [s.strip() for s in args.split.split(",") if s.strip()]
     setups = get_setups(args.setups)  # unknown names fail before anything is loaded
-    if args.runs_per_env < 1:
-        raise ConfigError(f"--runs-per-env: expected an integer >= 1, got {args.runs_per_env}")
-    if args.workers is not None and args.workers < 1:
-        raise ConfigError(f"--workers: expected an integer >= 1, got {args.workers}")
+    check_count("--runs-per-env", args.runs_per_env)
+    check_count("--workers", args.workers)
     quiet = getattr(args, "quiet", False)
 
     def stage(msg: str) -> None:
