@@ -390,10 +390,11 @@ def test_cli_dataset_real_builds_training_data_of_a_split(realmaps: Path, tmp_pa
     assert rows and {r.env for r in rows} == {"kth-tworooms"} and {r.split for r in rows} == {"test"}
     assert main(argv) == 0
     assert json.loads(capsys.readouterr().out)["builds"]["coarse"]["n_runs_built"] == 0
-    for bad, msg in ((["--exclude", "nowhere"], "error: --exclude: no map of building 'nowhere' in split(s) test\n"),
-                     (["--exclude", "plan,tworooms"], "error: no real map left in split(s) test after --exclude\n"),
+    for bad, msg in ((["--exclude", "nowhere"], "error: building 'nowhere' to exclude: no map of it in the selection\n"),
+                     (["--exclude", "plan,tworooms"], f"error: {realmaps}: no real map selected\n"),
                      (["--setups", "bogus"], "error: unknown robot set-up 'bogus'; valid names: coarse,"),
-                     (["--snapshot-every", "0"], "error: --snapshot-every: expected seconds > 0, got 0.0\n")):
+                     (["--snapshot-every", "0"], "error: snapshot_every_s: expected a finite number > 0, got 0.0\n"),
+                     (["--split", "dev"], "error: unknown split 'dev'; expected one of ")):
         args = [*argv]
         i = args.index(bad[0])
         args[i + 1] = bad[1]

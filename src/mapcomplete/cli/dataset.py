@@ -222,33 +222,19 @@ def run_cases(args: argparse.Namespace) -> int:
 
 
 def run_real(args: argparse.Namespace) -> int:
-    from mapcomplete.cli.common import progress_enabled
-    from mapcomplete.envs.realmaps import load_realmaps_split, select_real_maps
-    from mapcomplete.errors import ConfigError
+    from mapcomplete.cli.common import parse_split, progress_enabled
     from mapcomplete.evaluation.realdata import build_real_data, get_setups
 
     ensure_output_dir(args.out)
     setups = get_setups(args.setups)  # unknown names fail before any map is read
     check_count("--runs-per-env", args.runs_per_env)
     check_count("--workers", args.workers)
-    if args.snapshot_every is not None and not args.snapshot_every > 0:
-        raise ConfigError(f"--snapshot-every: expected seconds > 0, got {args.snapshot_every}")
-    splits = [s.strip() for s in args.split.split(",") if s.strip()]
-    if not splits:
-        raise ConfigError("--split: at least one of train, val, test")
-    load_realmaps_split(args.split_file)  # a missing or bad split file is named before the folder
-    maps = [m for s in splits for m in select_real_maps(args.realmaps, s, split_file=args.split_file)]
     excluded = [b.strip() for b in (args.exclude or "").split(",") if b.strip()]
-    unknown = sorted(set(excluded) - {m.building for m in maps})
-    if unknown:
-        raise ConfigError(f"--exclude: no map of building {unknown[0]!r} in split(s) {', '.join(splits)}")
-    maps = [m for m in maps if m.building not in excluded]
-    if not maps:
-        raise ConfigError(f"no real map left in split(s) {', '.join(splits)} after --exclude")
-    data = build_real_data(args.realmaps, args.out, maps=maps, setups=setups, runs_per_env=args.runs_per_env,
-                           seed=args.seed, workers=args.workers, protocol=args.protocol,
-                           snapshot_every_s=args.snapshot_every, idle_snapshots=args.idle_snapshots,
-                           progress=progress_enabled(args))
+    data = build_real_data(args.realmaps, args.out, splits=parse_split(args.split), setups=setups,
+                           runs_per_env=args.runs_per_env, seed=args.seed, workers=args.workers,
+                           protocol=args.protocol, snapshot_every_s=args.snapshot_every,
+                           idle_snapshots=args.idle_snapshots, split_file=args.split_file,
+                           exclude_buildings=excluded, progress=progress_enabled(args))
     if args.json:
         print_json({"out": str(args.out), "maps": [m.map for m in data.maps],
                     "data": {k: str(v) for k, v in data.data_dirs.items()}, "builds": data.builds,

@@ -31,6 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mapcomplete._registry import Registry
+from mapcomplete._validation import check_positive_finite
 from mapcomplete.envs import START_MODES, Environment, save_environment
 from mapcomplete.envs.realmaps import RealMap, load_realmaps_split, select_real_maps
 from mapcomplete.errors import ConfigError, EvaluationError, FloorPlanError, MapCompleteError
@@ -337,7 +338,8 @@ class RealData:
 
 
 def _select(realmaps_dir: str | os.PathLike[str], splits: Sequence[str] | str,
-            split_file: str | os.PathLike[str] | None, maps: Sequence[RealMap] | None) -> list[RealMap]:
+            split_file: str | os.PathLike[str] | None, maps: Sequence[RealMap] | None,
+            exclude_buildings: Sequence[str] = ()) -> list[RealMap]:
     root = Path(realmaps_dir)
     if maps is not None:
         if not root.is_dir():
@@ -354,6 +356,11 @@ def _select(realmaps_dir: str | os.PathLike[str], splits: Sequence[str] | str,
         chosen = []
         for s in wanted:
             chosen.extend(select_real_maps(root, s, split_file=split_file))
+    excluded = set(exclude_buildings)
+    unknown = sorted(excluded - {m.building for m in chosen})
+    if unknown:
+        raise ConfigError(f"building {unknown[0]!r} to exclude: no map of it in the selection")
+    chosen = [m for m in chosen if m.building not in excluded]
     if not chosen:
         raise EvaluationError(f"{root}: no real map selected")
     return chosen
@@ -374,6 +381,7 @@ def build_real_data(
     idle_snapshots: bool = True,
     robot_radius_m: float = 0.2,
     split_file: str | os.PathLike[str] | None = None,
+    exclude_buildings: Sequence[str] = (),
     progress: bool = False,
 ) -> RealData:
     """Import the real maps and build one labelled data set per robot set-up (no model needed).
@@ -383,11 +391,14 @@ def build_real_data(
     layout, resumable). Each environment keeps its real-building split in the manifest
     (``env_splits``), so a data set of the ``train`` and ``val`` maps trains a model directly
     (``mapcomplete train --data out_dir/data/SETUP``). ``snapshot_every_s`` overrides the
-    protocol's snapshot period (training data: 120 s).
+    protocol's snapshot period (training data: 120 s); ``exclude_buildings`` leaves out the maps of
+    those buildings of the split file (a name no selected map has is refused).
     """
     from mapcomplete.dataset.build import build_dataset
 
-    chosen = _select(realmaps_dir, splits, split_file, maps)
+    if snapshot_every_s is not None:  # checked before the import, not after it
+        snapshot_every_s = check_positive_finite("snapshot_every_s", snapshot_every_s, exc=ConfigError)
+    chosen = _select(realmaps_dir, splits, split_file, maps, exclude_buildings)
     sets = get_setups(setups)
     out = Path(out_dir)
     envs_dirs: dict[float, Path] = {}
