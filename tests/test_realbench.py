@@ -234,6 +234,16 @@ def test_build_real_data_keeps_the_split(realmaps: Path, tmp_path: Path) -> None
     assert env_json["resolution_m"] == 0.1
 
 
+def test_build_real_data_excludes_buildings_given_as_one_name(realmaps: Path, tmp_path: Path) -> None:
+    """``exclude_buildings="plan"`` is the building 'plan' (not its letters); the rest is built."""
+    data = build_real_data(realmaps, tmp_path / "o", splits="test", split_file=realmaps / "split.yaml",
+                           setups=[FAST], runs_per_env=1, workers=1, exclude_buildings="plan")
+    assert [m.building for m in data.maps] == ["tworooms"]
+    with pytest.raises(ConfigError, match="building 'p' to exclude: no map of it in the selection"):
+        build_real_data(realmaps, tmp_path / "o2", splits="test", split_file=realmaps / "split.yaml",
+                        setups=[FAST], runs_per_env=1, workers=1, exclude_buildings=["p"])
+
+
 def test_env_splits_must_name_every_environment(tmp_path: Path) -> None:
     from mapcomplete.dataset.build import build_dataset
     from mapcomplete.envs import save_environment

@@ -356,7 +356,8 @@ def _select(realmaps_dir: str | os.PathLike[str], splits: Sequence[str] | str,
         chosen = []
         for s in wanted:
             chosen.extend(select_real_maps(root, s, split_file=split_file))
-    excluded = set(exclude_buildings)
+    # one name given as a string is one building, not a set of its letters
+    excluded = {exclude_buildings} if isinstance(exclude_buildings, str) else set(exclude_buildings)
     unknown = sorted(excluded - {m.building for m in chosen})
     if unknown:
         raise ConfigError(f"building {unknown[0]!r} to exclude: no map of it in the selection")
