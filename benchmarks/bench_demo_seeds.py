@@ -10,7 +10,9 @@ before t̄ (the first map labelled explored), or before T on a run with no explo
 With ``--select FILE`` (a ``bench_criteria.py`` output) the validation figures of its candidates
 are ranked by the written rule (mapcomplete.evaluation.selection) and the pick is the first
 admissible candidate that stops no demo seed early (docs/evaluation.md, the selection with the
-demo's target); ``--explorer-frontiers`` spells every composite's ``frontiers`` member
+demo's target); ``--also FILE ...`` (more ``bench_criteria.py`` outputs, e.g. generated online runs)
+asks every candidate to be admissible by the same rule on those files' selection runs as well;
+``--explorer-frontiers`` spells every composite's ``frontiers`` member
 ``frontiers:source=explorer`` (the same stops in simulation, where the explorer's count is always
 given).
 """
@@ -71,6 +73,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--select", type=Path, default=None, help="a bench_criteria.py output: apply the rule + demo check")
     ap.add_argument("--guards", default="0", help="the selection's guards (as given to bench_criteria.py)")
     ap.add_argument("--either", nargs="*", default=[], help="the selection's --either specs")
+    ap.add_argument("--also", type=Path, nargs="*", default=[],
+                    help="more bench_criteria.py outputs whose selection runs the pick must also pass by the rule")
     ap.add_argument("--explorer-frontiers", action="store_true")
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args(argv)
@@ -92,18 +96,31 @@ def main(argv: list[str] | None = None) -> int:
                              f"e.g. {missing[0]!r}")
         sel = select_by_rule(cands, order)
         ranked = sel.ranked
+        also_ok: dict[str, set[str]] = {}
+        for path in args.also:
+            also_cands = json.loads(path.read_text())["select"]["candidates"]
+            missing = [c for c in ranked if c not in also_cands]
+            if missing:
+                raise SystemExit(f"error: {path}: no selection figures for {len(missing)} candidates, "
+                                 f"e.g. {missing[0]!r}")
+            also_ok[str(path)] = set(select_by_rule(also_cands, ranked).ranked)
         checked = []
         pick = None
         for spec in ranked:
             demo_spec = explorer_frontiers(spec) if args.explorer_frontiers else spec
             f = figures_of(records, demo_spec)
+            passes_also = {name: spec in ok for name, ok in also_ok.items()}
             checked.append({"candidate": spec, "spec": demo_spec, "val": cands[spec], "demo_n_early": f["n_early"],
-                            "demo_time_saved_mean": f["time_saved_mean"]})
-            if f["n_early"] == 0 and pick is None:
+                            "demo_time_saved_mean": f["time_saved_mean"], "also_admissible": passes_also})
+            if f["n_early"] == 0 and all(passes_also.values()) and pick is None:
                 pick = demo_spec
         report["selection"] = {"source": str(args.select), "n_candidates": len(order),
                                "n_admissible": len(ranked), "rule_pick": sel.pick, "pick": pick,
                                "n_admissible_demo_safe": sum(c["demo_n_early"] == 0 for c in checked),
+                               "also": [str(p) for p in args.also],
+                               "n_admissible_demo_safe_also": sum(c["demo_n_early"] == 0
+                                                                  and all(c["also_admissible"].values())
+                                                                  for c in checked),
                                "ranked": checked}
         if pick is not None:
             specs.append(pick)
