@@ -5,10 +5,10 @@
 #
 # Deterministic (seeds below) and resumable: rerun after an interruption and finished steps are
 # skipped or resumed. Measured here on 2 cores shared with other jobs: generated data 51 min,
-# real data 20 min, training 16 min (2 threads; about 8 min of it preparing the images and the
-# map-v2 statistics).
-# The previous default (generated buildings only, plain resize rule) is this script at commit
-# 6e602bd.
+# real data 20 min, the two extra set-ups 17 min, training 32 min (2 threads, 14 epochs of about
+# 78 s, plus preparing the images and the map-v2 statistics).
+# The previous defaults: generated + real data, one set-up (2026-12-23) is this script at commit
+# 8087f6d; generated buildings only, plain resize rule, at commit 6e602bd.
 set -euo pipefail
 WORK=${WORK:-work/ship}
 REALMAPS=${REALMAPS:-../shared/realmaps}
@@ -46,8 +46,18 @@ mapcomplete dataset build --envs "$WORK/envs" --runs-per-env 4 --snapshot-every 
   --seed "$SEED" --out "$WORK/data-gen"
 mapcomplete dataset build --envs "$WORK/envs-real" --runs-per-env 2 --snapshot-every 120 --workers 2 \
   --seed "$SEED" --out "$WORK/data-real"
+# 3b. The real training floors explored by two more robot set-ups of `realbench --list-setups`
+#     (front-180: a 180 degree field of view; coarse-utility: 0.1 m cells and the utility
+#     strategy); docs/model.md "More robot set-ups in the training data".
+mapcomplete dataset real --realmaps "$REALMAPS" --split train --exclude infinite-corridor \
+  --setups front-180,coarse-utility --runs-per-env 2 --snapshot-every 120 --seed "$SEED" --workers 2 \
+  --out "$WORK/real-setups"
+# One merged set; the generated maps go in twice (double weight: the rule-passing candidate
+# 'setups2-gen2'; environments renamed gen.* / gen2.* / real.* / r-front-180.* / r-coarse-utility.*).
 [ -f "$WORK/data-mix/metadata.json" ] || \
-  mapcomplete dataset merge "$WORK/data-gen" "$WORK/data-real" --tags gen real --out "$WORK/data-mix"
+  mapcomplete dataset merge "$WORK/data-gen" "$WORK/data-gen" "$WORK/data-real" \
+    "$WORK/real-setups/data/front-180" "$WORK/real-setups/data/coarse-utility" \
+    --tags gen gen2 real r-front-180 r-coarse-utility --out "$WORK/data-mix"
 
 # 4. Train and export.
 if [ ! -f "$WORK/model/model.pt" ]; then
