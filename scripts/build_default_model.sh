@@ -48,7 +48,7 @@ mapcomplete dataset build --envs "$WORK/envs-real" --runs-per-env 2 --snapshot-e
   --seed "$SEED" --out "$WORK/data-real"
 # 3b. The real training floors explored by two more robot set-ups of `realbench --list-setups`
 #     (front-180: a 180 degree field of view; coarse-utility: 0.1 m cells and the utility
-#     strategy); docs/model.md "More robot set-ups in the training data".
+#     strategy); docs/model-choices.md "More robot set-ups in the training data".
 mapcomplete dataset real --realmaps "$REALMAPS" --split train --exclude infinite-corridor \
   --setups front-180,coarse-utility --runs-per-env 2 --snapshot-every 120 --seed "$SEED" --workers 2 \
   --out "$WORK/real-setups"
@@ -67,7 +67,7 @@ fi
 mapcomplete export "$WORK/model" --out "$WORK/model/model.onnx"
 
 # 5. Judge it on real buildings (validation split for choices, test split once) and on the
-#    generated test split; see docs/model.md "Real buildings" for the figures. The calibration is
+#    generated test split; see docs/model-choices.md "Real buildings" for the figures. The calibration is
 #    fitted on the real validation maps of the three set-ups (merged into one data set).
 mapcomplete realbench --realmaps "$REALMAPS" --split val,test --setups reference,coarse-utility,front-180 \
   --model "$WORK/model" --out "$WORK/realbench"

@@ -1,4 +1,4 @@
-# Candidate 'lite0-scratch' (docs/model.md, "Pretrained backbone"): the pair of lite0-pretrained.yaml,
+# Candidate 'lite0-scratch' (docs/model-experiments.md, "Pretrained backbone"): the pair of lite0-pretrained.yaml,
 # the same EfficientNet-Lite0 and recipe from random weights and with nothing frozen (frozen random
 # filters would only handicap it); every other key is the same, so the two runs on one data set
 # measure what the ImageNet weights bring.

@@ -1,4 +1,4 @@
-# Candidate 'real-small-open' of the real-building model comparison (docs/model.md, "Real buildings"): the default
+# Candidate 'real-small-open' of the real-building model comparison (docs/model-choices.md, "Real buildings"): the default
 # recipe trained on generated + real training buildings, resize rule 'open-frontier'.
 #   mapcomplete train --config configs/experiments/real-small-open.yaml --data DATA --out runs/real-small-open
 model: small

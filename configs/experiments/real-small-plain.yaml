@@ -1,4 +1,4 @@
-# Candidate 'real-small-plain' of the real-building model comparison (docs/model.md, "Real buildings"): the default
+# Candidate 'real-small-plain' of the real-building model comparison (docs/model-choices.md, "Real buildings"): the default
 # recipe trained on generated + real training buildings, resize rule 'obstacle'.
 #   mapcomplete train --config configs/experiments/real-small-plain.yaml --data DATA --out runs/real-small-plain
 model: small

@@ -1,4 +1,4 @@
-# Candidate 'small-cos-w2' of the default-model comparison (docs/model.md, "Choosing the default").
+# Candidate 'small-cos-w2' of the default-model comparison (docs/model-choices.md, "Choosing the default").
 #   mapcomplete train --config configs/experiments/small-cos-w2.yaml --data DATA --out runs/small-cos-w2
 model: small
 task: two-head

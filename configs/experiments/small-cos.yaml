@@ -1,4 +1,4 @@
-# Candidate 'small-cos' of the default-model comparison (docs/model.md, "Choosing the default").
+# Candidate 'small-cos' of the default-model comparison (docs/model-choices.md, "Choosing the default").
 #   mapcomplete train --config configs/experiments/small-cos.yaml --data DATA --out runs/small-cos
 model: small
 task: two-head

@@ -1,4 +1,4 @@
-# Candidate 'small-rot-cos-96' of the default-model comparison (docs/model.md, "Choosing the default").
+# Candidate 'small-rot-cos-96' of the default-model comparison (docs/model-choices.md, "Choosing the default").
 #   mapcomplete train --config configs/experiments/small-rot-cos-96.yaml --data DATA --out runs/small-rot-cos-96
 model: small
 task: two-head

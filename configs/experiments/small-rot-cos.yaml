@@ -1,4 +1,4 @@
-# Candidate 'small-rot-cos' of the default-model comparison (docs/model.md, "Choosing the default").
+# Candidate 'small-rot-cos' of the default-model comparison (docs/model-choices.md, "Choosing the default").
 #   mapcomplete train --config configs/experiments/small-rot-cos.yaml --data DATA --out runs/small-rot-cos
 model: small
 task: two-head

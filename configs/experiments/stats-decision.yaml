@@ -1,4 +1,4 @@
-# Candidate 'stats-decision' (docs/model.md, "Real buildings: metric statistics"): p_explored from a linear
+# Candidate 'stats-decision' (docs/model-choices.md, "Real buildings: metric statistics"): p_explored from a linear
 # classifier of the map-v1 statistics alone, the image classifier trained beside it for saliency, Â from image +
 # statistics; explored_weight 1, 14 epochs, the epoch of the lowest validation area error kept.
 #   mapcomplete train --config configs/experiments/stats-decision.yaml --data DATA --out runs/stats-decision

@@ -1,4 +1,4 @@
-# Candidate 'stats-joint' (docs/model.md, "Real buildings: metric statistics"): real-small-open plus the
+# Candidate 'stats-joint' (docs/model-choices.md, "Real buildings: metric statistics"): real-small-open plus the
 # map-v1 side input entering both heads beside the image (decision joint).
 #   mapcomplete train --config configs/experiments/stats-joint.yaml --data DATA --out runs/stats-joint
 model: small

@@ -1,4 +1,4 @@
-# Candidate 'tiny-classifier' of the default-model comparison (docs/model.md, "Choosing the default").
+# Candidate 'tiny-classifier' of the default-model comparison (docs/model-choices.md, "Choosing the default").
 #   mapcomplete train --config configs/experiments/tiny-classifier.yaml --data DATA --out runs/tiny-classifier
 model: tiny
 task: classifier

@@ -1,4 +1,4 @@
-# Candidate 'tiny-regressor' of the default-model comparison (docs/model.md, "Choosing the default").
+# Candidate 'tiny-regressor' of the default-model comparison (docs/model-choices.md, "Choosing the default").
 #   mapcomplete train --config configs/experiments/tiny-regressor.yaml --data DATA --out runs/tiny-regressor
 model: tiny
 task: regressor

@@ -1,4 +1,4 @@
-# Candidate 'tiny-rot-cos' of the default-model comparison (docs/model.md, "Choosing the default").
+# Candidate 'tiny-rot-cos' of the default-model comparison (docs/model-choices.md, "Choosing the default").
 #   mapcomplete train --config configs/experiments/tiny-rot-cos.yaml --data DATA --out runs/tiny-rot-cos
 model: tiny
 task: two-head

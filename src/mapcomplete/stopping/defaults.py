@@ -24,7 +24,7 @@ DEFAULT_ONLINE_CRITERION = "cnn-conservative:theta=0.5:hold_s=180"
 #: the pick of 2026-12-21 in benchmarks/results/criteria_real_val_guards_random_start.json; rechecked for the model
 #: re-shipped on 2026-12-24 in benchmarks/results/criteria_real_val_guards_setups2_gen2.json,
 #: demo_seeds_selection_setups2_gen2.json, criteria_generated_online_setups2_gen2.json and
-#: criteria_test_report_setups2_gen2.json; docs/evaluation.md, "The selection for the model re-shipped on 2026-12-24").
+#: criteria_test_report_setups2_gen2.json; docs/evaluation-real.md, "The selection for the model re-shipped on 2026-12-24").
 DEFAULT_CRITERION_SELECTION: dict[str, object] = {
     "command": "python benchmarks/bench_criteria.py --data RVT/data/reference RVT/data/front-180 "
                "RVT/data/random-start --model src/mapcomplete/data/model --select-split val --report-split test "
