@@ -58,6 +58,15 @@ def seed_figures(rec: DemoRecord, spec: str) -> dict[str, Any]:
             "area_at_stop": None if i is None else rec.area_true[i], "early": early}
 
 
+def selection_figures(path: Path, wanted: list[str]) -> dict[str, Any]:
+    """The selection runs' figures of a ``bench_criteria.py`` output, checked to hold every ``wanted`` spec."""
+    cands: dict[str, Any] = json.loads(path.read_text())["select"]["candidates"]
+    missing = [c for c in wanted if c not in cands]
+    if missing:
+        raise SystemExit(f"error: {path}: no selection figures for {len(missing)} candidates, e.g. {missing[0]!r}")
+    return cands
+
+
 def figures_of(records: list[DemoRecord], spec: str) -> dict[str, Any]:
     seeds = [seed_figures(r, spec) for r in records]
     saved = [s["time_saved"] or 0.0 for s in seeds]
@@ -87,23 +96,13 @@ def main(argv: list[str] | None = None) -> int:
                               "command": " ".join(sys.argv)}
     specs = [DEFAULT_ONLINE_CRITERION, *args.criteria]
     if args.select is not None:
-        sel_in = json.loads(args.select.read_text())
-        cands = sel_in["select"]["candidates"]
         order = candidate_specs(guards_s=[float(g) for g in args.guards.split(",")], either=args.either)
-        missing = [c for c in order if c not in cands]
-        if missing:
-            raise SystemExit(f"error: {args.select}: no validation figures for {len(missing)} candidates, "
-                             f"e.g. {missing[0]!r}")
+        cands = selection_figures(args.select, order)
         sel = select_by_rule(cands, order)
         ranked = sel.ranked
-        also_ok: dict[str, set[str]] = {}
-        for path in args.also:
-            also_cands = json.loads(path.read_text())["select"]["candidates"]
-            missing = [c for c in ranked if c not in also_cands]
-            if missing:
-                raise SystemExit(f"error: {path}: no selection figures for {len(missing)} candidates, "
-                                 f"e.g. {missing[0]!r}")
-            also_ok[str(path)] = set(select_by_rule(also_cands, ranked).ranked)
+        # admissible by the same rule on each further output's selection runs
+        also_ok = {str(path): set(select_by_rule(selection_figures(path, ranked), ranked).admissible)
+                   for path in args.also}
         checked = []
         pick = None
         for spec in ranked:

@@ -7,6 +7,7 @@ Anchors follow GitHub's rule: the heading's text lower-cased, punctuation other 
 from __future__ import annotations
 
 import re
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -28,38 +29,37 @@ def slug(heading: str) -> str:
     return text.replace(" ", "-")
 
 
-def anchors(path: Path) -> set[str]:
-    seen: dict[str, int] = {}
-    out: set[str] = set()
+def prose_lines(path: Path) -> Iterator[tuple[int, str]]:
+    """(line number, line) of a Markdown file, fenced code blocks left out."""
     in_fence = False
-    for line in path.read_text(encoding="utf-8").splitlines():
+    for i, line in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1):
         if _FENCE.match(line):
             in_fence = not in_fence
-            continue
-        m = None if in_fence else _HEADING.match(line)
+        elif not in_fence:
+            yield i, line
+
+
+def anchors(path: Path) -> frozenset[str]:
+    seen: dict[str, int] = {}
+    out: set[str] = set()
+    for _, line in prose_lines(path):
+        m = _HEADING.match(line)
         if m is None:
             continue
         base = slug(m.group(2))
         n = seen.get(base, 0)
         seen[base] = n + 1
         out.add(base if n == 0 else f"{base}-{n}")
-    return out
+    return frozenset(out)
 
 
 def links(path: Path) -> list[tuple[int, str]]:
     out = []
-    in_fence = False
-    for i, line in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1):
-        if _FENCE.match(line):
-            in_fence = not in_fence
-            continue
-        if in_fence:
-            continue
+    for i, line in prose_lines(path):
         for m in _LINK.finditer(line):
             target = m.group(1)
-            if re.match(r"^[a-z][a-z0-9+.-]*:", target):   # http:, https:, mailto:, ...
-                continue
-            out.append((i, target))
+            if not re.match(r"^[a-z][a-z0-9+.-]*:", target):   # not http:, https:, mailto:, ...
+                out.append((i, target))
     return out
 
 
@@ -75,13 +75,18 @@ def test_slug_follows_githubs_rule() -> None:
 @pytest.mark.parametrize("doc", DOCS, ids=lambda p: p.relative_to(ROOT).as_posix())
 def test_relative_links_resolve(doc: Path) -> None:
     bad = []
+    known: dict[Path, frozenset[str]] = {}   # each linked file's anchors, read once
     for line, target in links(doc):
         file_part, _, anchor = target.partition("#")
         dest = doc if not file_part else (doc.parent / file_part).resolve()
         if not dest.exists():
             bad.append(f"{doc.name}:{line}: {target}: no such file")
             continue
-        if anchor and dest.suffix == ".md" and anchor not in anchors(dest):
+        if not anchor or dest.suffix != ".md":
+            continue
+        if dest not in known:
+            known[dest] = anchors(dest)
+        if anchor not in known[dest]:
             bad.append(f"{doc.name}:{line}: {target}: no heading with that anchor in {dest.name}")
     assert not bad, "\n".join(bad)
 
