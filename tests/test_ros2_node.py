@@ -252,9 +252,11 @@ def test_node_explorer_frontier_count_feeds_the_criterion(ros_env: tuple[Ros, di
 
         stamp = 6.0
         for count in (3, 0):
-            count_pub.publish(Int32(data=count))
-            # the count and the map travel on separate topics: send maps until one is judged with it
+            # the count and the map travel on separate topics, and a volatile topic's first message can
+            # be lost while discovery settles: send the count with every map (an explorer publishes it
+            # periodically too) until a map is judged with it
             for _ in range(40):
+                count_pub.publish(Int32(data=count))
                 pub.publish(_room_msg(20, stamp_s=stamp))
                 stamp += 1.0
                 if ros.spin_until(lambda c=count: judged_with(c), 0.25, proc):
@@ -281,3 +283,31 @@ def test_node_bad_parameter_is_one_error_line(ros_env: tuple[Ros, dict[str, str]
     assert errors == ["error: parameter criterion: criterion 'oracle' needs the ground truth, which a "
                       "recording does not have"], out
     assert "Traceback" not in out
+
+
+def _start_node_with_spin(env: dict[str, str], spin_code: str) -> subprocess.Popen[str]:
+    """The node with ``rclpy.spin`` replaced by ``spin_code`` (a function body of ``node``)."""
+    code = ("import rclpy\n"
+            f"def _spin(node, *args, **kwargs):\n{spin_code}\n"
+            "rclpy.spin = _spin\n"
+            "import runpy\nrunpy.run_module('mapcomplete.ros2', run_name='__main__', alter_sys=True)\n")
+    return subprocess.Popen([sys.executable, "-c", code, "--ros-args", "-p", "saliency:=false"], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def test_node_context_shut_down_under_the_executor_is_a_clean_end(ros_env: tuple[Ros, dict[str, str]]) -> None:
+    """rclpy's signal handler shuts the context down asynchronously; an executor building its wait
+    set at that moment raises RCLError ("the given context is not valid"). The race is made
+    certain here: a spin that shuts the context down and raises what the executor raises. With
+    the context down that is the node's normal end (exit 0, no traceback); the same error with
+    the context still up is a failure (a traceback, a non-zero exit)."""
+    _, env = ros_env
+    raise_it = "    raise RuntimeError('failed to initialize wait set: the given context is not valid')"
+    proc = _start_node_with_spin(env, "    rclpy.shutdown()\n" + raise_it)
+    out, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 0, out
+    assert "Traceback" not in out, out
+    proc = _start_node_with_spin(env, raise_it)
+    out, _ = proc.communicate(timeout=60)
+    assert proc.returncode != 0, out
+    assert "failed to initialize wait set" in out, out

@@ -371,6 +371,13 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except (KeyboardInterrupt, executors.ExternalShutdownException):
         pass  # Ctrl-C / SIGTERM: rclpy's signal handler shut the context down
+    except RuntimeError:
+        # rclpy's signal handler shuts the context down asynchronously: an executor building its
+        # wait set at that moment raises RCLError (a RuntimeError), "the given context is not
+        # valid" (ros2/rclpy#398, ros2/ros2cli#854). With the context down that is the same normal
+        # end; any other RuntimeError is a real failure.
+        if rclpy.ok():
+            raise
     finally:
         if node is not None:
             node.destroy()
