@@ -109,12 +109,14 @@ def ros_env(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Iterator[tuple[R
         ros.close()
 
 
-def _start_node(env: dict[str, str], *params: str, without_torch: bool = False) -> subprocess.Popen[str]:
+def _start_node(env: dict[str, str], *params: str, without_torch: bool = False,
+                before: str = "") -> subprocess.Popen[str]:
     """``python -m mapcomplete.ros2 --ros-args -p ...``; ``without_torch``: with the train extra
-    (torch, timm, onnx) made unimportable, as in the light install."""
+    (torch, timm, onnx) made unimportable, as in the light install; ``before``: Python code run in
+    the node's process before the node's module."""
     args = [sys.executable, "-m", "mapcomplete.ros2", "--ros-args"]
-    if without_torch:
-        code = prelude(("torch", "torchvision", "timm", "onnx")) + (
+    if without_torch or before:
+        code = (prelude(("torch", "torchvision", "timm", "onnx")) if without_torch else "") + before + (
             "import runpy\nrunpy.run_module('mapcomplete.ros2', run_name='__main__', alter_sys=True)\n")
         args = [sys.executable, "-c", code, "--ros-args"]
     for p in params:
@@ -287,12 +289,9 @@ def test_node_bad_parameter_is_one_error_line(ros_env: tuple[Ros, dict[str, str]
 
 def _start_node_with_spin(env: dict[str, str], spin_code: str) -> subprocess.Popen[str]:
     """The node with ``rclpy.spin`` replaced by ``spin_code`` (a function body of ``node``)."""
-    code = ("import rclpy\n"
-            f"def _spin(node, *args, **kwargs):\n{spin_code}\n"
-            "rclpy.spin = _spin\n"
-            "import runpy\nrunpy.run_module('mapcomplete.ros2', run_name='__main__', alter_sys=True)\n")
-    return subprocess.Popen([sys.executable, "-c", code, "--ros-args", "-p", "saliency:=false"], env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    return _start_node(env, "saliency:=false", before=("import rclpy\n"
+                                                       f"def _spin(node, *args, **kwargs):\n{spin_code}\n"
+                                                       "rclpy.spin = _spin\n"))
 
 
 def test_node_context_shut_down_under_the_executor_is_a_clean_end(ros_env: tuple[Ros, dict[str, str]]) -> None:
