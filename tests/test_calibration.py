@@ -245,7 +245,7 @@ def test_estimator_reads_the_calibration_beside_the_model(model_dir: Path, tmp_p
         CompletenessEstimator.load(d)
 
 
-def write_split_dataset(root: Path, split: str, *, n_envs: int = 2) -> Path:
+def write_split_dataset(root: Path, split: str, *, n_envs: int = 2, env_prefix: str = "env_") -> Path:
     """Runs whose maps reveal a 12 x 12 room row band by row band; the last two maps explored."""
     rows = []
     for e in range(n_envs):
@@ -260,7 +260,7 @@ def write_split_dataset(root: Path, split: str, *, n_envs: int = 2) -> Path:
                 cells.append(c)
             explored = np.array([False, False, False, False, True, True])
             times = np.arange(n, dtype=np.float64) * 30.0
-            rec = RunRecord(env=f"env_{e}", run=run, seed=run, resolution_m=0.5, origin=Pose2D(0.0, 0.0, 0.0),
+            rec = RunRecord(env=f"{env_prefix}{e}", run=run, seed=run, resolution_m=0.5, origin=Pose2D(0.0, 0.0, 0.0),
                             cells=np.stack(cells), times_s=times, poses=np.zeros((n, 3)), distance_m=times,
                             n_frontiers=np.zeros(n, np.int64), area_fraction=np.array(known) / 12.0,
                             largest_cluster_m2=np.zeros(n), explored=explored, T_s=150.0, t_bar_s=120.0)
@@ -288,6 +288,19 @@ def test_cli_calibrate(model_dir: Path, tmp_path: Path, capsys: pytest.CaptureFi
     assert cal.fit["model_sha256"] == model_fingerprint(model_dir)
     assert main(["calibrate", "--model", str(model_dir), "--data", str(data), "--out", str(out)]) == 0
     assert "ECE (15 bins): raw" in capsys.readouterr().out
+    # folds by building: the split file makes both floors one building -> no two groups to cross-validate on
+    named = write_split_dataset(tmp_path / "named", "val", env_prefix="plans-floor")
+    split_file = tmp_path / "split.yaml"
+    split_file.write_text("maps:\n" + "".join(
+        f"- {{map: plans/floor{e}.xml, source: plans, building: B, split: val}}\n" for e in range(2)))
+    assert main(["calibrate", "--model", str(model_dir), "--data", str(named), "--out", str(out), "--json",
+                 "--split-file", str(split_file)]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["source"]["folds_by"] == "building" and summary["source"]["n_groups"] == 1
+    assert summary["ece_calibrated_cv"] is None and "fewer than 2 groups" in summary["chosen_because"]
+    assert main(["calibrate", "--model", str(model_dir), "--data", str(data), "--out", str(out),
+                 "--split-file", str(tmp_path / "missing.yaml")]) == 2
+    assert "missing.yaml: real-building split file not found" in capsys.readouterr().err
 
 
 def test_cli_calibrate_without_a_val_split(model_dir: Path, tmp_path: Path,

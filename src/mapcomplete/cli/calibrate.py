@@ -1,8 +1,8 @@
-"""``mapcomplete calibrate``: fit the calibration of p_explored (and Â's error model) on a validation split.
+"""``mapcomplete calibrate``: fit the calibration of p_explored (and of Â) on a validation split.
 
 Predicts every map of ``--split`` (default ``val``) of ``--data`` with the raw model, fits
 temperature scaling and isotonic regression (``--method auto`` keeps the one with the lower
-cross-validated log-loss), and writes ``calibration.json`` beside the model (or ``--out``), where
+cross-validated log-loss), the map of Â to A_t (``--area-method``) and Â's error model, and writes ``calibration.json`` beside the model (or ``--out``), where
 ``CompletenessEstimator.load`` finds it, plus ``calibration_reliability.png`` (the reliability
 diagram before and after) beside it. ECE before / after is in the file and in ``--json``.
 """
@@ -36,6 +36,14 @@ def register(sub: Any) -> None:
                         "set no model was trained on)")
     p.add_argument("--method", choices=("temperature", "isotonic", "auto"), default="auto",
                    help="calibration method (default auto: the lower cross-validated log-loss)")
+    p.add_argument("--area-method", choices=("identity", "isotonic", "auto"), default="identity",
+                   help="map of the area estimate to A_t: identity (default: the raw estimate), isotonic "
+                        "regression, or auto (isotonic when it lowers the error cross-validated by environment); "
+                        "fitted on other buildings it did not carry to the real test floors (docs/evaluation.md)")
+    p.add_argument("--split-file", default=None, metavar="FILE.yaml",
+                   help="cross-validate by building: a real-building split file naming each floor's building "
+                        "(e.g. configs/realmaps-split.yaml); floors it does not name are groups of their own "
+                        "(default: folds by environment, so the floors of one building can fall on both sides)")
     p.add_argument("--out", default=None, metavar="FILE.json",
                    help="where to write the calibration (default: calibration.json beside the model)")
     p.add_argument("--backend", choices=("auto", "onnx", "torch"), default="auto", help="inference backend")
@@ -115,13 +123,22 @@ def run(args: argparse.Namespace) -> int:
     data = collect_predictions(store, estimator, split, batch_size=args.batch_size)
     envs = sorted(set(data["env"]))
     groups = data["env"] if len(envs) >= 2 else data["run"]
+    folds_by = "environment" if len(envs) >= 2 else "run"
+    if args.split_file:
+        from mapcomplete.envs.realmaps import load_realmaps_split
+        from mapcomplete.evaluation.realdata import env_name
+
+        building_of = {env_name(m): m.building for m in load_realmaps_split(args.split_file)}
+        groups = [building_of.get(e, e) for e in data["env"]]
+        folds_by = "building"
     source = {"data": str(store.path), "split": args.split, "model": estimator.model_name,
               "backend": estimator.backend, "n_envs": len(envs), "n_runs": len(set(data["run"])),
-              "n_skipped_maps": data["n_skipped"], "folds_by": "environment" if len(envs) >= 2 else "run"}
+              "n_skipped_maps": data["n_skipped"], "folds_by": folds_by, "n_groups": len(set(groups)),
+              "split_file": args.split_file}
     try:
         cal = fit_calibration(data["p"], data["y"], method=args.method, groups=groups,
                               area_true=data["area_true"] if data["area_estimate"] is not None else None,
-                              area_estimate=data["area_estimate"], source=source)
+                              area_estimate=data["area_estimate"], area_method=args.area_method, source=source)
     except ModelError as exc:
         raise ModelError(f"{store.path} (split {args.split!r}): {exc}") from None
     cal.fit["model_sha256"] = model_fingerprint(args.model or DEFAULT_MODEL_DIR)
@@ -156,6 +173,7 @@ def run(args: argparse.Namespace) -> int:
         "log_loss_raw": fit["log_loss_raw"],
         "candidates": fit["candidates"],
         "chosen_because": fit["chosen_because"],
+        "area_calibration": fit.get("area_calibration"),
         "area_error": None if cal.area_error is None else cal.area_error.overall,
         "source": source,
     }
@@ -173,6 +191,11 @@ def run(args: argparse.Namespace) -> int:
           f"({fit['n_explored']} explored) of split {args.split!r}")
     print(f"  ECE ({fit['ece_bins']} bins): raw {pct(fit['ece_raw'])} -> calibrated {pct(fit['ece_calibrated_in_sample'])} "
           f"in-sample, {pct(fit['ece_calibrated_cv'])} cross-validated")
+    area = fit.get("area_calibration")
+    if area is not None:
+        print(f"  area estimate: {area['method']} ({area['chosen_because']}); mean abs. error raw "
+              f"{pct(area['mean_abs_error_raw'])}, isotonic {pct(area['mean_abs_error_isotonic_in_sample'])} in-sample, "
+              f"{pct(area['mean_abs_error_isotonic_cv'])} cross-validated")
     if png is not None:
         print(f"  reliability diagram {png}")
     return 0

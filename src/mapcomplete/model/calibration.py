@@ -29,15 +29,16 @@ bins ``[0, 1/15), [1/15, 2/15), ..., [14/15, 1]``; ``ECE = Σ_b (n_b / N) · |ȳ
 ``ȳ_b`` the fraction of maps of bin b labelled explored, ``p̄_b`` their mean probability
 (empty bins count 0). :func:`expected_calibration_error`, :func:`reliability_bins`.
 
-**The error of Â** (how much of the building is left): for the same maps, the signed error
-``A_t − Â`` in 10 bins of Â (the value known online; A_t is not) — its 5 %, 50 % and 95 %
-quantiles per bin (bins with fewer than :data:`MIN_BIN_MAPS` maps use the quantiles of all
-maps). :func:`mapcomplete.model.remaining.estimate_remaining` turns them into an interval of
+**The area estimate Â** (:mod:`mapcomplete.model.area_calibration`): with A_t and Â per map,
+the fit can also map the regressor's Â to A_t by isotonic regression (``area_method``, opt-in:
+fitted on other buildings it did not carry to the real test floors), and keeps the error quantiles of the (calibrated) Â per
+bin of Â, which :func:`mapcomplete.model.remaining.estimate_remaining` turns into an interval of
 the remaining free area.
 
-``calibration.json`` (format ``mapcomplete-calibration/1``) holds the chosen method and its
-parameters, every candidate's ECE / log-loss (in-sample and cross-validated), the explored base
-rate, the Â error bins, where the fit came from (data set, split, model, counts) and the
+``calibration.json`` (format ``mapcomplete-calibration/2``; ``/1`` files, which have no area
+calibration, are still read) holds the chosen method and its parameters, every candidate's ECE /
+log-loss (in-sample and cross-validated), the explored base rate, the area calibration and the Â
+error bins, where the fit came from (data set, split, model, counts) and the
 SHA-256 of the model files it was fitted for (``model_sha256``). :func:`load_calibration` raises
 :class:`~mapcomplete.errors.ModelError` naming the file for a file that is not valid JSON or not
 such a record; :func:`fingerprint_mismatch` says when a model file beside it has changed since
@@ -52,7 +53,7 @@ import json
 import math
 import os
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -61,6 +62,17 @@ from numpy.typing import ArrayLike, NDArray
 
 from mapcomplete._io import atomic_write_json
 from mapcomplete.errors import ModelError
+from mapcomplete.model.area_calibration import (
+    AREA_BINS,
+    AREA_METHODS,
+    AREA_QUANTILES,
+    MIN_BIN_MAPS,
+    AreaCalibration,
+    AreaErrorModel,
+    fit_area_calibration,
+    fit_area_error_model,
+    group_folds,
+)
 
 __all__ = [
     "CALIBRATION_FORMAT",
@@ -70,7 +82,9 @@ __all__ = [
     "AREA_BINS",
     "MIN_BIN_MAPS",
     "AREA_QUANTILES",
+    "AREA_METHODS",
     "Calibration",
+    "AreaCalibration",
     "AreaErrorModel",
     "expected_calibration_error",
     "reliability_bins",
@@ -78,6 +92,7 @@ __all__ = [
     "smoothed_targets",
     "fit_isotonic",
     "fit_area_error_model",
+    "fit_area_calibration",
     "fit_calibration",
     "log_loss",
     "load_calibration",
@@ -87,19 +102,15 @@ __all__ = [
     "fingerprint_mismatch",
 ]
 
-CALIBRATION_FORMAT = "mapcomplete-calibration/1"
+CALIBRATION_FORMAT = "mapcomplete-calibration/2"
+#: Formats :func:`load_calibration` reads (``/1``: no area calibration).
+READ_FORMATS = ("mapcomplete-calibration/1", CALIBRATION_FORMAT)
 #: The file's name beside a model (``MODEL_DIR/calibration.json``, or beside ``model.onnx``).
 CALIBRATION_FILE = "calibration.json"
 #: Calibration methods ``fit_calibration`` knows (``auto`` picks one of the first two).
 METHODS = ("temperature", "isotonic", "auto")
 #: Equal-width bins of the ECE.
 ECE_BINS = 15
-#: Bins of Â for the error model of the area estimate.
-AREA_BINS = 10
-#: Fewer maps than this in an Â bin: that bin uses the quantiles of all maps.
-MIN_BIN_MAPS = 20
-#: Quantiles of A_t − Â kept per bin (a 90 % interval and the median).
-AREA_QUANTILES = (0.05, 0.5, 0.95)
 
 _P_EPS = 1e-7  # clip of p before the logit (float32 resolution near 1)
 _SCORE_EPS = 1e-4  # clip of p when scoring the log-loss
@@ -231,22 +242,6 @@ def _fit_params(method: str, p: NDArray[np.float64], y: NDArray[np.float64]) -> 
     return {"x": xs, "y": ys}
 
 
-def _folds(groups: Sequence[str] | None, n: int, k: int = 5) -> list[NDArray[np.bool_]] | None:
-    """Test masks of a group k-fold (groups dealt round-robin in sorted order); None below 2 groups."""
-    if groups is None:
-        return None
-    g = np.asarray([str(v) for v in groups])
-    if g.shape != (n,):
-        raise ModelError(f"calibration: {g.size} group names for {n} maps")
-    names = sorted(set(g.tolist()))
-    if len(names) < 2:
-        return None
-    k = min(k, len(names))
-    fold_of = {name: i % k for i, name in enumerate(names)}
-    f = np.array([fold_of[v] for v in g.tolist()])
-    return [f == i for i in range(k)]
-
-
 def _cross_validated(method: str, p: NDArray[np.float64], y: NDArray[np.float64],
                      folds: list[NDArray[np.bool_]] | None) -> NDArray[np.float64] | None:
     if folds is None:
@@ -260,76 +255,6 @@ def _cross_validated(method: str, p: NDArray[np.float64], y: NDArray[np.float64]
     return out
 
 
-# --------------------------------------------------------------------------- area
-@dataclass(frozen=True)
-class AreaErrorModel:
-    """Quantiles of ``A_t − Â`` per bin of Â (``edges`` has ``len(bins) + 1`` values in [0, 1]).
-
-    ``bins[i]``: ``{"lo", "hi", "n", "pooled", "q"}`` where ``q`` lists the quantiles
-    :attr:`quantiles` of the signed error (``pooled``: the bin had fewer than
-    :data:`MIN_BIN_MAPS` maps and holds the quantiles of all maps).
-    """
-
-    quantiles: tuple[float, ...]
-    edges: tuple[float, ...]
-    bins: tuple[dict[str, Any], ...]
-    overall: dict[str, Any]
-
-    def quantiles_for(self, area_estimate: float) -> tuple[float, ...]:
-        """The error quantiles for a map whose estimate is ``area_estimate`` (clipped to [0, 1])."""
-        a = min(max(float(area_estimate), 0.0), 1.0)
-        i = int(np.searchsorted(np.asarray(self.edges[1:-1]), a, side="right"))
-        return tuple(float(v) for v in self.bins[i]["q"])
-
-    def to_dict(self) -> dict[str, Any]:
-        return {"error": "A_t - A_hat", "binned_by": "A_hat", "quantiles": list(self.quantiles),
-                "edges": list(self.edges), "bins": [dict(b) for b in self.bins], "overall": dict(self.overall)}
-
-    @classmethod
-    def from_dict(cls, d: Any, *, where: str) -> AreaErrorModel:
-        try:
-            qs = tuple(float(v) for v in d["quantiles"])
-            edges = tuple(float(v) for v in d["edges"])
-            bins = tuple(dict(b) for b in d["bins"])
-            overall = dict(d["overall"])
-            for b in bins:
-                q = [float(v) for v in b["q"]]
-                if len(q) != len(qs) or not all(math.isfinite(v) for v in q):
-                    raise ValueError("a bin's quantiles do not match 'quantiles'")
-                b["q"] = q
-        except (KeyError, TypeError, ValueError) as exc:
-            raise ModelError(f"{where}: 'area_error' is not a valid error model: {exc}") from None
-        if len(edges) != len(bins) + 1 or len(bins) < 1 or list(edges) != sorted(edges):
-            raise ModelError(f"{where}: 'area_error' needs sorted edges, one more than its bins")
-        return cls(quantiles=qs, edges=edges, bins=bins, overall=overall)
-
-
-def fit_area_error_model(area_true: ArrayLike, area_estimate: ArrayLike, *, n_bins: int = AREA_BINS,
-                         quantiles: Sequence[float] = AREA_QUANTILES,
-                         min_maps: int = MIN_BIN_MAPS) -> AreaErrorModel:
-    """Quantiles of ``A_t − Â`` per equal-width bin of Â (pooled where a bin is thin)."""
-    at = np.asarray(area_true, np.float64).ravel()
-    ah = np.clip(np.asarray(area_estimate, np.float64).ravel(), 0.0, 1.0)
-    if at.shape != ah.shape or at.size == 0:
-        raise ModelError(f"calibration: area error model needs as many A_t as Â values (got {at.size}, {ah.size})")
-    if not (np.isfinite(at).all() and np.isfinite(ah).all()):
-        raise ModelError("calibration: A_t and Â must be finite")
-    err = at - ah
-    qs = tuple(float(q) for q in quantiles)
-    overall_q = [float(v) for v in np.quantile(err, qs)]
-    overall = {"n": int(err.size), "q": overall_q, "mean_abs": float(np.mean(np.abs(err)))}
-    edges = tuple(i / n_bins for i in range(n_bins + 1))
-    idx = np.minimum((ah * n_bins).astype(np.int64), n_bins - 1)
-    bins = []
-    for b in range(n_bins):
-        m = idx == b
-        n = int(m.sum())
-        pooled = n < min_maps
-        q = overall_q if pooled else [float(v) for v in np.quantile(err[m], qs)]
-        bins.append({"lo": edges[b], "hi": edges[b + 1], "n": n, "pooled": pooled, "q": q})
-    return AreaErrorModel(quantiles=qs, edges=edges, bins=tuple(bins), overall=overall)
-
-
 # --------------------------------------------------------------------------- record
 @dataclass(frozen=True)
 class Calibration:
@@ -337,8 +262,10 @@ class Calibration:
 
     ``method`` is ``temperature``, ``isotonic`` or ``identity`` (no change); ``params`` its
     parameters (``{"temperature": T}`` or ``{"x": [...], "y": [...]}``); ``base_rate`` the
-    fraction of explored maps it was fitted on; ``area_error`` the error model of Â (``None``
-    without a regressor); ``fit`` every figure of the fit (ECE, log-loss, counts, source).
+    fraction of explored maps it was fitted on; ``area_calibration`` the map of the regressor's
+    Â to A_t (``None`` without a regressor, or in a ``/1`` file: Â stays as it is); ``area_error``
+    the error model of the (calibrated) Â (``None`` without a regressor); ``fit`` every figure of
+    the fit (ECE, log-loss, counts, source).
     """
 
     method: str
@@ -347,6 +274,7 @@ class Calibration:
     area_error: AreaErrorModel | None = None
     fit: dict[str, Any] = field(default_factory=dict)
     path: Path | None = None
+    area_calibration: AreaCalibration | None = None
 
     def apply(self, p: ArrayLike) -> NDArray[np.float64]:
         """Calibrated probabilities of the explored class for raw ``p`` (same shape)."""
@@ -356,9 +284,15 @@ class Calibration:
     def apply_one(self, p: float) -> float:
         return float(self.apply(np.array([p], np.float64))[0])
 
+    def apply_area(self, area_estimate: float) -> float:
+        """The regressor's Â through :attr:`area_calibration` (clipped to [0, 1]; unchanged without one)."""
+        a = min(max(float(area_estimate), 0.0), 1.0)
+        return a if self.area_calibration is None else self.area_calibration.apply_one(a)
+
     def to_dict(self) -> dict[str, Any]:
         return {"format": CALIBRATION_FORMAT, "method": self.method, "params": self.params,
                 "base_rate": self.base_rate,
+                "area_calibration": None if self.area_calibration is None else self.area_calibration.to_dict(),
                 "area_error": None if self.area_error is None else self.area_error.to_dict(),
                 "fit": self.fit}
 
@@ -366,9 +300,9 @@ class Calibration:
     def from_dict(cls, d: Any, *, where: str = "calibration") -> Calibration:
         if not isinstance(d, dict):
             raise ModelError(f"{where}: expected a JSON object, got {type(d).__name__}")
-        if d.get("format") != CALIBRATION_FORMAT:
+        if d.get("format") not in READ_FORMATS:
             raise ModelError(f"{where}: not a mapcomplete calibration (format {d.get('format')!r}, "
-                             f"expected {CALIBRATION_FORMAT!r}); write one with 'mapcomplete calibrate'")
+                             f"expected one of {', '.join(READ_FORMATS)}); write one with 'mapcomplete calibrate'")
         method = d.get("method")
         params = d.get("params")
         if not isinstance(params, dict):
@@ -399,10 +333,12 @@ class Calibration:
                                  or not 0.0 <= float(base) <= 1.0):
             raise ModelError(f"{where}: base_rate must be a fraction in [0, 1] or null, got {base!r}")
         area = d.get("area_error")
+        area_cal = d.get("area_calibration")
         fit = d.get("fit") if isinstance(d.get("fit"), dict) else {}
         return cls(method=str(method), params=params, base_rate=None if base is None else float(base),
                    area_error=None if area is None else AreaErrorModel.from_dict(area, where=where),
-                   fit=fit)
+                   fit=fit,
+                   area_calibration=None if area_cal is None else AreaCalibration.from_dict(area_cal, where=where))
 
 
 #: The model files a calibration is tied to.
@@ -461,8 +397,7 @@ def load_calibration(path: str | os.PathLike[str]) -> Calibration:
         raise ModelError(f"{p}: the calibration file is not valid JSON ({exc}); rewrite it with "
                          "'mapcomplete calibrate' or delete it") from None
     cal = Calibration.from_dict(data, where=str(p))
-    return Calibration(method=cal.method, params=cal.params, base_rate=cal.base_rate,
-                       area_error=cal.area_error, fit=cal.fit, path=p)
+    return replace(cal, path=p)
 
 
 def save_calibration(cal: Calibration, path: str | os.PathLike[str]) -> Path:
@@ -480,6 +415,7 @@ def fit_calibration(
     groups: Sequence[str] | None = None,
     area_true: ArrayLike | None = None,
     area_estimate: ArrayLike | None = None,
+    area_method: str = "identity",
     n_bins: int = ECE_BINS,
     source: dict[str, Any] | None = None,
 ) -> Calibration:
@@ -487,10 +423,15 @@ def fit_calibration(
 
     ``groups`` (one name per map: its environment, or run) defines the cross-validation folds
     that ``auto`` chooses by and that the cross-validated ECE is measured on. ``area_true`` /
-    ``area_estimate`` (A_t and Â per map) add the error model of Â. ``source`` is recorded.
+    ``area_estimate`` (A_t and the regressor's Â per map) add the area calibration
+    (``area_method``: ``identity`` by default, ``isotonic`` or ``auto``,
+    :func:`~mapcomplete.model.area_calibration.fit_area_calibration`, folds by the same ``groups``)
+    and the error model of the (calibrated) Â. ``source`` is recorded.
     """
     if method not in METHODS:
         raise ModelError(f"calibration method: expected one of {', '.join(METHODS)}, got {method!r}")
+    if area_method not in AREA_METHODS:
+        raise ModelError(f"area calibration method: expected one of {', '.join(AREA_METHODS)}, got {area_method!r}")
     pa, ya = _probs_labels(p, y)
     if pa.size == 0:
         raise ModelError("calibration: no map to fit on")
@@ -498,7 +439,7 @@ def fit_calibration(
     if n_pos == 0 or n_pos == pa.size:
         raise ModelError(f"calibration: the {pa.size} maps are all {'explored' if n_pos else 'not-explored'}; "
                          "calibration needs maps of both classes")
-    folds = _folds(groups, pa.size)
+    folds = group_folds(groups, pa.size)
     candidates: dict[str, dict[str, Any]] = {}
     fitted: dict[str, dict[str, Any]] = {}
     raw_ece = expected_calibration_error(pa, ya, n_bins=n_bins)
@@ -532,8 +473,11 @@ def fit_calibration(
         chosen, why = method, "asked for"
     q_chosen = _apply(chosen, fitted[chosen], pa)
     area_model = None
+    area_cal: AreaCalibration | None = None
+    area_fit: dict[str, Any] | None = None
     if area_true is not None and area_estimate is not None:
-        area_model = fit_area_error_model(area_true, area_estimate)
+        area_cal, area_fit = fit_area_calibration(area_true, area_estimate, method=area_method, groups=groups)
+        area_model = fit_area_error_model(area_true, area_cal.apply(area_estimate))
     fit = {
         "n_maps": int(pa.size),
         "n_explored": n_pos,
@@ -549,7 +493,8 @@ def fit_calibration(
         "candidates": candidates,
         "reliability_raw": reliability_bins(pa, ya, n_bins=n_bins),
         "reliability_calibrated": reliability_bins(q_chosen, ya, n_bins=n_bins),
+        "area_calibration": area_fit,
         "source": source or {},
     }
     return Calibration(method=chosen, params=fitted[chosen], base_rate=n_pos / pa.size,
-                       area_error=area_model, fit=fit)
+                       area_error=area_model, fit=fit, area_calibration=area_cal)

@@ -18,8 +18,10 @@ no stopping criterion stops on it.
 When a ``calibration.json`` lies beside the model (``mapcomplete calibrate``,
 :mod:`mapcomplete.model.calibration`), :meth:`CompletenessEstimator.load` reads it and every
 prediction also carries ``p_calibrated`` (the calibrated probability of *explored*;
-``p_explored`` and ``explored`` stay the network's own, so θ keeps its meaning) and, with an
-area head, how much is left: ``estimated_total_free_m2`` = known free area / Â,
+``p_explored`` and ``explored`` stay the network's own, so θ keeps its meaning); with an
+area head, ``area_fraction`` is the regressor's Â through the calibration's area map when it has
+one (a ``mapcomplete-calibration/2`` file; ``area_fraction_raw`` keeps the network's value), and
+how much is left: ``estimated_total_free_m2`` = known free area / Â,
 ``remaining_free_m2`` and its interval from the validation error of Â
 (:mod:`mapcomplete.model.remaining`). Without a calibration file ``p_calibrated`` is ``None``
 and the remaining area has no interval.
@@ -98,7 +100,9 @@ class Prediction:
     ``known_m2`` is ``None``) -- when ``False`` the map is too small for the model to judge and
     ``explored`` is ``False`` whatever ``p_explored`` says.
     ``p_calibrated``: ``p_explored`` through the model's calibration (``None`` without a
-    ``calibration.json``); ``known_free_m2``: the map's free area (m²); ``estimated_total_free_m2``
+    ``calibration.json``); ``area_fraction_raw``: the regressor's own Â, which ``area_fraction``
+    equals unless the calibration maps Â (its ``area_calibration``, fitted on a validation
+    split; :mod:`mapcomplete.model.area_calibration`); ``known_free_m2``: the map's free area (m²); ``estimated_total_free_m2``
     (known free / Â), ``remaining_free_m2`` and its interval ``remaining_free_m2_low`` /
     ``remaining_free_m2_high`` (from the calibration's Â error quantiles; ``None`` when unknown or
     unbounded) -- see :mod:`mapcomplete.model.remaining`.
@@ -110,6 +114,7 @@ class Prediction:
     threshold: float
     latency_ms: float
     p_calibrated: float | None = None
+    area_fraction_raw: float | None = None
     known_free_m2: float | None = None
     estimated_total_free_m2: float | None = None
     remaining_free_m2: float | None = None
@@ -466,13 +471,15 @@ class CompletenessEstimator:
         area = None if a is None else float(min(1.0, max(0.0, a)))
         judgeable = known_m2 is None or known_m2 >= self.min_known_m2
         return Prediction(p_explored=float(p), explored=bool(judgeable and p >= self.threshold),
-                          area_fraction=area, threshold=self.threshold, latency_ms=latency_ms,
+                          area_fraction=area, area_fraction_raw=area, threshold=self.threshold, latency_ms=latency_ms,
                           judgeable=bool(judgeable), known_m2=known_m2, min_known_m2=self.min_known_m2)
 
     def _finish(self, grid: OccupancyGrid | NDArray[np.uint8], pred: Prediction) -> Prediction:
-        """Add the calibrated p and how much is left (module docstring) to ``pred``."""
+        """Add the calibrated p, the calibrated Â and how much is left (module docstring) to ``pred``."""
         cal = self.calibration
         p_cal = None if cal is None else cal.apply_one(pred.p_explored)
+        if cal is not None and pred.area_fraction_raw is not None:
+            pred = replace(pred, area_fraction=cal.apply_area(pred.area_fraction_raw))
         if not isinstance(grid, OccupancyGrid):
             return replace(pred, p_calibrated=p_cal)
         free = known_free_m2(grid)
