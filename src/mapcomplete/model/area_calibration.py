@@ -43,6 +43,7 @@ __all__ = [
     "fit_area_calibration",
     "fit_area_error_model",
     "group_folds",
+    "read_knots",
 ]
 
 #: Bins of Â for the error model of the area estimate.
@@ -79,6 +80,21 @@ def _area_pair(area_true: ArrayLike, area_estimate: ArrayLike) -> tuple[NDArray[
     if not (np.isfinite(at).all() and np.isfinite(ah).all()):
         raise ModelError("calibration: A_t and Â must be finite")
     return at, ah
+
+
+def read_knots(d: Any, *, where: str) -> tuple[list[float], list[float]]:
+    """The knots ``d["x"]``, ``d["y"]`` of a stored isotonic map (finite, sorted, in [0, 1], as many
+    x as y); a ModelError starting with ``where`` otherwise."""
+    try:
+        xs = [float(v) for v in d["x"]]
+        ys = [float(v) for v in d["y"]]
+    except (KeyError, TypeError, ValueError):
+        raise ModelError(f"{where} needs lists 'x' and 'y' of numbers") from None
+    ok = (len(xs) == len(ys) >= 1 and all(math.isfinite(v) for v in xs + ys)
+          and xs == sorted(xs) and ys == sorted(ys) and all(0.0 <= v <= 1.0 for v in xs + ys))
+    if not ok:
+        raise ModelError(f"{where}: knots must be finite, sorted, in [0, 1] and as many x as y")
+    return xs, ys
 
 
 # --------------------------------------------------------------------------- calibration
@@ -118,15 +134,7 @@ class AreaCalibration:
             return cls(method="identity")
         if method != "isotonic":
             raise ModelError(f"{where}: unknown area calibration method {method!r}; expected isotonic or identity")
-        try:
-            xs = [float(v) for v in d["x"]]
-            ys = [float(v) for v in d["y"]]
-        except (KeyError, TypeError, ValueError):
-            raise ModelError(f"{where}: isotonic 'area_calibration' needs lists 'x' and 'y' of numbers") from None
-        ok = (len(xs) == len(ys) >= 1 and all(math.isfinite(v) for v in xs + ys)
-              and xs == sorted(xs) and ys == sorted(ys) and all(0.0 <= v <= 1.0 for v in xs + ys))
-        if not ok:
-            raise ModelError(f"{where}: area calibration knots must be finite, sorted, in [0, 1] and as many x as y")
+        xs, ys = read_knots(d, where=f"{where}: isotonic 'area_calibration'")
         return cls(method="isotonic", x=tuple(xs), y=tuple(ys))
 
 

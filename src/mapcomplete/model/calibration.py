@@ -72,6 +72,7 @@ from mapcomplete.model.area_calibration import (
     fit_area_calibration,
     fit_area_error_model,
     group_folds,
+    read_knots,
 )
 
 __all__ = [
@@ -313,15 +314,7 @@ class Calibration:
                 raise ModelError(f"{where}: temperature must be a number > 0, got {t!r}")
             params = {"temperature": float(t)}
         elif method == "isotonic":
-            try:
-                xs = [float(v) for v in params["x"]]
-                ys = [float(v) for v in params["y"]]
-            except (KeyError, TypeError, ValueError):
-                raise ModelError(f"{where}: isotonic 'params' needs lists 'x' and 'y' of numbers") from None
-            ok = (len(xs) == len(ys) >= 1 and all(math.isfinite(v) for v in xs + ys)
-                  and xs == sorted(xs) and ys == sorted(ys) and all(0.0 <= v <= 1.0 for v in xs + ys))
-            if not ok:
-                raise ModelError(f"{where}: isotonic knots must be finite, sorted, in [0, 1] and as many x as y")
+            xs, ys = read_knots(params, where=f"{where}: isotonic 'params'")
             params = {"x": xs, "y": ys}
         elif method == "identity":
             params = {}
