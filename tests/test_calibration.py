@@ -288,6 +288,17 @@ def test_cli_calibrate(model_dir: Path, tmp_path: Path, capsys: pytest.CaptureFi
     assert cal.fit["model_sha256"] == model_fingerprint(model_dir)
     assert main(["calibrate", "--model", str(model_dir), "--data", str(data), "--out", str(out)]) == 0
     assert "ECE (15 bins): raw" in capsys.readouterr().out
+    # the area map, asked for: stored, applied by the estimator, its figures in the summary
+    assert main(["calibrate", "--model", str(model_dir), "--data", str(data), "--out", str(out), "--json",
+                 "--area-method", "isotonic"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["area_calibration"]["method"] == "isotonic"
+    assert summary["area_calibration"]["mean_abs_error_isotonic_cv"] is not None  # 2 environments: 2 folds
+    assert load_calibration(out).area_calibration is not None
+    assert main(["calibrate", "--model", str(model_dir), "--data", str(data), "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "area estimate: identity (asked for)" in text and "cross-validated" in text
+    assert load_calibration(out).area_calibration.method == "identity"  # type: ignore[union-attr]
     # folds by building: the split file makes both floors one building -> no two groups to cross-validate on
     named = write_split_dataset(tmp_path / "named", "val", env_prefix="plans-floor")
     split_file = tmp_path / "split.yaml"
