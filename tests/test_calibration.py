@@ -310,6 +310,9 @@ def test_cli_calibrate(model_dir: Path, tmp_path: Path, capsys: pytest.CaptureFi
     assert summary["source"]["folds_by"] == "building" and summary["source"]["n_groups"] == 1
     assert summary["ece_calibrated_cv"] is None and "fewer than 2 groups" in summary["chosen_because"]
     assert main(["calibrate", "--model", str(model_dir), "--data", str(data), "--out", str(out),
+                 "--split-file", str(split_file)]) == 2  # env_0, env_1: not in the split file
+    assert "names none of the 2 environments" in capsys.readouterr().err
+    assert main(["calibrate", "--model", str(model_dir), "--data", str(data), "--out", str(out),
                  "--split-file", str(tmp_path / "missing.yaml")]) == 2
     assert "missing.yaml: real-building split file not found" in capsys.readouterr().err
 

@@ -120,15 +120,21 @@ def run(args: argparse.Namespace) -> int:
     if target.is_dir():
         raise ConfigError(f"--out {target}: is a directory; give the calibration file's path (e.g. {target / 'calibration.json'})")
     split = parse_split(args.split)
-    data = collect_predictions(store, estimator, split, batch_size=args.batch_size)
-    envs = sorted(set(data["env"]))
-    groups = data["env"] if len(envs) >= 2 else data["run"]
-    folds_by = "environment" if len(envs) >= 2 else "run"
-    if args.split_file:
+    building_of: dict[str, str] | None = None
+    if args.split_file:  # read before the maps are predicted: a bad file fails at once
         from mapcomplete.envs.realmaps import load_realmaps_split
         from mapcomplete.evaluation.realdata import env_name
 
         building_of = {env_name(m): m.building for m in load_realmaps_split(args.split_file)}
+    data = collect_predictions(store, estimator, split, batch_size=args.batch_size)
+    envs = sorted(set(data["env"]))
+    groups = data["env"] if len(envs) >= 2 else data["run"]
+    folds_by = "environment" if len(envs) >= 2 else "run"
+    if building_of is not None:
+        if not any(e in building_of for e in envs):
+            raise ConfigError(f"--split-file {args.split_file}: names none of the {len(envs)} environments of "
+                              f"{store.path} (e.g. {envs[0]!r}; real floors are named SOURCE-STEM, as realbench "
+                              "names them)")
         groups = [building_of.get(e, e) for e in data["env"]]
         folds_by = "building"
     source = {"data": str(store.path), "split": args.split, "model": estimator.model_name,
