@@ -28,7 +28,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import emit  # noqa: E402
 from mapcomplete.cli.calibrate import collect_predictions  # noqa: E402
 from mapcomplete.dataset.store import DatasetStore  # noqa: E402
-from mapcomplete.model.area_calibration import AreaCalibration, fit_area_calibration, group_folds  # noqa: E402
+from mapcomplete.model.area_calibration import AreaCalibration, fit_area_calibration  # noqa: E402
 from mapcomplete.model.infer import CompletenessEstimator  # noqa: E402
 
 
@@ -48,17 +48,6 @@ def _buildings(split_file: str) -> dict[str, str]:
 
     spec = yaml.safe_load(Path(split_file).read_text(encoding="utf-8"))
     return {f"{m['source']}-{Path(m['map']).stem}": str(m["building"]) for m in spec["maps"]}
-
-
-def _cv_by(groups: list[str], at: np.ndarray, ah: np.ndarray, k: int) -> float:
-    folds = group_folds(groups, at.size, k=k)
-    if folds is None:
-        raise SystemExit("error: fewer than 2 groups to cross-validate on")
-    pred = np.empty_like(at)
-    for test in folds:
-        cal, _ = fit_area_calibration(at[~test], ah[~test], method="isotonic")
-        pred[test] = cal.apply(ah[test])
-    return float(np.mean(np.abs(at - pred)))
 
 
 def _mae(at: np.ndarray, ah: np.ndarray, cal: AreaCalibration | None = None) -> float:
@@ -89,8 +78,9 @@ def main(argv: list[str] | None = None) -> int:
         b_of = _buildings(args.split_file)
         blds = [b_of.get(e, e) for e in envs]
         n_b = len(set(blds))
-        report["by_building"] = {"n_buildings": n_b, "mean_abs_error_raw": fit["mean_abs_error_raw"],
-                                 "cv_5_folds": _cv_by(blds, at, ah, 5), "cv_leave_one_out": _cv_by(blds, at, ah, n_b)}
+        cv = {k: fit_area_calibration(at, ah, groups=blds, n_folds=n)[1]["mean_abs_error_isotonic_cv"]
+              for k, n in (("cv_5_folds", 5), ("cv_leave_one_out", n_b))}
+        report["by_building"] = {"n_buildings": n_b, "mean_abs_error_raw": fit["mean_abs_error_raw"], **cv}
     per_set = {}
     for d, v in _collect(args.eval_data, args.eval_split, est).items():
         per_set[d] = {"n_maps": int(v["area_true"].size), "raw": _mae(v["area_true"], v["area_estimate"]),

@@ -53,6 +53,7 @@ def test_auto_takes_isotonic_only_where_it_helps_on_held_out_buildings() -> None
     cal, fit = fit_area_calibration(a_true, biased, groups=groups)
     assert cal.method == "isotonic" and fit["n_folds"] == 5
     assert fit["mean_abs_error_isotonic_cv"] < fit["mean_abs_error_raw"] - 0.02
+    assert fit_area_calibration(a_true, biased, groups=groups, n_folds=12)[1]["n_folds"] == 12  # one per group
     # E[A_t | Â] = Â (noise on the truth given the estimate, within (0, 1)): nothing to correct
     # (noise on Â given the truth would not do: regressing A_t on it shrinks towards the mean)
     a_hat = rng.uniform(0.3, 0.9, n)

@@ -2,7 +2,8 @@
 
 Predicts every map of ``--split`` (default ``val``) of ``--data`` with the raw model, fits
 temperature scaling and isotonic regression (``--method auto`` keeps the one with the lower
-cross-validated log-loss), the map of Â to A_t (``--area-method``) and Â's error model, and writes ``calibration.json`` beside the model (or ``--out``), where
+cross-validated log-loss), the map of Â to A_t (``--area-method``, identity by default) and Â's
+error model, and writes ``calibration.json`` beside the model (or ``--out``), where
 ``CompletenessEstimator.load`` finds it, plus ``calibration_reliability.png`` (the reliability
 diagram before and after) beside it. ECE before / after is in the file and in ``--json``.
 """

@@ -148,18 +148,19 @@ def _fit_isotonic_area(at: NDArray[np.float64], ah: NDArray[np.float64]) -> Area
 
 
 def fit_area_calibration(area_true: ArrayLike, area_estimate: ArrayLike, *, method: str = "auto",
-                         groups: Sequence[str] | None = None) -> tuple[AreaCalibration, dict[str, Any]]:
+                         groups: Sequence[str] | None = None,
+                         n_folds: int = 5) -> tuple[AreaCalibration, dict[str, Any]]:
     """Fit the map from raw Â (``area_estimate``) to ``area_true`` (A_t), one value per map.
 
-    ``groups`` (one name per map: its environment, or run) define the 5-fold cross-validation
-    that ``auto`` decides by; without two groups ``auto`` keeps ``identity`` (no evidence that a
+    ``groups`` (one name per map: its environment, building or run) define the cross-validation
+    over ``n_folds`` folds of whole groups (at most one per group) that ``auto`` decides by; without two groups ``auto`` keeps ``identity`` (no evidence that a
     fit carries to other buildings). Returns the calibration and its figures: mean absolute error
     raw / in-sample / cross-validated, the choice and why.
     """
     if method not in AREA_METHODS:
         raise ModelError(f"area calibration method: expected one of {', '.join(AREA_METHODS)}, got {method!r}")
     at, ah = _area_pair(area_true, area_estimate)
-    folds = group_folds(groups, at.size)
+    folds = group_folds(groups, at.size, k=n_folds)
     raw = float(np.mean(np.abs(at - ah)))
     iso = _fit_isotonic_area(at, ah)
     cv: float | None = None
