@@ -123,6 +123,9 @@ def test_shipped_model_has_class_maps_and_its_calibration() -> None:
     calibration.json still applies (its fingerprint names the new model.onnx)."""
     est = CompletenessEstimator.load()
     assert est.has_class_maps and est.calibration is not None
+    # the shipped calibration keeps the network's Â (an area map fitted on real val floors did not
+    # carry to the test floors: docs/evaluation.md)
+    assert est.calibration.area_calibration is not None and est.calibration.area_calibration.method == "identity"
     assert fingerprint_mismatch(load_calibration(DEFAULT_MODEL_DIR / "calibration.json"), DEFAULT_MODEL_DIR) is None
     for g in _maps(3, 4, size=120):
         hc, ic, _, pc = saliency_heat(est, g, method="cam")
