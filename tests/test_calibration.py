@@ -245,10 +245,13 @@ def test_estimator_reads_the_calibration_beside_the_model(model_dir: Path, tmp_p
         CompletenessEstimator.load(d)
 
 
-def write_split_dataset(root: Path, split: str, *, n_envs: int = 2, env_prefix: str = "env_") -> Path:
-    """Runs whose maps reveal a 12 x 12 room row band by row band; the last two maps explored."""
+def write_split_dataset(root: Path, split: str, *, n_envs: int = 2, env_prefix: str = "env_",
+                        env_names: list[str] | None = None) -> Path:
+    """Runs whose maps reveal a 12 x 12 room row band by row band; the last two maps explored.
+    Environments ``env_prefix`` + index, or ``env_names``."""
     rows = []
-    for e in range(n_envs):
+    names = env_names or [f"{env_prefix}{e}" for e in range(n_envs)]
+    for name in names:
         for run in range(2):
             known = [2, 5, 8, 11, 12, 12]
             n = len(known)
@@ -260,7 +263,7 @@ def write_split_dataset(root: Path, split: str, *, n_envs: int = 2, env_prefix: 
                 cells.append(c)
             explored = np.array([False, False, False, False, True, True])
             times = np.arange(n, dtype=np.float64) * 30.0
-            rec = RunRecord(env=f"{env_prefix}{e}", run=run, seed=run, resolution_m=0.5, origin=Pose2D(0.0, 0.0, 0.0),
+            rec = RunRecord(env=name, run=run, seed=run, resolution_m=0.5, origin=Pose2D(0.0, 0.0, 0.0),
                             cells=np.stack(cells), times_s=times, poses=np.zeros((n, 3)), distance_m=times,
                             n_frontiers=np.zeros(n, np.int64), area_fraction=np.array(known) / 12.0,
                             largest_cluster_m2=np.zeros(n), explored=explored, T_s=150.0, t_bar_s=120.0)
@@ -309,6 +312,13 @@ def test_cli_calibrate(model_dir: Path, tmp_path: Path, capsys: pytest.CaptureFi
     summary = json.loads(capsys.readouterr().out)
     assert summary["source"]["folds_by"] == "building" and summary["source"]["n_groups"] == 1
     assert summary["ece_calibrated_cv"] is None and "fewer than 2 groups" in summary["chosen_because"]
+    # two KTH floors of one building, folded by floor: a warning says how to fold by building
+    kth = write_split_dataset(tmp_path / "kth", "val", env_names=["kth-kth_50052748", "kth-kth_50052749"])
+    assert main(["calibrate", "--model", str(model_dir), "--data", str(kth), "--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert "warning: 2 of the 2 environments are floors of 1 real buildings" in err and "--split-file" in err
+    assert main(["calibrate", "--model", str(model_dir), "--data", str(data), "--out", str(out)]) == 0
+    assert "warning" not in capsys.readouterr().err  # env_0, env_1 are no real floors
     assert main(["calibrate", "--model", str(model_dir), "--data", str(data), "--out", str(out),
                  "--split-file", str(split_file)]) == 2  # env_0, env_1: not in the split file
     assert "names none of the 2 environments" in capsys.readouterr().err

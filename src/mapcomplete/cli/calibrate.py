@@ -11,6 +11,7 @@ diagram before and after) beside it. ECE before / after is in the file and in ``
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -103,6 +104,28 @@ def collect_predictions(store: Any, estimator: Any, split: Any, *, batch_size: i
             "area_estimate": np.array(ah) if has_area else None, "env": env, "run": run, "n_skipped": skipped}
 
 
+def _hint_buildings(envs: list[str]) -> None:
+    """Folds by environment where the environments are real floors sharing buildings (the checkout's
+    real-building split names them): say on stderr that ``--split-file`` folds by building."""
+    from mapcomplete.envs.realmaps import default_split_file, load_realmaps_split
+    from mapcomplete.errors import MapCompleteError
+    from mapcomplete.evaluation.realdata import env_name
+
+    path = default_split_file()
+    if not path.is_file():
+        return
+    try:
+        building_of = {env_name(m): m.building for m in load_realmaps_split(path)}
+    except MapCompleteError:
+        return
+    named = [e for e in envs if e in building_of]
+    n_buildings = len({building_of[e] for e in named})
+    if n_buildings < len(named):
+        sys.stderr.write(f"warning: {len(named)} of the {len(envs)} environments are floors of {n_buildings} real "
+                         f"buildings ({path.name}); the folds are by environment, so floors of one building fall "
+                         f"on both sides: --split-file {path} folds by building\n")
+
+
 def run(args: argparse.Namespace) -> int:
     from mapcomplete.dataset.store import DatasetStore
     from mapcomplete.model.calibration import (
@@ -131,7 +154,9 @@ def run(args: argparse.Namespace) -> int:
     envs = sorted(set(data["env"]))
     groups = data["env"] if len(envs) >= 2 else data["run"]
     folds_by = "environment" if len(envs) >= 2 else "run"
-    if building_of is not None:
+    if building_of is None:
+        _hint_buildings(envs)
+    else:
         if not any(e in building_of for e in envs):
             raise ConfigError(f"--split-file {args.split_file}: names none of the {len(envs)} environments of "
                               f"{store.path} (e.g. {envs[0]!r}; real floors are named SOURCE-STEM, as realbench "
