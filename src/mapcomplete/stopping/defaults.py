@@ -9,7 +9,7 @@ stop no run of the demo's seeds 0-9 before t̄ and pass a release check on the t
 missed <= 1 %, no run over 2.9 %; otherwise the default stays); since 2026-12-24 it must also be
 admissible on generated online runs. The per-map rule stays available by name (``cnn``,
 ``cnn:theta=0.8``), the previous defaults as ``cnn-conservative:theta=0.8:hold_s=30`` and
-``sprt:threshold=3:p0=0.5``. Rerun the selection whenever the shipped model or its
+``cnn-conservative:theta=0.5:hold_s=180``. Rerun the selection whenever the shipped model or its
 ``calibration.json`` changes, and put its outcome here.
 """
 
@@ -18,21 +18,22 @@ from __future__ import annotations
 __all__ = ["DEFAULT_ONLINE_CRITERION", "DEFAULT_CRITERION_SELECTION"]
 
 #: ``NAME[:KEY=VALUE...]`` spec of the default online criterion.
-DEFAULT_ONLINE_CRITERION = "cnn-conservative:theta=0.5:hold_s=180"
+DEFAULT_ONLINE_CRITERION = "sprt:threshold=3:p0=0.5"
 
 #: Where the pick came from (benchmarks/bench_criteria.py's output, abridged; fractions of T / of the area;
-#: the pick of 2026-12-21 in benchmarks/results/criteria_real_val_guards_random_start.json; rechecked for the model
-#: re-shipped on 2026-12-24 in benchmarks/results/criteria_real_val_guards_setups2_gen2.json,
-#: demo_seeds_selection_setups2_gen2.json, criteria_generated_online_setups2_gen2.json and
-#: criteria_test_report_setups2_gen2.json; docs/evaluation-real.md, "The selection for the model re-shipped on 2026-12-24").
+#: the selection of 2026-12-24 rerun after the shipped calibration was refitted with folds by building
+#: (identity: the raw p): benchmarks/results/criteria_real_val_identity_calibration.json,
+#: criteria_generated_online_identity_calibration.json, demo_seeds_selection_identity_calibration.json,
+#: criteria_test_report_identity_calibration.json; docs/evaluation-real.md, "The selection after the
+#: calibration was refitted by building"). The default until then: cnn-conservative:theta=0.5:hold_s=180.
 DEFAULT_CRITERION_SELECTION: dict[str, object] = {
     "command": "python benchmarks/bench_criteria.py --data RVT/data/reference RVT/data/front-180 "
                "RVT/data/random-start --model src/mapcomplete/data/model --select-split val --report-split test "
                "--guards 0,60,120,300,600; python benchmarks/bench_demo_seeds.py --select THAT_OUTPUT "
-               "--guards 0,60,120,300,600 --also GENERATED_OUTPUT",
+               "--guards 0,60,120,300,600 --also GENERATED_OUTPUT; bench_criteria.py ... --only PICK (release check)",
     "model": "src/mapcomplete/data/model (the 'small' two-head CNN, side input map-v2, trained on generated + real "
              "training floors explored by three robot set-ups: 'setups2-gen2', shipped 2026-12-24) with its "
-             "calibration.json (auto -> temperature, fitted on the real validation maps)",
+             "calibration.json (auto with folds by building -> identity: p_calibrated is the raw p)",
     "data": "mapcomplete realbench --split val,test: the real-building split of configs/realmaps-split.yaml, "
             "set-ups reference and front-180 (the floors' own starts) and random-start (a start per run drawn "
             "in the reachable free space), online, 2 runs per floor; generated check: 10 new medium buildings "
@@ -40,13 +41,11 @@ DEFAULT_CRITERION_SELECTION: dict[str, object] = {
     "rule": "admissible on the val runs (mean area missed <= 0.5 %, worst run <= 3 %), no demo seed 0-9 stopped "
             "before t_bar, admissible on the generated runs; most val time saved; then the release check on the "
             "test runs (mean area missed <= 1 %, no run over 2.9 %): pass -> new default, fail -> the default stays",
-    "selection_runs": "val: 25 floors, 140 runs, 10,305 maps; 410 of 430 candidates admissible, 360 also demo-safe "
+    "selection_runs": "val: 25 floors, 140 runs, 10,305 maps; 416 of 430 candidates admissible, 360 also demo-safe "
                       "and admissible on the generated runs",
-    "rule_pick": {"spec": "sprt:threshold=3:p0=0.5", "delta_t_hat": 0.209, "area_missed": 0.0034,
-                  "area_missed_max": 0.027, "test": {"delta_t_hat": 0.237, "area_missed": 0.0122,
-                                                     "area_missed_max": 0.921}, "release_check": "fails"},
-    "pick_on_selection_runs": {"delta_t_hat": 0.198, "area_missed": 0.0031, "area_missed_max": 0.020},
+    "rule_pick": {"spec": "sprt:threshold=3:p0=0.5", "release_check": "passes"},
+    "pick_on_selection_runs": {"delta_t_hat": 0.201, "area_missed": 0.0032, "area_missed_max": 0.020},
     "report_runs": "test: 16 floors, 87 runs, 8,576 maps",
-    "pick_on_report_runs": {"delta_t_hat": 0.192, "area_missed": 0.0015, "area_missed_max": 0.019},
-    "pick_on_generated_runs": {"delta_t_hat": 0.209, "area_missed": 0.0025, "area_missed_max": 0.021},
+    "pick_on_report_runs": {"delta_t_hat": 0.222, "area_missed": 0.0017, "area_missed_max": 0.019},
+    "pick_on_generated_runs": {"delta_t_hat": 0.251, "area_missed": 0.0036, "area_missed_max": 0.025},
 }
