@@ -73,7 +73,8 @@ mapcomplete realbench --realmaps "$REALMAPS" --split val,test --setups reference
   --model "$WORK/model" --out "$WORK/realbench"
 [ -f "$WORK/realval/metadata.json" ] || mapcomplete dataset merge "$WORK"/realbench/data/{reference,coarse-utility,front-180} \
   --out "$WORK/realval"
-mapcomplete calibrate --model "$WORK/model" --data "$WORK/realval" --split val
+# folds by building (the floors of one building are alike: folds by floor flatter a fit)
+mapcomplete calibrate --model "$WORK/model" --data "$WORK/realval" --split val --split-file configs/realmaps-split.yaml
 python benchmarks/bench_criteria.py --data "$WORK"/realbench/data/{reference,coarse-utility,front-180} \
   --model "$WORK/model" --select-split val --report-split test --out "$WORK/criteria.json"
 python benchmarks/bench_model_choice.py --split test --protocol batch --data "$WORK/data-gen" \
