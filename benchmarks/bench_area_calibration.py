@@ -28,6 +28,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import emit  # noqa: E402
 from mapcomplete.cli.calibrate import collect_predictions  # noqa: E402
 from mapcomplete.dataset.store import DatasetStore  # noqa: E402
+from mapcomplete.evaluation.realdata import buildings_by_env  # noqa: E402
 from mapcomplete.model.area_calibration import AreaCalibration, fit_area_calibration  # noqa: E402
 from mapcomplete.model.infer import CompletenessEstimator  # noqa: E402
 
@@ -40,14 +41,6 @@ def _collect(paths: list[str], split: str, est: CompletenessEstimator) -> dict[s
             raise SystemExit(f"error: {d}: the model has no area regressor")
         out[d] = data
     return out
-
-
-def _buildings(split_file: str) -> dict[str, str]:
-    """Environment name (``SOURCE-STEM``, as ``realbench`` names them) -> building."""
-    import yaml
-
-    spec = yaml.safe_load(Path(split_file).read_text(encoding="utf-8"))
-    return {f"{m['source']}-{Path(m['map']).stem}": str(m["building"]) for m in spec["maps"]}
 
 
 def _mae(at: np.ndarray, ah: np.ndarray, cal: AreaCalibration | None = None) -> float:
@@ -75,7 +68,7 @@ def main(argv: list[str] | None = None) -> int:
                               "fit_data": args.fit_data, "n_fit_maps": int(at.size),
                               "n_fit_envs": len(set(envs)), "fit": fit}
     if args.split_file:
-        b_of = _buildings(args.split_file)
+        b_of = buildings_by_env(args.split_file)
         blds = [b_of.get(e, e) for e in envs]
         n_b = len(set(blds))
         cv = {k: fit_area_calibration(at, ah, groups=blds, n_folds=n)[1]["mean_abs_error_isotonic_cv"]

@@ -411,3 +411,17 @@ def test_cli_dataset_real_builds_training_data_of_a_split(realmaps: Path, tmp_pa
         assert main(args) == 2
         err = capsys.readouterr().err
         assert err.startswith(msg) and err.count("\n") == 1
+
+
+def test_buildings_by_env_names_environments_as_the_importer_does(tmp_path: Path) -> None:
+    from mapcomplete.errors import EnvironmentFileError
+    from mapcomplete.evaluation.realdata import buildings_by_env
+
+    split = tmp_path / "split.yaml"
+    split.write_text("maps:\n"
+                     "- {map: school/North Wing (2).xml, source: school, building: North, split: val}\n"
+                     "- {map: kth/kth_1.yaml, source: kth, building: kth_1, split: test}\n")
+    # the odd characters of a file name become '_', as in the environment the importer writes
+    assert buildings_by_env(split) == {"school-North_Wing_2": "North", "kth-kth_1": "kth_1"}
+    with pytest.raises(EnvironmentFileError, match="missing.yaml: real-building split file not found"):
+        buildings_by_env(tmp_path / "missing.yaml")

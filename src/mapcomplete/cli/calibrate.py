@@ -107,15 +107,15 @@ def collect_predictions(store: Any, estimator: Any, split: Any, *, batch_size: i
 def _hint_buildings(envs: list[str]) -> None:
     """Folds by environment where the environments are real floors sharing buildings (the checkout's
     real-building split names them): say on stderr that ``--split-file`` folds by building."""
-    from mapcomplete.envs.realmaps import default_split_file, load_realmaps_split
+    from mapcomplete.envs.realmaps import default_split_file
     from mapcomplete.errors import MapCompleteError
-    from mapcomplete.evaluation.realdata import env_name
+    from mapcomplete.evaluation.realdata import buildings_by_env
 
     path = default_split_file()
     if not path.is_file():
         return
     try:
-        building_of = {env_name(m): m.building for m in load_realmaps_split(path)}
+        building_of = buildings_by_env(path)
     except MapCompleteError:
         return
     named = [e for e in envs if e in building_of]
@@ -146,21 +146,20 @@ def run(args: argparse.Namespace) -> int:
     split = parse_split(args.split)
     building_of: dict[str, str] | None = None
     if args.split_file:  # read before the maps are predicted: a bad file fails at once
-        from mapcomplete.envs.realmaps import load_realmaps_split
-        from mapcomplete.evaluation.realdata import env_name
+        from mapcomplete.evaluation.realdata import buildings_by_env
 
-        building_of = {env_name(m): m.building for m in load_realmaps_split(args.split_file)}
+        building_of = buildings_by_env(args.split_file)
     data = collect_predictions(store, estimator, split, batch_size=args.batch_size)
     envs = sorted(set(data["env"]))
     groups = data["env"] if len(envs) >= 2 else data["run"]
     folds_by = "environment" if len(envs) >= 2 else "run"
     if building_of is None:
         _hint_buildings(envs)
+    elif not any(e in building_of for e in envs):
+        raise ConfigError(f"--split-file {args.split_file}: names none of the {len(envs)} environments of "
+                          f"{store.path} (e.g. {envs[0]!r}; real floors are named SOURCE-STEM, as realbench "
+                          "names them)")
     else:
-        if not any(e in building_of for e in envs):
-            raise ConfigError(f"--split-file {args.split_file}: names none of the {len(envs)} environments of "
-                              f"{store.path} (e.g. {envs[0]!r}; real floors are named SOURCE-STEM, as realbench "
-                              "names them)")
         groups = [building_of.get(e, e) for e in data["env"]]
         folds_by = "building"
     source = {"data": str(store.path), "split": args.split, "model": estimator.model_name,

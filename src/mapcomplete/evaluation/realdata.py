@@ -49,6 +49,7 @@ __all__ = [
     "HOLD_SETTING",
     "get_setups",
     "env_name",
+    "buildings_by_env",
     "coarsen_cells",
     "coarsen_environment",
     "import_real_map",
@@ -189,6 +190,13 @@ def env_name(m: RealMap) -> str:
     """The environment name of a real map: ``SOURCE-STEM`` with only file-name-safe characters."""
     stem = re.sub(r"[^A-Za-z0-9_.-]+", "_", Path(m.map).stem).strip("_") or "map"
     return f"{m.source}-{stem}"
+
+
+def buildings_by_env(split_file: str | os.PathLike[str] | None = None) -> dict[str, str]:
+    """Environment name (:func:`env_name`) -> building, for every map of the real-building split
+    file (default ``configs/realmaps-split.yaml``); a missing or bad file raises
+    :class:`~mapcomplete.errors.EnvironmentFileError` naming it."""
+    return {env_name(m): m.building for m in load_realmaps_split(split_file)}
 
 
 def _res_dir_name(resolution_m: float) -> str:
