@@ -239,6 +239,21 @@ def test_block3_kernel_equals_general_kernel(min_samples: int) -> None:
         np.testing.assert_array_equal(_dbscan_block3_sizes(mask, min_samples), expect)
 
 
+def test_block3_kernel_grows_its_label_and_border_lists() -> None:
+    """Over 4,096 provisional labels and border cells (the lists start that long and grow on
+    demand): the general kernel's clusters still, sizes and order."""
+    from mapcomplete.dataset.labels import _dbscan_block3_sizes, _dbscan_grid, _disk_offsets
+
+    mask = np.zeros((400, 240), bool)
+    mask[:300:3, ::3] = True  # 8,000 isolated cells: with min_samples 1 each is a cluster of its own
+    mask[300:, :] = np.random.default_rng(5).random((100, 240)) < 0.35  # border cells at min_samples 4
+    for min_samples in (1, 4):
+        expect = _dbscan_grid(mask, _disk_offsets(1.5), min_samples, False)[1]
+        got = _dbscan_block3_sizes(mask, min_samples)
+        np.testing.assert_array_equal(got, expect)
+    assert _dbscan_block3_sizes(mask, 1).shape[0] > 4096
+
+
 def test_block3_kernel_by_hand() -> None:
     # two blobs the border cell between them could join; it goes to the first (upper-left) one
     mask = np.array(

@@ -291,6 +291,22 @@ def _find_root(parent: NDArray[np.int32], x: int) -> int:  # pragma: no cover - 
 
 
 @numba.njit(cache=True, nogil=True)
+def _grown_i64(a: NDArray[np.int64], n: int) -> NDArray[np.int64]:  # pragma: no cover - numba
+    """``a`` copied into an array twice as long (its first ``n`` entries; the rest zero)."""
+    out = np.zeros(2 * a.shape[0], np.int64)
+    out[:n] = a[:n]
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _grown_i32(a: NDArray[np.int32], n: int) -> NDArray[np.int32]:  # pragma: no cover - numba
+    """``a`` copied into an array twice as long (its first ``n`` entries; the rest zero)."""
+    out = np.zeros(2 * a.shape[0], np.int32)
+    out[:n] = a[:n]
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
 def _dbscan_block3_sizes(mask: NDArray[np.bool_], min_samples: int) -> NDArray[np.int64]:  # pragma: no cover - numba
     """Cluster sizes of :func:`_dbscan_grid` for the 3 x 3 neighbourhood (1.5 cells), in one raster pass.
 
@@ -312,9 +328,13 @@ def _dbscan_block3_sizes(mask: NDArray[np.bool_], min_samples: int) -> NDArray[n
     if n == 0:
         return np.zeros(0, np.int64)
     lab = np.zeros((rows + 2) * pc, np.int32)  # padded by one cell; nonzero exactly at core cells
-    border = np.empty(n, np.int64)  # padded flat index of every masked non-core cell
-    parent = np.empty(n + 1, np.int32)
-    size = np.zeros(n + 1, np.int64)
+    # border cells and provisional labels are few next to the masked cells (millions while a
+    # large building is mostly unknown): these grow on demand instead of being sized for every
+    # masked cell, whose first touch of fresh pages cost most of the time
+    cap0 = min(n, 4096)
+    border = np.empty(cap0, np.int64)  # padded flat index of every masked non-core cell
+    parent = np.empty(cap0 + 1, np.int32)
+    size = np.zeros(cap0 + 1, np.int64)
     colsum = np.zeros(pc, np.int32)  # masked cells of rows r-1..r+1 in each (padded) column
     nb = 0
     nl = 0
@@ -332,6 +352,8 @@ def _dbscan_block3_sizes(mask: NDArray[np.bool_], min_samples: int) -> NDArray[n
                 continue
             i = b + c
             if colsum[c] + colsum[c + 1] + colsum[c + 2] < min_samples:
+                if nb == border.shape[0]:
+                    border = _grown_i64(border, nb)
                 border[nb] = i
                 nb += 1
                 continue
@@ -358,6 +380,9 @@ def _dbscan_block3_sizes(mask: NDArray[np.bool_], min_samples: int) -> NDArray[n
                 lab_i = ur
             else:
                 nl += 1
+                if nl == parent.shape[0]:
+                    parent = _grown_i32(parent, nl)
+                    size = _grown_i64(size, nl)
                 parent[nl] = nl
                 lab_i = nl
             lab[i] = lab_i
