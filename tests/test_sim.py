@@ -354,6 +354,65 @@ def test_baseline_skips_comparisons_the_newly_known_cells_decide() -> None:
     assert fast.skipped_checks == 1 and [v for _, v in fast.norms] == [1.0, 0.0]
 
 
+def test_logged_difference_counts_by_hand() -> None:
+    from mapcomplete.sim.run import logged_difference_counts
+
+    before = np.array([[U, F], [O, F]], np.uint8)
+    after = np.array([[F, F], [F, F]], np.uint8)
+    log = np.array([(0 << 2) | U,  # (0, 0) unknown -> free: half a grey level
+                    (1 << 2) | F, (1 << 2) | O,  # (0, 1) free -> occupied -> free: back as it was
+                    (2 << 2) | O],  # (1, 0) occupied -> free: a full grey level
+                   np.int64)
+    assert logged_difference_counts(after, log) == (1, 1)
+    assert logged_difference_counts(after, log[:0]) == (0, 0)
+    # the counts of the whole-map comparison
+    from mapcomplete.sim.kernels.mapdiff import image_difference_counts
+
+    assert tuple(image_difference_counts(after, before)) == (1, 1)
+
+
+def test_baseline_with_a_change_log_equals_the_kept_maps() -> None:
+    """A tracker fed the simulator's change log (no map copies) makes the decisions of one that
+    keeps the map of every check, on a live run with map noise (known cells flip between free
+    and occupied); the log undone from the final map gives back the map it started from."""
+    from mapcomplete.envs.generate import generate_environment
+    from mapcomplete.sim import ExplorationSim
+    from mapcomplete.sim.changelog import log_entry_cell, log_entry_old
+
+    env = generate_environment(family="office", size="medium", rng=np.random.default_rng(1))
+    sim = ExplorationSim(env, SimConfig(max_time_s=900.0))
+    sim.reset(seed=3)
+    start = np.array(sim.cells)
+    with pytest.raises(SimulationError, match="start_change_log"):
+        sim.take_changes()
+    sim.start_change_log()
+    cfg = BaselineConfig(window_s=60.0, check_every_s=30.0, norm="l1", threshold=0.05)
+    kept = BaselineTracker(cfg, resolution_m=env.grid.resolution_m)
+    logged = BaselineTracker(cfg, resolution_m=env.grid.resolution_m, change_log=True)
+    every: list[np.ndarray] = []
+    t = 0.0
+    while not sim.terminated and sim.time_s < 600.0:
+        if sim.time_s >= t:
+            changes = sim.take_changes()
+            every.append(changes)
+            assert kept.record(t, sim.cells) == logged.record(t, sim.cells, changes=changes)
+            t += 30.0
+        sim.advance()
+    final = sim.take_changes()
+    every.append(final)
+    assert kept.finish_idle(sim.time_s, sim.cells) == logged.finish_idle(sim.time_s, sim.cells, changes=final)
+    assert len(kept.norms) >= 15 and kept.norms == logged.norms and kept.fired_s == logged.fired_s
+    log = np.concatenate(every)
+    assert (log_entry_old(log) != U).sum() > 100  # known cells did change state
+    undone = np.array(sim.cells).reshape(-1)
+    undone[log_entry_cell(log[::-1])] = log_entry_old(log[::-1])
+    assert np.array_equal(undone.reshape(start.shape), start)
+    with pytest.raises(SimulationError, match="changes"):
+        kept.record(t, sim.cells, changes=np.zeros(0, np.int64))
+    with pytest.raises(SimulationError, match="changes"):
+        logged.record(t, sim.cells)
+
+
 def test_motion_config_checks() -> None:
     with pytest.raises(ConfigError, match="robot_radius_m"):
         MotionConfig(robot_radius_m=0.0)

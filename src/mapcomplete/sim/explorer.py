@@ -27,6 +27,7 @@ from numpy.typing import NDArray
 from mapcomplete.envs import Environment
 from mapcomplete.errors import ConfigError, SimulationError
 from mapcomplete.grid import Cell, OccupancyGrid, Pose2D
+from mapcomplete.sim.changelog import ChangeLog
 from mapcomplete.sim.config import SimConfig
 from mapcomplete.sim.frontiers import _NO_FRONTIERS, Frontier, _FrontierSet
 from mapcomplete.sim.kernels.common import BF_ESCAPE, BF_FREE, FRONTIER_TILE
@@ -37,6 +38,7 @@ from mapcomplete.sim.kernels.mapping import (
     ST_C1,
     ST_KNOWN,
     ST_KNOWN_TRUTH_FREE,
+    ST_LOGGED,
     ST_R0,
     ST_R1,
     scan_update,
@@ -223,6 +225,19 @@ class ExplorationSim:
         :mod:`mapcomplete.sim.snapshot`): at most a quarter of :meth:`grid`'s bytes."""
         return PackedCells(self._cells, self.known_box() or (0, 0, 0, 0))
 
+    def start_change_log(self) -> None:
+        """Log every cell change from now on (until the next reset), for :meth:`take_changes`."""
+        self._require_reset()
+        self._change_log = ChangeLog(self._cells.shape, self._offsets.shape[0], self._max_range_cells)
+        self._stats[ST_LOGGED] = 0
+
+    def take_changes(self) -> NDArray[np.int64]:
+        """The cell changes since :meth:`start_change_log` or the previous call, in order (entries of
+        :mod:`mapcomplete.sim.changelog`); the log is emptied."""
+        if self._change_log is None:
+            raise SimulationError("ExplorationSim.take_changes: call start_change_log() first")
+        return self._change_log.take(self._stats)
+
     def observation(self) -> Observation:
         return Observation(grid=self.grid(), pose=self.pose, time_s=self._time_s, distance_m=self._distance_m,
                            frontiers=list(self._fset.all()), area_fraction=self.area_fraction)
@@ -256,20 +271,16 @@ class ExplorationSim:
         tile = FRONTIER_TILE
         self._ftile = np.zeros(((shape[0] + tile - 1) // tile, (shape[1] + tile - 1) // tile), np.int32)
         self._frow = np.zeros((shape[0], self._ftile.shape[1]), np.int32)
-        # tiles where a frontier flag changed since the latest grouping, and that grouping's
-        # groups with their bounding boxes: regroup_frontiers regroups only around the changes
+        # tiles whose frontier flags changed since the latest grouping, and its groups with boxes
         self._fdirty = np.zeros(self._ftile.shape, np.uint8)
         self._groups = (np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(1, np.int64),
                         np.zeros((0, 4), np.int64))
-        # per group of that grouping: its goal cell's offset in the group, -1 when not selected
-        # (select_groups reuses it for the groups kept unchanged while the blacklist is unchanged)
+        # per group: its goal cell's offset in the group, -1 when not selected (select_groups)
         self._goal_in: NDArray[np.int64] = np.zeros(0, np.int64)
         self._bl_changed = False
-        # planner: flat views of the block counts, the distance field (inf where not reached by
-        # the latest search) and the search's scratch arrays, all over the whole block grid
+        # planner, over the whole block grid: flags, the distance field, the search's scratch
         self._bflags = np.zeros(nb, np.uint8)  # BF_* bits of every block, kept with the counts
-        # cells of the selected frontier groups per block, kept with the selection: the
-        # nearest-frontier wavefront's targets without a pass over every frontier cell
+        # cells of the selected frontier groups per block: the nearest-frontier search's targets
         self._tcount = np.zeros(nb, np.uint16)
         self._dist = np.full(nb, np.inf)
         self._queue_dist = np.empty((2, 1 << 14))
@@ -280,11 +291,11 @@ class ExplorationSim:
         self._settled = np.zeros(1, np.int64)
         self._proof_stamp = np.zeros(nb, np.uint8)
         self._proof_queue = np.empty(_PROOF_MAX_VISITS + 8, np.int64)
-        # the latest goal selection reached no frontier: the next one first tries to prove that
-        # cheaply (targets_unreachable) before flooding the robot's whole component
+        # the latest goal selection reached no frontier: the next one first tries to prove it
         self._probe_unreachable = False
         self._stats = np.zeros(N_STATS, np.int64)
         self._stats[ST_R0] = shape[0]
+        self._change_log: ChangeLog | None = None  # start_change_log()
         self._stats[ST_C0] = shape[1]
         s = self.env.start
         self._x, self._y, self._yaw = self._to_local(s.x, s.y, s.yaw)
@@ -496,12 +507,14 @@ class ExplorationSim:
         if mp.pose_noise_xy_m > 0 or mp.pose_noise_yaw_rad > 0:
             self._err = mp.pose_error_keep * self._err + rng.normal(0.0, 1.0, 3) * self._pose_sigma
         ex, ey, eyaw = self._err
+        log = None if self._change_log is None else self._change_log.for_scan(
+            self._stats, float(noise.max()) if noise.shape[0] else 0.0)
         scan_update(
             self._truth, self._cells, self._logodds, self._sat, self._skip_saturated, self._infl, self._infl_near,
             self._front, self._ftile, self._frow, self._fdirty, self._disc, self._disc_near, self._stats, self._blocks, self._bflags, self._k,
             u0, v0, self._yaw, u0 + ex / self._res, v0 + ey / self._res, self._yaw + eyaw, self._offsets,
             self._max_range_cells, passes, noise, valid, lid.clear_on_no_return, mp.logodds_free,
-            mp.logodds_occupied, mp.logodds_min, mp.logodds_max, mp.occupied_threshold,
+            mp.logodds_occupied, mp.logodds_min, mp.logodds_max, mp.occupied_threshold, log,
         )
         self._counters["scans"] += 1
         self._scan_pose = (self._x, self._y, self._yaw)
@@ -645,10 +658,8 @@ class ExplorationSim:
         """The wavefront from the start block and every frontier's distance and closest cell.
 
         With ``probe`` (the latest search reached no frontier), first try to prove from the
-        frontiers' side that none is reachable (:func:`targets_unreachable`): then the field is
-        left empty and every distance is inf, what the wavefront would have found after flooding
-        all the robot can reach (at the end of a large building's exploration, with only
-        unreachable frontiers left, that flood was most of a run's planning time)."""
+        frontiers' side that none is reachable (:func:`targets_unreachable`; then every distance
+        is inf, as the wavefront would find after flooding all the robot can reach)."""
         k = self._k
         if probe:
             radius = int(math.floor(escape_m / step_m)) + 3

@@ -42,7 +42,8 @@ from mapcomplete._validation import check_int_at_least
 from mapcomplete._version import __version__
 from mapcomplete.envs import Environment
 from mapcomplete.errors import SimulationError
-from mapcomplete.grid import Pose2D, as_cells
+from mapcomplete.grid import Cell, Pose2D, as_cells
+from mapcomplete.sim.changelog import log_entry_cell, log_entry_old
 from mapcomplete.sim.config import SIM_VERSION, BaselineConfig, SimConfig
 from mapcomplete.sim.explorer import ExplorationSim
 from mapcomplete.sim.kernels.mapdiff import boxed_difference_counts, image_difference_counts
@@ -57,6 +58,7 @@ __all__ = [
     "load_run",
     "map_difference_norm",
     "BaselineTracker",
+    "logged_difference_counts",
     "RUN_FORMAT_VERSION",
 ]
 
@@ -92,6 +94,22 @@ def map_difference_norm(a: NDArray[np.uint8], b: NDArray[np.uint8], *, resolutio
     return _norm_from_counts(int(n_half), int(n_full), resolution_m=resolution_m, norm=norm)
 
 
+def logged_difference_counts(cells: NDArray[np.uint8], log: NDArray[np.int64]) -> tuple[int, int]:
+    """``(n_half, n_full)`` of :func:`image_difference_counts` between ``cells`` and the map it was
+    before the changes ``log`` (change-log entries in the order they happened, the last one
+    leading to ``cells``): a changed cell's old state is that of its first entry."""
+    if log.shape[0] == 0:
+        return 0, 0
+    idx = log_entry_cell(log)
+    order = np.argsort(idx, kind="stable")
+    first = order[np.concatenate(([True], idx[order][1:] != idx[order][:-1]))]
+    old = log_entry_old(log[first]).astype(np.uint8)
+    new = cells.reshape(-1)[idx[first]]
+    differ = old != new
+    full = differ & (old != int(Cell.UNKNOWN)) & (new != int(Cell.UNKNOWN))
+    return int(differ.sum() - full.sum()), int(full.sum())
+
+
 def _norm_from_counts(n_half: int, n_full: int, *, resolution_m: float, norm: str) -> float:
     if norm == "l2":
         return float(resolution_m * math.sqrt(0.25 * n_half + n_full))
@@ -112,13 +130,20 @@ class BaselineTracker:
     check time ``t >= window_s`` with a difference below the threshold.
     """
 
-    def __init__(self, config: BaselineConfig, *, resolution_m: float) -> None:
+    def __init__(self, config: BaselineConfig, *, resolution_m: float, change_log: bool = False) -> None:
         self.config = config
         self.resolution_m = resolution_m
         self._lag = int(round(config.window_s / config.check_every_s))
-        # (box, cells inside the box packed two bits a cell, known cells or None): cells outside
-        # the box are UNKNOWN (21 maps of a 13,700 m2 building: 36 MiB packed, 145 MiB as bytes)
-        self._history: deque[tuple[Box, PackedCells, int | None]] = deque(maxlen=self._lag + 1)
+        #: with ``change_log`` every :meth:`record` passes the cell changes since the previous one
+        #: (:meth:`ExplorationSim.take_changes`) and no copy of the map is kept: the map of a
+        #: window ago is the current one with those changes undone (the same decisions; packing
+        #: the known box every check was most of the rule's cost in a large building)
+        self.change_log = bool(change_log)
+        # (box, cells inside the box packed two bits a cell or None, known cells or None, the
+        # changes since the previous record or None): cells outside the box are UNKNOWN (21 maps
+        # of a 13,700 m2 building: 36 MiB packed, 145 MiB as bytes)
+        self._history: deque[tuple[Box, PackedCells | None, int | None, NDArray[np.int64] | None]] = \
+            deque(maxlen=self._lag + 1)
         self.next_check_s = 0.0
         self.fired_s: float | None = None
         #: (check time, norm) of every comparison made
@@ -127,7 +152,7 @@ class BaselineTracker:
         self.skipped_checks = 0
 
     def record(self, t_s: float, cells: NDArray[np.uint8], *, known_box: Box | None = None,
-               n_known: int | None = None) -> bool:
+               n_known: int | None = None, changes: NDArray[np.int64] | None = None) -> bool:
         """Record the map at check time ``t_s``; returns True when the baseline fires now.
 
         ``known_box`` (row0, row1, col0, col1), if given, promises that every cell outside
@@ -136,7 +161,9 @@ class BaselineTracker:
         becomes unknown again (the simulator's maps), so the cells that differ by half a grey
         level between two maps are exactly the newly known ones: when their number alone puts
         the norm at or above the threshold the rule cannot fire, and the cell-by-cell
-        comparison is skipped (the same decisions, less work).
+        comparison is skipped (the same decisions, less work). ``changes`` (required with
+        ``change_log``, refused without): the change-log entries of ``cells`` since the previous
+        record, in order (:meth:`~mapcomplete.sim.explorer.ExplorationSim.take_changes`).
         """
         rows, cols = cells.shape
         box = (0, rows, 0, cols) if known_box is None else tuple(int(v) for v in known_box)
@@ -145,21 +172,33 @@ class BaselineTracker:
                                   f"got {known_box!r}")
         r0, r1, c0, c1 = box
         known = None if n_known is None else int(n_known)
-        self._history.append(((r0, r1, c0, c1), PackedCells(cells, (r0, r1, c0, c1)), known))
+        if (changes is None) == self.change_log:
+            raise SimulationError("BaselineTracker.record: pass changes exactly when the tracker keeps a change log")
+        if changes is None:
+            self._history.append(((r0, r1, c0, c1), PackedCells(cells, (r0, r1, c0, c1)), known, None))
+        else:
+            log = np.asarray(changes)
+            if log.ndim != 1 or log.dtype != np.int64:
+                raise SimulationError(f"changes: expected a 1-D int64 array, got shape {log.shape} dtype {log.dtype}")
+            self._history.append(((r0, r1, c0, c1), None, known, log))
         self.next_check_s = t_s + self.config.check_every_s
         if len(self._history) <= self._lag or self.fired_s is not None:
             return False
         known_a = self._history[-1][2]
-        (rb, rb1, cb, cb1), packed_b, known_b = self._history[0]
+        (rb, rb1, cb, cb1), packed_b, known_b, _ = self._history[0]
         if known_a is not None and known_b is not None:
             lower = _norm_from_counts(known_a - known_b, 0, resolution_m=self.resolution_m, norm=self.config.norm)
             if lower >= self.config.threshold:
                 self.skipped_checks += 1
                 return False
-        # the newest map is ``cells`` itself; only the old one is unpacked
-        a = np.ascontiguousarray(cells[r0:r1, c0:c1], np.uint8)
-        b = packed_b.window(rb, rb1, cb, cb1)
-        n_half, n_full = boxed_difference_counts(a, r0, c0, b, rb, cb)
+        if packed_b is None:
+            logs = [h[3] for h in list(self._history)[1:] if h[3] is not None]
+            n_half, n_full = logged_difference_counts(cells, np.concatenate(logs) if logs else np.zeros(0, np.int64))
+        else:
+            # the newest map is ``cells`` itself; only the old one is unpacked
+            a = np.ascontiguousarray(cells[r0:r1, c0:c1], np.uint8)
+            b = packed_b.window(rb, rb1, cb, cb1)
+            n_half, n_full = boxed_difference_counts(a, r0, c0, b, rb, cb)
         value = _norm_from_counts(int(n_half), int(n_full), resolution_m=self.resolution_m, norm=self.config.norm)
         self.norms.append((t_s, value))
         if value < self.config.threshold:
@@ -167,14 +206,18 @@ class BaselineTracker:
             return True
         return False
 
-    def finish_idle(self, t_end_s: float, cells: NDArray[np.uint8], *, known_box: Box | None = None) -> float:
-        """Baseline time if the robot stays idle from ``t_end_s`` with the map ``cells``."""
+    def finish_idle(self, t_end_s: float, cells: NDArray[np.uint8], *, known_box: Box | None = None,
+                    changes: NDArray[np.int64] | None = None) -> float:
+        """Baseline time if the robot stays idle from ``t_end_s`` with the map ``cells``
+        (``changes``: those since the latest record, with ``change_log``)."""
         t = max(self.next_check_s, 0.0)
+        none = np.zeros(0, np.int64) if self.change_log else None
         # after lag + 1 records of the same map the difference is zero, so this ends
         for _ in range(self._lag + 2):
-            if self.fired_s is not None or self.record(t, cells, known_box=known_box):
+            if self.fired_s is not None or self.record(t, cells, known_box=known_box, changes=changes):
                 break
             t = self.next_check_s
+            changes = none
         if self.fired_s is None:  # cannot happen: an unchanged map gives a zero difference
             raise SimulationError("baseline did not fire on an unchanging map (internal error)")
         return self.fired_s
@@ -214,7 +257,8 @@ def run_exploration(
     sim = ExplorationSim(env, config, strategy=strategy, strategy_kwargs=strategy_kwargs)
     cfg = sim.config
     sim.reset(seed=int(seed))
-    baseline = BaselineTracker(cfg.baseline, resolution_m=env.grid.resolution_m)
+    sim.start_change_log()
+    baseline = BaselineTracker(cfg.baseline, resolution_m=env.grid.resolution_m, change_log=True)
     snapshots: list[Snapshot] = []
     traj: list[tuple[float, float, float]] = []
 
@@ -233,7 +277,8 @@ def run_exploration(
         x, y = sim._world_xy()  # the x, y of sim.pose
         traj.append((x, y, sim.time_s))
         while sim.time_s >= baseline.next_check_s and not sim.terminated:
-            baseline.record(baseline.next_check_s, sim.cells, known_box=sim.known_box(), n_known=sim.n_known)
+            baseline.record(baseline.next_check_s, sim.cells, known_box=sim.known_box(), n_known=sim.n_known,
+                            changes=sim.take_changes())
 
     track()
     stopped_by_observer = take()
@@ -260,7 +305,8 @@ def run_exploration(
     t_end = sim.time_s
     t_frontiers = t_end if sim.terminated else None
     if baseline.fired_s is None and sim.terminated:
-        t_baseline: float | None = baseline.finish_idle(t_end, sim.cells, known_box=sim.known_box())
+        t_baseline: float | None = baseline.finish_idle(t_end, sim.cells, known_box=sim.known_box(),
+                                                        changes=sim.take_changes())
     else:
         t_baseline = baseline.fired_s
     wall = time.perf_counter() - wall0

@@ -14,8 +14,8 @@ from mapcomplete.sim.kernels.common import BF_ESCAPE, BF_FREE, BF_TRAV, FREE, OC
 from mapcomplete.sim.kernels.frontiers import update_frontiers
 from mapcomplete.sim.kernels.raycast import _dda_start, cast_beams
 
-__all__ = ["ST_KNOWN_TRUTH_FREE", "ST_KNOWN", "ST_R0", "ST_R1", "ST_C0", "ST_C1", "ST_CHANGED", "N_STATS",
-           "scan_update"]
+__all__ = ["ST_KNOWN_TRUTH_FREE", "ST_KNOWN", "ST_R0", "ST_R1", "ST_C0", "ST_C1", "ST_CHANGED", "ST_LOGGED",
+           "N_STATS", "scan_update"]
 
 # indices into the ``stats`` int64 array kept by the mapper
 ST_KNOWN_TRUTH_FREE = 0  # known cells that are free in the ground truth
@@ -25,7 +25,9 @@ ST_R1 = 3
 ST_C0 = 4
 ST_C1 = 5
 ST_CHANGED = 6  # cells whose state changed during the last scan
-N_STATS = 7
+ST_LOGGED = 7  # entries written to the change log (when one is passed) since the caller last reset it
+N_STATS = 8
+
 
 #: rows of the buffer of cell changes that a scan fills before their book-keeping runs
 _CHANGE_BUFFER = 2048
@@ -64,10 +66,10 @@ def _stamp(cells, infl, r, c, disc, delta, blocks, layer, bflags, k):  # pragma:
 
 
 @numba.njit(cache=True, nogil=True)
-def _apply_changes(cells, truth, infl, infl_near, disc, disc_near, stats, blocks, bflags, k, chg, n):  # pragma: no cover
+def _apply_changes(cells, truth, infl, infl_near, disc, disc_near, stats, blocks, bflags, k, chg, n, log):  # pragma: no cover
     """Book-keeping of the cell changes ``chg[:n]`` (row, col, old state, new state, in the order
     they happened; ``cells`` already holds the new states): counters, known box, inflation,
-    planner blocks.
+    planner blocks; and, when ``log`` is not None, the change log (:func:`scan_update`).
 
     The changes are undone and made again one by one, so that every step sees the map as it
     was at that change (the inflation stamps test the cells' states). ``blocks[0]`` counts, per
@@ -78,6 +80,14 @@ def _apply_changes(cells, truth, infl, infl_near, disc, disc_near, stats, blocks
     Written out without helpers that take arrays (but for the rare inflation stamps): numba
     counts references to the arrays passed to a helper, even an inlined one, and that cost more
     than the book-keeping itself."""
+    if log is not None:
+        pos = stats[ST_LOGGED]
+        if pos + n > log.shape[0]:
+            raise ValueError("scan_update: the change log is full (the caller sizes it for a whole scan)")
+        ncol = cells.shape[1]
+        for j in range(n):
+            log[pos + j] = ((chg[j, 0] * ncol + chg[j, 1]) << 2) | chg[j, 2]
+        stats[ST_LOGGED] = pos + n
     for j in range(n - 1, -1, -1):
         cells[chg[j, 0], chg[j, 1]] = chg[j, 2]
     for j in range(n):
@@ -132,7 +142,7 @@ def _apply_changes(cells, truth, infl, infl_near, disc, disc_near, stats, blocks
 @numba.njit(cache=True, nogil=True)
 def _integrate(cells, logodds, sat, skip_saturated, truth, infl, infl_near, frontier, ftile, frow, fdirty, disc, disc_near,
                stats, blocks, bflags, bk, u0, v0, yaw, offsets, ranges, hits, valid, pass_range, max_range_cells, clear_on_no_return, lo_free,
-               lo_occ, lo_min, lo_max, occ_thr, chg):  # pragma: no cover
+               lo_occ, lo_min, lo_max, occ_thr, chg, log=None):  # pragma: no cover
     """Log-odds update of every valid beam, measured from the (estimated) pose ``u0, v0, yaw``.
 
     Cells crossed before the end point get ``lo_free``; the end cell of a beam that hit
@@ -175,7 +185,7 @@ def _integrate(cells, logodds, sat, skip_saturated, truth, infl, infl_near, fron
             if r < 0 or r >= rows or c < 0 or c >= cols:
                 break
             if n == cap:
-                _apply_changes(cells, truth, infl, infl_near, disc, disc_near, stats, blocks, bflags, bk, chg, n)
+                _apply_changes(cells, truth, infl, infl_near, disc, disc_near, stats, blocks, bflags, bk, chg, n, log)
                 update_frontiers(cells, frontier, ftile, frow, fdirty, chg, n)
                 n = 0
             t_exit = t_c if t_c < t_r else t_r
@@ -208,7 +218,7 @@ def _integrate(cells, logodds, sat, skip_saturated, truth, infl, infl_near, fron
                 t = t_r
                 t_r += t_dr
                 r += step_r
-    _apply_changes(cells, truth, infl, infl_near, disc, disc_near, stats, blocks, bflags, bk, chg, n)
+    _apply_changes(cells, truth, infl, infl_near, disc, disc_near, stats, blocks, bflags, bk, chg, n, log)
     update_frontiers(cells, frontier, ftile, frow, fdirty, chg, n)
 
 
@@ -216,10 +226,18 @@ def _integrate(cells, logodds, sat, skip_saturated, truth, infl, infl_near, fron
 def scan_update(truth, cells, logodds, sat, skip_saturated, infl, infl_near, frontier, ftile, frow, fdirty, disc, disc_near,
                 stats, blocks, bflags, bk,
                 u_true, v_true, yaw_true, u_est, v_est, yaw_est, offsets, max_range_cells, passes, noise, valid,
-                clear_on_no_return, lo_free, lo_occ, lo_min, lo_max, occ_thr):  # pragma: no cover
+                clear_on_no_return, lo_free, lo_occ, lo_min, lo_max, occ_thr, log=None):  # pragma: no cover
     """One whole scan: :func:`cast_beams` from the true pose (``passes`` flags glass beams),
     Gaussian range ``noise`` (cell units; empty for none) clipped at 0, then the log-odds
-    update of :func:`_integrate` from the estimated pose."""
+    update of :func:`_integrate` from the estimated pose.
+
+    ``log`` (int64), when given, receives one entry per cell change, in the order they happen,
+    from ``stats[ST_LOGGED]`` on (which counts them): ``(row * cols + col) << 2 | old state``
+    (:mod:`mapcomplete.sim.changelog`). With it, what a map looked like at any
+    earlier time is the current map with the logged changes since then undone: what the
+    baseline rule compares (:class:`~mapcomplete.sim.run.BaselineTracker`) without keeping a
+    copy of the map at every check. A scan changes at most the cells its beams cross; the
+    caller leaves that much room (a ``ValueError`` otherwise)."""
     n = offsets.shape[0]
     ranges = np.empty(n)
     hits = np.empty(n, np.bool_)
@@ -244,7 +262,7 @@ def scan_update(truth, cells, logodds, sat, skip_saturated, infl, infl_near, fro
             ranges[i] = x if x >= 0.0 else 0.0  # np.maximum(x, 0.0)
     _integrate(cells, logodds, sat, skip_saturated, truth, infl, infl_near, frontier, ftile, frow, fdirty, disc, disc_near,
                stats, blocks, bflags, bk, u_est, v_est, yaw_est, offsets, ranges, hits, valid, pass_range, max_range_cells, clear_on_no_return,
-               lo_free, lo_occ, lo_min, lo_max, occ_thr, np.empty((_CHANGE_BUFFER, 4), np.int64))
+               lo_free, lo_occ, lo_min, lo_max, occ_thr, np.empty((_CHANGE_BUFFER, 4), np.int64), log)
 
 
 share_source_stamp(globals())
