@@ -386,6 +386,7 @@ def test_baseline_with_a_change_log_equals_the_kept_maps() -> None:
     with pytest.raises(SimulationError, match="start_change_log"):
         sim.take_changes()
     sim.start_change_log()
+    sim._change_log.buf = np.empty(1, np.int64)  # type: ignore[union-attr]  # too small: scans grow it
     cfg = BaselineConfig(window_s=60.0, check_every_s=30.0, norm="l1", threshold=0.05)
     kept = BaselineTracker(cfg, resolution_m=env.grid.resolution_m)
     logged = BaselineTracker(cfg, resolution_m=env.grid.resolution_m, change_log=True)

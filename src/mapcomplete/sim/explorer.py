@@ -228,7 +228,7 @@ class ExplorationSim:
     def start_change_log(self) -> None:
         """Log every cell change from now on (until the next reset), for :meth:`take_changes`."""
         self._require_reset()
-        self._change_log = ChangeLog(self._cells.shape, self._offsets.shape[0], self._max_range_cells)
+        self._change_log = ChangeLog(self._offsets.shape[0], self._max_range_cells)
         self._stats[ST_LOGGED] = 0
 
     def take_changes(self) -> NDArray[np.int64]:
@@ -507,15 +507,15 @@ class ExplorationSim:
         if mp.pose_noise_xy_m > 0 or mp.pose_noise_yaw_rad > 0:
             self._err = mp.pose_error_keep * self._err + rng.normal(0.0, 1.0, 3) * self._pose_sigma
         ex, ey, eyaw = self._err
-        log = None if self._change_log is None else self._change_log.for_scan(
-            self._stats, float(noise.max()) if noise.shape[0] else 0.0)
-        scan_update(
+        log = None if self._change_log is None else self._change_log.buf
+        while not scan_update(
             self._truth, self._cells, self._logodds, self._sat, self._skip_saturated, self._infl, self._infl_near,
             self._front, self._ftile, self._frow, self._fdirty, self._disc, self._disc_near, self._stats, self._blocks, self._bflags, self._k,
             u0, v0, self._yaw, u0 + ex / self._res, v0 + ey / self._res, self._yaw + eyaw, self._offsets,
             self._max_range_cells, passes, noise, valid, lid.clear_on_no_return, mp.logodds_free,
             mp.logodds_occupied, mp.logodds_min, mp.logodds_max, mp.occupied_threshold, log,
-        )
+        ):
+            log = self._change_log.grow(self._stats)  # type: ignore[union-attr]  # only with a log
         self._counters["scans"] += 1
         self._scan_pose = (self._x, self._y, self._yaw)
         self._timing["scan_s"] += time.perf_counter() - t0

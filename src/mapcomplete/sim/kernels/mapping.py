@@ -163,6 +163,16 @@ def _integrate(cells, logodds, sat, skip_saturated, truth, infl, infl_near, fron
     nothing the walks write but the cell states, which it replays in order, so the result is
     that of doing it at every change."""
     rows, cols = cells.shape
+    if log is not None:
+        # room for the log: a beam changes at most the cells it crosses, fewer than 2 x its
+        # range + 4 and than rows + cols + 2; when short, nothing is done (the caller grows it)
+        need = 0
+        for k in range(offsets.shape[0]):
+            if valid[k] and (hits[k] or clear_on_no_return):
+                reach = (ranges[k] if hits[k] else max_range_cells) + 1e-6
+                need += min(rows + cols + 2, 2 * int(math.ceil(reach)) + 4)
+        if stats[ST_LOGGED] + need > log.shape[0]:
+            return False
     stats[ST_CHANGED] = 0
     cap = chg.shape[0]
     n = 0
@@ -220,6 +230,7 @@ def _integrate(cells, logodds, sat, skip_saturated, truth, infl, infl_near, fron
                 r += step_r
     _apply_changes(cells, truth, infl, infl_near, disc, disc_near, stats, blocks, bflags, bk, chg, n, log)
     update_frontiers(cells, frontier, ftile, frow, fdirty, chg, n)
+    return True
 
 
 @numba.njit(cache=True, nogil=True)
@@ -236,8 +247,8 @@ def scan_update(truth, cells, logodds, sat, skip_saturated, infl, infl_near, fro
     (:mod:`mapcomplete.sim.changelog`). With it, what a map looked like at any
     earlier time is the current map with the logged changes since then undone: what the
     baseline rule compares (:class:`~mapcomplete.sim.run.BaselineTracker`) without keeping a
-    copy of the map at every check. A scan changes at most the cells its beams cross; the
-    caller leaves that much room (a ``ValueError`` otherwise)."""
+    copy of the map at every check. Returns False, with nothing changed, when the log has
+    less room left than the scan could need (the caller grows it and scans again)."""
     n = offsets.shape[0]
     ranges = np.empty(n)
     hits = np.empty(n, np.bool_)
@@ -260,7 +271,7 @@ def scan_update(truth, cells, logodds, sat, skip_saturated, infl, infl_near, fro
         for i in range(n):
             x = ranges[i] + noise[i]
             ranges[i] = x if x >= 0.0 else 0.0  # np.maximum(x, 0.0)
-    _integrate(cells, logodds, sat, skip_saturated, truth, infl, infl_near, frontier, ftile, frow, fdirty, disc, disc_near,
+    return _integrate(cells, logodds, sat, skip_saturated, truth, infl, infl_near, frontier, ftile, frow, fdirty, disc, disc_near,
                stats, blocks, bflags, bk, u_est, v_est, yaw_est, offsets, ranges, hits, valid, pass_range, max_range_cells, clear_on_no_return,
                lo_free, lo_occ, lo_min, lo_max, occ_thr, np.empty((_CHANGE_BUFFER, 4), np.int64), log)
 
