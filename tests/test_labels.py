@@ -233,7 +233,10 @@ def test_block3_kernel_equals_general_kernel(min_samples: int) -> None:
     w = np.zeros((9, 17), bool)  # a "W": three arms joined only at the bottom row, found late
     w[:, [0, 8, 16]] = True
     w[-1, :] = True
-    masks += [w, _spiral(31), np.ones((1, 1), bool), np.zeros((4, 5), bool), np.ones((7, 3), bool)]
+    rows_apart = np.zeros((40, 30), bool)  # rows without a masked cell between (the kernel skips them)
+    rows_apart[[0, 3, 4, 17, 39], 5:25] = True
+    rows_apart[18, ::2] = True
+    masks += [w, _spiral(31), np.ones((1, 1), bool), np.zeros((4, 5), bool), np.ones((7, 3), bool), rows_apart]
     for mask in masks:
         expect = _dbscan_grid(mask, _disk_offsets(1.5), min_samples, False)[1]
         np.testing.assert_array_equal(_dbscan_block3_sizes(mask, min_samples), expect)

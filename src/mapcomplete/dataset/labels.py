@@ -322,9 +322,13 @@ def _dbscan_block3_sizes(mask: NDArray[np.bool_], min_samples: int) -> NDArray[n
     rows, cols = mask.shape
     pc = cols + 2
     n = 0
+    in_row = np.zeros(rows, np.int64)  # masked cells per row: rows without any are skipped below
     for r in range(rows):
+        m_r = 0
         for c in range(cols):
-            n += mask[r, c]
+            m_r += mask[r, c]
+        in_row[r] = m_r
+        n += m_r
     if n == 0:
         return np.zeros(0, np.int64)
     lab = np.zeros((rows + 2) * pc, np.int32)  # padded by one cell; nonzero exactly at core cells
@@ -339,6 +343,8 @@ def _dbscan_block3_sizes(mask: NDArray[np.bool_], min_samples: int) -> NDArray[n
     nb = 0
     nl = 0
     for r in range(rows):
+        if in_row[r] == 0:
+            continue  # nothing to label in this row (late in a run most rows of a building)
         for c in range(cols):
             s = np.int32(mask[r, c])
             if r > 0:
