@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import math
 
 import numpy as np
@@ -62,7 +64,7 @@ T5 = [0.0, 600.0, 1200.0, 1800.0, 2400.0]
 # ------------------------------------------------------------------ registry
 def test_registry_names() -> None:
     assert CRITERIA.names() == [
-        "baseline", "cnn", "cnn-conservative", "entropy", "frontiers", "oracle", "sprt", "time-budget",
+        "baseline", "cnn", "cnn-conservative", "cnn-stall", "entropy", "frontiers", "oracle", "sprt", "time-budget",
     ]
 
 
@@ -372,6 +374,40 @@ def test_entropy_quantity_differs_from_known_area() -> None:
 
 def test_entropy_never_stops_on_an_empty_map() -> None:
     assert first_stop(create_criterion("entropy"), seq(TIMES_300, known=[0] * 6)) is None
+
+
+# ---------------------------------------------------------------- cnn-stall
+def test_cnn_stall_needs_a_still_map_and_the_model_leaning_explored() -> None:
+    # known 10, 50, 90, 95, 96, 96 cells every 300 s, window 600 s (as the entropy test):
+    # the change against 600 s earlier: idx2 80/90, idx3 45/95, idx4 6/96 = 0.0625, idx5 1/96 = 0.0104
+    known = [10, 50, 90, 95, 96, 96]
+    leaning = seq(TIMES_300, known=known, p=[0.9] * 6)
+    assert first_stop(create_criterion("cnn-stall", theta=0.3, window_s=600.0, min_gain=0.05), leaning) == 5
+    assert first_stop(create_criterion("cnn-stall", theta=0.3, window_s=600.0, min_gain=0.07), leaning) == 4
+    # the same still map while the model says not explored: no stop; p rising past theta at the end: a stop there
+    doubting = seq(TIMES_300, known=known, p=[0.9, 0.9, 0.9, 0.9, 0.2, 0.25])
+    assert first_stop(create_criterion("cnn-stall", theta=0.3, window_s=600.0, min_gain=0.07), doubting) is None
+    rising = seq(TIMES_300, known=known, p=[0.0, 0.0, 0.0, 0.0, 0.2, 0.35])
+    assert first_stop(create_criterion("cnn-stall", theta=0.3, window_s=600.0, min_gain=0.07), rising) == 5
+    # a composite with the default: the first of the two stops
+    c = parse_criterion_spec("cnn:theta=0.99|cnn-stall:theta=0.3:window_s=600:min_gain=0.07")
+    assert first_stop(c, leaning) == 4
+    assert create_criterion("cnn-stall").needs_model
+    with pytest.raises(EvaluationError, match="p_explored"):
+        first_stop(create_criterion("cnn-stall"), seq(TIMES_300, known=known))
+    for bad in ({"theta": 1.5}, {"window_s": 0.0}, {"min_gain": -0.1}, {"min_time_s": -1.0}):
+        with pytest.raises(ConfigError):
+            create_criterion("cnn-stall", **bad)
+
+
+def test_cnn_stall_counts_maps_the_model_cannot_judge() -> None:
+    """An unjudgeable map is no stop, but its area is in the window: the stall is measured
+    against it, not against an older map."""
+    known = [10, 50, 95, 96, 96]
+    times = [0.0, 300.0, 600.0, 900.0, 1200.0]
+    inputs = [dataclasses.replace(o, judgeable=i != 2) for i, o in enumerate(seq(times, known=known, p=[0.9] * 5))]
+    # at idx4 (1200 s) the reference is idx2 (600 s, unjudgeable, 95 cells): 1/96 < 0.02 -> stop
+    assert first_stop(create_criterion("cnn-stall", theta=0.5, window_s=600.0, min_gain=0.02), inputs) == 4
 
 
 # ------------------------------------------------------------------ oracle

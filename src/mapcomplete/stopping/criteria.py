@@ -14,6 +14,8 @@ name                      stops at the first snapshot where ...
 ``time-budget``           ``time_s >= budget_s``
 ``entropy``               the known area (or map entropy) changed by less than ``min_gain``
                           (relative) over the last ``window_s``
+``cnn-stall``             ``p_explored >= theta`` while the known area changed by less than
+                          ``min_gain`` (relative) over the last ``window_s``
 ``oracle``                ``time_s >= t̄`` — USES THE GROUND TRUTH, evaluation only
 ========================  ===============================================================
 """
@@ -42,6 +44,7 @@ __all__ = [
     "FrontiersCriterion",
     "TimeBudgetCriterion",
     "EntropyCriterion",
+    "StallCnnCriterion",
     "OracleCriterion",
 ]
 
@@ -319,6 +322,52 @@ class EntropyCriterion(_WindowCriterion):
         scale = max(q, ref)
         change = 0.0 if scale == 0.0 else abs(q - ref) / scale
         return change < self.min_gain
+
+
+def _known_m2(grid: OccupancyGrid) -> float:
+    """Free + occupied area, m², from the grid's cached counts (one pass per map, shared by every
+    criterion that observes the same map)."""
+    return (grid.count(Cell.FREE) + grid.count(Cell.OCCUPIED)) * grid.cell_area_m2
+
+
+@CRITERIA.register("cnn-stall")
+class StallCnnCriterion(_WindowCriterion):
+    """The model leans explored while the map has stopped growing.
+
+    Stops when ``p_explored >= theta`` and the known (free + occupied) area changed by less
+    than ``min_gain`` (relative, ``|Q_t - Q_{t-w}| / max(Q_t, Q_{t-w})``) since the latest map
+    observed at least ``window_s`` earlier: the reference's "map unchanged" idea on a shorter
+    window, gated by the model so that a robot pausing in an unexplored building does not stop.
+    Meant as the second member of a composite (``sprt:threshold=3:p0=0.5|cnn-stall:...``, the
+    first of the two stops). Every map is counted (the window needs them all), judged or not.
+    """
+
+    name = "cnn-stall"
+    needs_model = True
+
+    def __init__(self, *, theta: float = 0.3, window_s: float = 300.0, min_gain: float = 0.005,
+                 min_time_s: float = 0.0) -> None:
+        self.theta = _theta(self.name, theta)
+        self.window_s = check_positive_finite(f"criterion {self.name!r}: window_s", window_s, exc=ConfigError)
+        self.min_gain = check_positive_finite(f"criterion {self.name!r}: min_gain", min_gain, exc=ConfigError)
+        self._set_min_time(min_time_s)
+        super().__init__()
+
+    @property
+    def params(self) -> dict[str, Any]:
+        return {"theta": self.theta, "window_s": self.window_s, "min_gain": self.min_gain, **self._guard_params()}
+
+    def _observe(self, obs: CriterionInput) -> bool:
+        assert obs.p_explored is not None  # checked by Criterion.observe (needs_model)
+        q = _known_m2(obs.grid)
+        ref = self._reference(obs.time_s, q)
+        if ref is None or q <= 0.0 or obs.p_explored < self.theta:
+            return False
+        return abs(q - ref) / max(q, ref) < self.min_gain
+
+    def _observe_unjudgeable(self, obs: CriterionInput) -> None:
+        # never a stop, but the map's area goes into the window like any other
+        self._reference(obs.time_s, _known_m2(obs.grid))
 
 
 @CRITERIA.register("oracle")
