@@ -291,17 +291,9 @@ def _find_root(parent: NDArray[np.int32], x: int) -> int:  # pragma: no cover - 
 
 
 @numba.njit(cache=True, nogil=True)
-def _grown_i64(a: NDArray[np.int64], n: int) -> NDArray[np.int64]:  # pragma: no cover - numba
-    """``a`` copied into an array twice as long (its first ``n`` entries; the rest zero)."""
-    out = np.zeros(2 * a.shape[0], np.int64)
-    out[:n] = a[:n]
-    return out
-
-
-@numba.njit(cache=True, nogil=True)
-def _grown_i32(a: NDArray[np.int32], n: int) -> NDArray[np.int32]:  # pragma: no cover - numba
-    """``a`` copied into an array twice as long (its first ``n`` entries; the rest zero)."""
-    out = np.zeros(2 * a.shape[0], np.int32)
+def _grown(a: NDArray[Any], n: int) -> NDArray[Any]:  # pragma: no cover - numba
+    """``a`` copied into an array of its dtype twice as long (its first ``n`` entries; the rest zero)."""
+    out = np.zeros(2 * a.shape[0], a.dtype)
     out[:n] = a[:n]
     return out
 
@@ -359,7 +351,7 @@ def _dbscan_block3_sizes(mask: NDArray[np.bool_], min_samples: int) -> NDArray[n
             i = b + c
             if colsum[c] + colsum[c + 1] + colsum[c + 2] < min_samples:
                 if nb == border.shape[0]:
-                    border = _grown_i64(border, nb)
+                    border = _grown(border, nb)
                 border[nb] = i
                 nb += 1
                 continue
@@ -387,8 +379,8 @@ def _dbscan_block3_sizes(mask: NDArray[np.bool_], min_samples: int) -> NDArray[n
             else:
                 nl += 1
                 if nl == parent.shape[0]:
-                    parent = _grown_i32(parent, nl)
-                    size = _grown_i64(size, nl)
+                    parent = _grown(parent, nl)
+                    size = _grown(size, nl)
                 parent[nl] = nl
                 lab_i = nl
             lab[i] = lab_i

@@ -83,7 +83,7 @@ def _apply_changes(cells, truth, infl, infl_near, disc, disc_near, stats, blocks
     if log is not None:
         pos = stats[ST_LOGGED]
         if pos + n > log.shape[0]:
-            raise ValueError("scan_update: the change log is full (the caller sizes it for a whole scan)")
+            raise ValueError("scan_update: the change log is full (internal error: _integrate checks its room first)")
         ncol = cells.shape[1]
         for j in range(n):
             log[pos + j] = ((chg[j, 0] * ncol + chg[j, 1]) << 2) | chg[j, 2]
