@@ -412,6 +412,10 @@ def test_baseline_with_a_change_log_equals_the_kept_maps() -> None:
         kept.record(t, sim.cells, changes=np.zeros(0, np.int64))
     with pytest.raises(SimulationError, match="changes"):
         logged.record(t, sim.cells)
+    with pytest.raises(SimulationError, match="1-D int64"):
+        logged.record(t, sim.cells, changes=np.zeros(3, np.int32))
+    with pytest.raises(SimulationError, match="1-D int64"):
+        logged.record(t, sim.cells, changes=np.zeros((2, 2), np.int64))
 
 
 def test_motion_config_checks() -> None:

@@ -324,22 +324,17 @@ class EntropyCriterion(_WindowCriterion):
         return change < self.min_gain
 
 
-def _known_m2(grid: OccupancyGrid) -> float:
-    """Free + occupied area, m², from the grid's cached counts (one pass per map, shared by every
-    criterion that observes the same map)."""
-    return (grid.count(Cell.FREE) + grid.count(Cell.OCCUPIED)) * grid.cell_area_m2
-
-
 @CRITERIA.register("cnn-stall")
-class StallCnnCriterion(_WindowCriterion):
+class StallCnnCriterion(EntropyCriterion):
     """The model leans explored while the map has stopped growing.
 
-    Stops when ``p_explored >= theta`` and the known (free + occupied) area changed by less
-    than ``min_gain`` (relative, ``|Q_t - Q_{t-w}| / max(Q_t, Q_{t-w})``) since the latest map
-    observed at least ``window_s`` earlier: the reference's "map unchanged" idea on a shorter
-    window, gated by the model so that a robot pausing in an unexplored building does not stop.
-    Meant as the second member of a composite (``sprt:threshold=3:p0=0.5|cnn-stall:...``, the
-    first of the two stops). Every map is counted (the window needs them all), judged or not.
+    Stops when ``p_explored >= theta`` and ``entropy``'s known-area rule holds: the known (free +
+    occupied) area changed by less than ``min_gain`` (relative, ``|Q_t - Q_{t-w}| / max(Q_t,
+    Q_{t-w})``) since the latest map observed at least ``window_s`` earlier. The reference's "map
+    unchanged" idea on a shorter window, gated by the model so that a robot pausing in an
+    unexplored building does not stop. Meant as the second member of a composite
+    (``sprt:threshold=3:p0=0.5|cnn-stall:...``, the first of the two stops). Every map is counted
+    (the window needs them all), judged or not.
     """
 
     name = "cnn-stall"
@@ -348,10 +343,8 @@ class StallCnnCriterion(_WindowCriterion):
     def __init__(self, *, theta: float = 0.3, window_s: float = 300.0, min_gain: float = 0.005,
                  min_time_s: float = 0.0) -> None:
         self.theta = _theta(self.name, theta)
-        self.window_s = check_positive_finite(f"criterion {self.name!r}: window_s", window_s, exc=ConfigError)
-        self.min_gain = check_positive_finite(f"criterion {self.name!r}: min_gain", min_gain, exc=ConfigError)
         self._set_min_time(min_time_s)
-        super().__init__()
+        super().__init__(window_s=window_s, min_gain=min_gain, quantity="known-area")
 
     @property
     def params(self) -> dict[str, Any]:
@@ -359,15 +352,12 @@ class StallCnnCriterion(_WindowCriterion):
 
     def _observe(self, obs: CriterionInput) -> bool:
         assert obs.p_explored is not None  # checked by Criterion.observe (needs_model)
-        q = _known_m2(obs.grid)
-        ref = self._reference(obs.time_s, q)
-        if ref is None or q <= 0.0 or obs.p_explored < self.theta:
-            return False
-        return abs(q - ref) / max(q, ref) < self.min_gain
+        still = super()._observe(obs)  # every map goes into the window, whatever p says
+        return still and obs.p_explored >= self.theta
 
     def _observe_unjudgeable(self, obs: CriterionInput) -> None:
         # never a stop, but the map's area goes into the window like any other
-        self._reference(obs.time_s, _known_m2(obs.grid))
+        super()._observe(obs)
 
 
 @CRITERIA.register("oracle")

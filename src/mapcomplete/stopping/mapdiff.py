@@ -80,8 +80,9 @@ def map_difference_norm(a: OccupancyGrid, b: OccupancyGrid, *, norm: str = "l2")
 
 
 def known_area_m2(grid: OccupancyGrid) -> float:
-    """Area of the free and occupied cells, m²."""
-    return float(np.count_nonzero(grid.known_mask)) * grid.cell_area_m2
+    """Area of the free and occupied cells, m² (from the grid's counts, worked out once per grid:
+    every criterion observing the same map shares them)."""
+    return float(grid.count(Cell.FREE) + grid.count(Cell.OCCUPIED)) * grid.cell_area_m2
 
 
 def map_entropy_bits(grid: OccupancyGrid) -> float:
