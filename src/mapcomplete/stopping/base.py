@@ -344,11 +344,11 @@ class AnyOf(Criterion):
         self.members = ms
         super().__init__()
 
-    @property  # type: ignore[override]
+    @property
     def needs_model(self) -> bool:  # type: ignore[override]
         return any(m.needs_model for m in self.members)
 
-    @property  # type: ignore[override]
+    @property
     def uses_truth(self) -> bool:  # type: ignore[override]
         return any(m.uses_truth for m in self.members)
 

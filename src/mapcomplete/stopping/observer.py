@@ -49,7 +49,7 @@ def estimator_single_predictor(estimator: Any) -> Predictor:
     if not callable(getattr(estimator, "predict", None)):
         raise EvaluationError(f"estimator: expected an object with predict(), got {type(estimator).__name__}")
 
-    def predict(grid: Any) -> tuple[float, float]:
+    def predict(grid: Any) -> tuple[float, ...]:
         if not grid.known_mask.any():
             return 0.0, 0.0
         pr = estimator.predict(grid)
