@@ -11,7 +11,7 @@ import math
 import numpy as np
 import pytest
 
-from mapcomplete.errors import ConfigError
+from mapcomplete.errors import ConfigError, EvaluationError
 from mapcomplete.grid import Cell, OccupancyGrid
 from mapcomplete.stopping import (
     CRITERIA,
@@ -40,10 +40,11 @@ GRID = grid_known(50)
 
 
 def inputs(times: list[float], ps: list[float], *, grids: list[OccupancyGrid] | None = None,
-           p_cal: list[float | None] | None = None, judgeable: list[bool] | None = None) -> list[CriterionInput]:
+           p_cal: list[float | None] | None = None, judgeable: list[bool] | None = None,
+           areas: list[float | None] | None = None) -> list[CriterionInput]:
     n = len(times)
     return [CriterionInput(time_s=times[i], grid=(grids[i] if grids else GRID), p_explored=ps[i],
-                           area_estimate=0.5, p_calibrated=None if p_cal is None else p_cal[i],
+                           area_estimate=0.5 if areas is None else areas[i], p_calibrated=None if p_cal is None else p_cal[i],
                            judgeable=True if judgeable is None else judgeable[i]) for i in range(n)]
 
 
@@ -129,9 +130,37 @@ def test_a_map_the_model_cannot_judge_resets_the_evidence() -> None:
     assert first_stop(crit, obs) == 3
 
 
+def test_the_area_gate_keeps_maps_with_a_low_area_estimate_from_counting_for_explored() -> None:
+    # the kth-50015848 `coarse` test run's first looks, rounded: p 0.95, 0.86, 0.85 at 30, 60, 90 s
+    # with Â 0.63, 0.59, 0.59; then Â 0.72 and 0.75 at p 0.9
+    times, ps, areas = [30, 60, 90, 120, 150], [0.95, 0.86, 0.85, 0.9, 0.9], [0.63, 0.59, 0.59, 0.72, 0.75]
+    obs = inputs(times, ps, areas=areas)
+    l086, l085 = math.log(0.86 / 0.14), math.log(0.85 / 0.15)
+    plain = create_criterion("sprt", threshold=3.0)
+    assert llrs(plain, obs)[:3] == pytest.approx([L095 / 2, (L095 + l086) / 2, (L095 + l086 + l085) / 2])
+    assert first_stop(plain, obs) == 2  # t = 90 s: 3.27 >= 3 (the first-map stop)
+    gated = parse_criterion_spec("sprt:threshold=3:p0=0.5:min_area=0.7")
+    assert gated.params["min_area"] == 0.7
+    assert llrs(gated, obs) == pytest.approx([0.0, 0.0, 0.0, L09 / 2, L09])
+    assert first_stop(gated, obs) is None  # 2.197 at 150 s
+    # evidence against still counts below the gate: 1 look at p 0.9 (Â 0.8), then p 0.4 at Â 0.5
+    obs = inputs([60, 120], [0.9, 0.4], areas=[0.8, 0.5])
+    assert llrs(gated, obs) == pytest.approx([L09, L09 + math.log(0.4 / 0.6)])
+    # Â exactly at the gate counts
+    assert llrs(gated, inputs([60], [0.9], areas=[0.7])) == pytest.approx([L09])
+
+
+def test_the_area_gate_needs_an_area_estimate() -> None:
+    gated = create_criterion("sprt", min_area=0.7)
+    with pytest.raises(EvaluationError, match="min_area needs the model's area estimate"):
+        first_stop(gated, inputs([60], [0.9], areas=[None]))
+    assert "min_area" not in create_criterion("sprt").params  # no gate: the label of every earlier result
+
+
 def test_bad_parameters() -> None:
     for bad in ({"threshold": 0.0}, {"p0": 1.0}, {"p0": 0.0}, {"corr_s": -1.0}, {"decay_growth": 0.0},
-                {"p_clip": 0.4}, {"p0": 0.9, "p_clip": 0.8}, {"p0": True}):
+                {"p_clip": 0.4}, {"p0": 0.9, "p_clip": 0.8}, {"p0": True}, {"min_area": 1.5},
+                {"min_area": -0.1}):
         with pytest.raises(ConfigError, match="sprt"):
             create_criterion("sprt", **bad)
 

@@ -26,6 +26,12 @@ here the change from not-explored to explored). For each map i, in time order:
   (``decay_growth=None``: no decay). Growth means the earlier maps were missing something the
   robot has now found: the explored calls made on them should not carry over in full. Being a
   product over the growth steps, the decay depends on the total growth, not on the period;
+* **area gate** (``min_area``, default ``None``: no gate): a map whose area estimate Â is below
+  ``min_area`` brings no evidence *for* explored (its ℓ is capped at 0; evidence against still
+  counts). The label itself calls a map with less than α = 0.7 of the area known not-explored, so
+  a model that says "explored" while its own Â says "two thirds known" contradicts itself; with
+  ``min_area=0.7`` such a map cannot push the test toward a stop (a large floor whose first
+  looks see one finished-looking hall: docs/evaluation-real.md, "An area gate");
 * ``S_i = max(0, S_{i−1} · decay_i + w_i · ℓ_i)``; stop at the first map with ``S_i >= threshold``.
 
 A map the model cannot judge (``judgeable=False``) resets S to 0. With constant evidence the stop
@@ -39,38 +45,14 @@ the (calibrated) model is and forgives one doubtful map in a confident streak.
 from __future__ import annotations
 
 import math
-import weakref
 from typing import Any
 
-import numpy as np
-
-from mapcomplete._validation import check_positive_finite
-from mapcomplete.errors import ConfigError
-from mapcomplete.grid import OccupancyGrid
+from mapcomplete._validation import check_fraction, check_positive_finite
+from mapcomplete.errors import ConfigError, EvaluationError
 from mapcomplete.stopping.base import CRITERIA, Criterion, CriterionInput
+from mapcomplete.stopping.mapdiff import known_area_m2
 
 __all__ = ["SprtCriterion", "map_evidence"]
-
-
-#: Known area (m²) per live map object, shared by every sprt instance: an evaluation runs dozens of
-#: sprt settings over the same maps. Maps are taken as immutable (a new map is a new object).
-_KNOWN_M2: dict[int, tuple[weakref.ref[OccupancyGrid], float]] = {}
-
-
-def _known_m2(grid: OccupancyGrid) -> float:
-    key = id(grid)
-    hit = _KNOWN_M2.get(key)
-    if hit is not None and hit[0]() is grid:
-        return hit[1]
-    value = float(np.count_nonzero(grid.cells)) * grid.cell_area_m2  # UNKNOWN is 0
-
-    def drop(ref: weakref.ref[OccupancyGrid], key: int = key) -> None:
-        entry = _KNOWN_M2.get(key)
-        if entry is not None and entry[0] is ref:
-            del _KNOWN_M2[key]
-
-    _KNOWN_M2[key] = (weakref.ref(grid, drop), value)
-    return value
 
 
 def _logit(p: float) -> float:
@@ -96,7 +78,9 @@ class SprtCriterion(Criterion):
     ``threshold`` (nats, > 0), ``p0`` (the calibrated p that is no evidence), ``corr_s`` (s: maps
     this far apart are independent looks; closer ones share a look), ``decay_growth`` (fraction of
     known-area growth that divides the gathered evidence by e; ``None`` for no decay),
-    ``p_clip`` (largest p believed, so that one map carries at most ``logit(p_clip) − logit(p0)``).
+    ``p_clip`` (largest p believed, so that one map carries at most ``logit(p_clip) − logit(p0)``),
+    ``min_area`` (a map with area estimate Â below it brings no evidence for explored; ``None``: no
+    gate; needs a model with an area regressor).
     """
 
     name = "sprt"
@@ -110,6 +94,7 @@ class SprtCriterion(Criterion):
         corr_s: float = 60.0,
         decay_growth: float | None = None,
         p_clip: float = 0.99,
+        min_area: float | None = None,
         min_time_s: float = 0.0,
     ) -> None:
         self._set_min_time(min_time_s)
@@ -122,12 +107,15 @@ class SprtCriterion(Criterion):
         if self.p_clip <= 0.5 or self.p_clip <= self.p0:
             raise ConfigError(f"criterion 'sprt': p_clip: expected a probability above 0.5 and above p0 "
                               f"({self.p0:g}), got {p_clip!r}")
+        self.min_area = (None if min_area is None else
+                         check_fraction("criterion 'sprt': min_area", min_area, exc=ConfigError))
         super().__init__()
 
     @property
     def params(self) -> dict[str, Any]:
         return {"threshold": self.threshold, "p0": self.p0, "corr_s": self.corr_s,
-                "decay_growth": self.decay_growth, "p_clip": self.p_clip, **self._guard_params()}
+                "decay_growth": self.decay_growth, "p_clip": self.p_clip,
+                **({} if self.min_area is None else {"min_area": self.min_area}), **self._guard_params()}
 
     @property
     def llr(self) -> float:
@@ -143,7 +131,7 @@ class SprtCriterion(Criterion):
         """(weight of this map, decay of the evidence so far); records the map as the previous one."""
         dt = obs.time_s - (0.0 if self._prev_t is None else self._prev_t)
         weight = min(max(dt, 0.0), self.corr_s) / self.corr_s
-        known = _known_m2(obs.grid)
+        known = known_area_m2(obs.grid)
         decay = 1.0
         if self.decay_growth is not None and self._prev_known is not None and self._prev_known > 0.0:
             growth = max(0.0, known - self._prev_known) / self._prev_known
@@ -156,7 +144,15 @@ class SprtCriterion(Criterion):
         assert obs.p_explored is not None  # checked by Criterion.observe (needs_model)
         p = obs.p_calibrated if obs.p_calibrated is not None else obs.p_explored
         weight, decay = self._step_inputs(obs)
-        self._llr = max(0.0, self._llr * decay + weight * map_evidence(p, p0=self.p0, p_clip=self.p_clip))
+        evidence = map_evidence(p, p0=self.p0, p_clip=self.p_clip)
+        if self.min_area is not None:
+            if obs.area_estimate is None:
+                raise EvaluationError(
+                    f"criterion 'sprt' with min_area needs the model's area estimate: the input at "
+                    f"t={obs.time_s:g} s has none (the model has no area regressor?)")
+            if obs.area_estimate < self.min_area:
+                evidence = min(evidence, 0.0)
+        self._llr = max(0.0, self._llr * decay + weight * evidence)
         return self._llr >= self.threshold - 1e-12
 
     def _observe_unjudgeable(self, obs: CriterionInput) -> None:
