@@ -15,7 +15,7 @@ Usage (the whole selection, one command)::
 
     python benchmarks/bench_criteria.py --data DATA_ONLINE [DATA2 ...] --model MODEL [--select-split val]
         [--report-split test] [--max-mean-missed 0.005] [--max-worst-missed 0.03] [--guards 0,120,300]
-        [--either frontiers] [--out pick.json]
+        [--area-gate 0.7] [--either frontiers] [--out pick.json]
 
 Prints one JSON object (``pick``: the chosen spec, ``default_line``: the line to put in
 ``src/mapcomplete/stopping/defaults.py``).
@@ -87,6 +87,8 @@ def main() -> None:
     ap.add_argument("--guards", default="0",
                     help="run-start guards min_time_s to cross with every candidate, seconds, comma-separated "
                          "(default 0: none; e.g. 0,60,120,300,600)")
+    ap.add_argument("--area-gate", type=float, default=None, metavar="G",
+                    help="also every candidate's twin gated by the area estimate (Â >= G, e.g. 0.7: the label's alpha)")
     ap.add_argument("--either", nargs="*", default=[], metavar="SPEC",
                     help="also every candidate's composite 'CANDIDATE|SPEC' (first stop of the two), e.g. frontiers")
     ap.add_argument("--only", nargs="+", default=None, metavar="SPEC",
@@ -108,7 +110,7 @@ def main() -> None:
         emit("criteria_only", only, out=args.out)
         return
     guards = [float(g) for g in args.guards.split(",")]
-    specs = candidate_specs(guards_s=guards, either=args.either)
+    specs = candidate_specs(guards_s=guards, either=args.either, area_gate=args.area_gate)
     labels = {parse_criterion_spec(s).label: s for s in specs}
     sel_split = split_arg(args.select_split)
     sel_res = evaluate_all(args.data, predictor, sel_split, [*specs, "frontiers", "oracle"])
@@ -145,6 +147,7 @@ def main() -> None:
         "rule": selection.rule,
         "select_split": args.select_split,
         "guards_s": guards,
+        "area_gate": args.area_gate,
         "report_split": args.report_split,
         "n_candidates": len(specs),
         "select_counts": counts(sel_res),

@@ -82,6 +82,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--select", type=Path, default=None, help="a bench_criteria.py output: apply the rule + demo check")
     ap.add_argument("--guards", default="0", help="the selection's guards (as given to bench_criteria.py)")
     ap.add_argument("--either", nargs="*", default=[], help="the selection's --either specs")
+    ap.add_argument("--area-gate", type=float, default=None, help="the selection's --area-gate")
     ap.add_argument("--also", type=Path, nargs="*", default=[],
                     help="more bench_criteria.py outputs whose selection runs the pick must also pass by the rule")
     ap.add_argument("--explorer-frontiers", action="store_true")
@@ -96,7 +97,8 @@ def main(argv: list[str] | None = None) -> int:
                               "command": " ".join(sys.argv)}
     specs = [DEFAULT_ONLINE_CRITERION, *args.criteria]
     if args.select is not None:
-        order = candidate_specs(guards_s=[float(g) for g in args.guards.split(",")], either=args.either)
+        order = candidate_specs(guards_s=[float(g) for g in args.guards.split(",")], either=args.either,
+                                area_gate=args.area_gate)
         cands = selection_figures(args.select, order)
         sel = select_by_rule(cands, order)
         ranked = sel.ranked

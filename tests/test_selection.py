@@ -58,3 +58,21 @@ def test_candidates_parse_and_are_unique() -> None:
     assert parse_criterion_spec(guarded[-1]).min_time_s == 300.0
     with pytest.raises(EvaluationError, match="guards_s"):
         candidate_specs(guards_s=(0, -5))
+
+
+def test_gated_candidates_follow_their_ungated_twins() -> None:
+    specs = candidate_specs()
+    gated = candidate_specs(area_gate=0.7, guards_s=(0, 60))
+    assert len(gated) == 4 * 86
+    assert gated[:4] == ["cnn:theta=0.5", "cnn:theta=0.5:min_time_s=60",
+                         "cnn-conservative:theta=0.5:k=1:area_threshold=0.7",
+                         "cnn-conservative:theta=0.5:k=1:area_threshold=0.7:min_time_s=60"]
+    assert gated[::4] == specs
+    assert "cnn-conservative:theta=0.8:hold_s=30:area_threshold=0.7" in gated
+    assert "sprt:threshold=3:p0=0.5:min_area=0.7:min_time_s=60" in gated
+    crits = [parse_criterion_spec(s) for s in gated]
+    assert len({c.label for c in crits}) == len(gated)
+    assert crits[2].params["area_threshold"] == 0.7 and crits[2].params["k"] == 1
+    for bad in (0.0, 1.5, True):
+        with pytest.raises(EvaluationError, match="area_gate"):
+            candidate_specs(area_gate=bad)

@@ -14,7 +14,9 @@ figures on **validation runs only**:
 
 The candidate grid, :func:`candidate_specs`, covers the per-map rule ``cnn`` (θ), the hold rule
 ``cnn-conservative`` (θ × ``hold_s``) and the sequential test ``sprt`` (threshold × p0 ×
-decay_growth), each optionally with run-start guards (``min_time_s``: no stop before then).
+decay_growth), each optionally with run-start guards (``min_time_s``: no stop before then) and
+an area gate (no stop, or for ``sprt`` no evidence for explored, while the area estimate Â is
+below the gate).
 """
 
 from __future__ import annotations
@@ -47,14 +49,29 @@ _SPRT_P0 = (0.5, 0.8, 0.9)
 _SPRT_DECAY: tuple[float | None, ...] = (None, 0.01, 0.03)
 
 
-def candidate_specs(*, guards_s: Sequence[float] = (0.0,), either: Sequence[str] = ()) -> list[str]:
+def _gated(spec: str, gate: float) -> str:
+    """``spec`` with the area gate ``gate``: ``cnn`` as the one-map hold rule with ``area_threshold``."""
+    family = family_of(spec)
+    if family == "cnn":
+        return spec.replace("cnn:", "cnn-conservative:", 1) + f":k=1:area_threshold={gate:g}"
+    if family == "cnn-conservative":
+        return f"{spec}:area_threshold={gate:g}"
+    return f"{spec}:min_area={gate:g}"
+
+
+def candidate_specs(*, guards_s: Sequence[float] = (0.0,), either: Sequence[str] = (),
+                    area_gate: float | None = None) -> list[str]:
     """The candidates, simplest first: ``cnn`` θ, then the hold rule, then ``sprt`` (86 specs).
 
     ``guards_s``: each candidate once per run-start guard ``min_time_s`` (no stop before that
     many seconds; 0 is the candidate itself, written without it), guards in the given order
     within each candidate: ``(0, 120)`` gives 172 specs. ``either``: specs of criteria that do
     not need the model (e.g. ``frontiers``); every candidate is followed by its composites
-    ``CANDIDATE|E`` (the first of the two stops), one per spec of ``either``."""
+    ``CANDIDATE|E`` (the first of the two stops), one per spec of ``either``. ``area_gate`` (a
+    fraction, e.g. the label's α = 0.7): every spec is followed by its gated twin (``cnn:theta=t``
+    as ``cnn-conservative:theta=t:k=1:area_threshold=G``, the hold rule with
+    ``area_threshold=G``, ``sprt`` with ``min_area=G``) before the guards are crossed in: twice
+    the specs."""
     guards = [float(g) for g in guards_s]
     if not guards or any(not math.isfinite(g) or g < 0.0 for g in guards) or len(set(guards)) != len(guards):
         raise EvaluationError(f"guards_s: expected distinct seconds >= 0, got {list(guards_s)!r}")
@@ -65,6 +82,10 @@ def candidate_specs(*, guards_s: Sequence[float] = (0.0,), either: Sequence[str]
             for d in _SPRT_DECAY:
                 spec = f"sprt:threshold={a:g}:p0={p0:g}"
                 base.append(spec if d is None else f"{spec}:decay_growth={d:g}")
+    if area_gate is not None:
+        if isinstance(area_gate, bool) or not isinstance(area_gate, (int, float)) or not 0.0 < area_gate <= 1.0:
+            raise EvaluationError(f"area_gate: expected a fraction in (0, 1], got {area_gate!r}")
+        base = [c for spec in base for c in (spec, _gated(spec, float(area_gate)))]
     plain = [spec if g == 0.0 else f"{spec}:min_time_s={g:g}" for spec in base for g in guards]
     extra = [str(e).strip() for e in either]
     if any(not e or "|" in e for e in extra) or len(set(extra)) != len(extra):
