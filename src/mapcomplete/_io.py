@@ -34,6 +34,8 @@ __all__ = [
     "atomic_write_json",
     "atomic_save_npz",
     "StreamedArray",
+    "NpzFrames",
+    "npz_member_nbytes",
     "current_umask",
 ]
 
@@ -187,6 +189,83 @@ def _write_streamed(member: IO[bytes], value: StreamedArray, name: str) -> None:
         member.write(arr.reshape(-1).view(np.uint8).data)
     if n != value.shape[0]:
         raise ValueError(f"{name}: {n} parts written, its shape {value.shape} needs {value.shape[0]}")
+
+
+class NpzFrames:
+    """The frames of a 3-D array member ``NAME.npy`` of an ``.npz`` file, decompressed one at a
+    time when indexed: a run of a large building (722 maps of 4,473 x 4,965 cells: 16 GB
+    decompressed) is read without holding the stack in memory.
+
+    ``frames[i]`` reads frame ``i`` ([rows, cols], a new array); reading forward continues the
+    open deflate stream, reading backward starts it again (correct, but each backward step
+    costs a decompression from the start: walk the frames in order). ``nbytes`` is what the
+    reader holds (one frame), not the stack's size. Reads are serialised by a lock, so threads
+    may share one reader.
+    """
+
+    def __init__(self, path: str | os.PathLike[str], name: str) -> None:
+        self.path = Path(path)
+        self.name = name
+        self._zf = zipfile.ZipFile(self.path)
+        try:
+            self._fh: IO[bytes] = self._zf.open(f"{name}.npy")
+            version = np.lib.format.read_magic(self._fh)
+            if version == (1, 0):
+                shape, fortran, dtype = np.lib.format.read_array_header_1_0(self._fh)
+            elif version == (2, 0):
+                shape, fortran, dtype = np.lib.format.read_array_header_2_0(self._fh)
+            else:
+                raise ValueError(f"member {name!r}: unsupported .npy format version {version}")
+            if fortran or len(shape) != 3 or dtype.hasobject:
+                raise ValueError(f"member {name!r}: expected a C-ordered 3-D array, got shape {shape}"
+                                 f"{' in Fortran order' if fortran else ''} of {dtype}")
+        except BaseException:
+            self._zf.close()
+            raise
+        self._data_start = self._fh.tell()
+        self.shape: tuple[int, int, int] = (int(shape[0]), int(shape[1]), int(shape[2]))
+        self.dtype = np.dtype(dtype)
+        self.ndim = 3
+        self._frame_bytes = self.shape[1] * self.shape[2] * self.dtype.itemsize
+        self._lock = threading.Lock()
+
+    @property
+    def nbytes(self) -> int:
+        return self._frame_bytes
+
+    def __len__(self) -> int:
+        return self.shape[0]
+
+    def __getitem__(self, index: int) -> np.ndarray[Any, Any]:
+        i = int(index)
+        if i < 0:
+            i += self.shape[0]
+        if not 0 <= i < self.shape[0]:
+            raise IndexError(f"{self.path}: frame {index} of {self.shape[0]}")
+        with self._lock:
+            self._fh.seek(self._data_start + i * self._frame_bytes)
+            buf = self._fh.read(self._frame_bytes)
+        if len(buf) != self._frame_bytes:
+            raise ValueError(f"{self.path}: member {self.name!r} ends inside frame {i}")
+        return np.frombuffer(buf, self.dtype).reshape(self.shape[1:]).copy()
+
+    def __array__(self, dtype: Any = None, copy: Any = None) -> np.ndarray[Any, Any]:
+        out = np.stack([self[i] for i in range(self.shape[0])]) if self.shape[0] else np.zeros(self.shape, self.dtype)
+        return out if dtype is None else out.astype(dtype)
+
+    def close(self) -> None:
+        self._fh.close()
+        self._zf.close()
+
+    def __del__(self) -> None:
+        with contextlib.suppress(Exception):
+            self.close()
+
+
+def npz_member_nbytes(path: str | os.PathLike[str], name: str) -> int:
+    """Uncompressed size of member ``NAME.npy`` of an ``.npz`` file, bytes (from the zip directory)."""
+    with zipfile.ZipFile(path) as zf:
+        return int(zf.getinfo(f"{name}.npy").file_size)
 
 
 def _json_default(obj: Any) -> Any:

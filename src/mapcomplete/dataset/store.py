@@ -34,7 +34,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from mapcomplete._io import StreamedArray, atomic_save_npz, atomic_write_json, atomic_write_text
+from mapcomplete._io import (
+    NpzFrames,
+    StreamedArray,
+    atomic_save_npz,
+    atomic_write_json,
+    atomic_write_text,
+    npz_member_nbytes,
+)
 from mapcomplete.errors import DatasetError
 from mapcomplete.grid import OccupancyGrid, Pose2D, as_cells
 
@@ -42,6 +49,7 @@ __all__ = [
     "EXPLORED",
     "NOT_EXPLORED",
     "MANIFEST_COLUMNS",
+    "EAGER_READ_MAX_BYTES",
     "RunRecord",
     "ManifestRow",
     "write_run",
@@ -61,6 +69,11 @@ EXPLORED = "explored"
 NOT_EXPLORED = "not-explored"
 RUN_FORMAT_VERSION = 1
 
+#: A run file whose cells decompress to more than this many bytes is read one snapshot at a time
+#: (:class:`~mapcomplete._io.NpzFrames`) instead of whole: the infinite-corridor SLAM map explored
+#: with a 5 m lidar is 722 maps of 4,473 x 4,965 cells, 16 GB whole.
+EAGER_READ_MAX_BYTES = 1 << 30
+
 
 @dataclass
 class RunRecord:
@@ -72,8 +85,10 @@ class RunRecord:
     resolution_m: float
     origin: Pose2D
     #: [n, rows, cols]; a :class:`~mapcomplete._io.StreamedArray` is written snapshot by snapshot
-    #: (the data set build: a large building's run never holds the stack whole)
-    cells: NDArray[np.uint8] | StreamedArray
+    #: (the data set build: a large building's run never holds the stack whole); a run file whose
+    #: cells are larger than :data:`EAGER_READ_MAX_BYTES` is read as a
+    #: :class:`~mapcomplete._io.NpzFrames` (one snapshot decompressed at a time)
+    cells: NDArray[np.uint8] | StreamedArray | NpzFrames
     times_s: NDArray[np.float64]
     poses: NDArray[np.float64]  # [n, 3] x, y, yaw
     distance_m: NDArray[np.float64]
@@ -86,7 +101,8 @@ class RunRecord:
     extra: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        shape = self.cells.shape if isinstance(self.cells, StreamedArray) else np.asarray(self.cells).shape
+        shape = (self.cells.shape if isinstance(self.cells, (StreamedArray, NpzFrames))
+                 else np.asarray(self.cells).shape)
         if len(shape) != 3:
             raise DatasetError(f"run {self.env}/{self.run}: cells must be [n, rows, cols], got shape {shape}")
         n = shape[0]
@@ -138,6 +154,10 @@ def run_path(env: str, run: int) -> str:
 def write_run(data_dir: str | os.PathLike[str], record: RunRecord) -> Path:
     """Write ``record`` atomically to its place under ``data_dir``; returns the path."""
     target = Path(data_dir) / run_path(record.env, record.run)
+    cells = record.cells
+    if isinstance(cells, NpzFrames):  # a large run read frame by frame is written the same way
+        frames = cells
+        cells = StreamedArray(frames.shape, frames.dtype, lambda: (frames[i] for i in range(len(frames))))
     atomic_save_npz(
         target,
         format_version=np.int64(RUN_FORMAT_VERSION),
@@ -146,7 +166,7 @@ def write_run(data_dir: str | os.PathLike[str], record: RunRecord) -> Path:
         seed=np.int64(record.seed),
         resolution_m=np.float64(record.resolution_m),
         origin=np.array(record.origin.as_tuple(), np.float64),
-        cells=record.cells if isinstance(record.cells, StreamedArray) else np.ascontiguousarray(record.cells, np.uint8),
+        cells=cells if isinstance(cells, StreamedArray) else np.ascontiguousarray(cells, np.uint8),
         times_s=np.asarray(record.times_s, np.float64),
         poses=np.asarray(record.poses, np.float64),
         distance_m=np.asarray(record.distance_m, np.float64),
@@ -161,12 +181,19 @@ def write_run(data_dir: str | os.PathLike[str], record: RunRecord) -> Path:
     return target
 
 
-def read_run(path: str | os.PathLike[str]) -> RunRecord:
-    """Read a run file written by :func:`write_run`."""
+def read_run(path: str | os.PathLike[str], *, max_eager_bytes: int | None = None) -> RunRecord:
+    """Read a run file written by :func:`write_run`.
+
+    Cells of at most ``max_eager_bytes`` (decompressed; default :data:`EAGER_READ_MAX_BYTES`) are
+    read whole, as an array; larger ones
+    as a :class:`~mapcomplete._io.NpzFrames`, which decompresses one snapshot per index (fast in
+    time order, slow backward): the memory a run takes stays that of one snapshot."""
     p = Path(path)
     try:
+        limit = EAGER_READ_MAX_BYTES if max_eager_bytes is None else int(max_eager_bytes)
+        lazy = p.exists() and npz_member_nbytes(p, "cells") > limit
         with np.load(p, allow_pickle=False) as d:
-            cells = d["cells"]
+            cells = NpzFrames(p, "cells") if lazy else d["cells"]
             rec = RunRecord(
                 env=str(d["env"]),
                 run=int(d["run"]),
@@ -189,7 +216,7 @@ def read_run(path: str | os.PathLike[str]) -> RunRecord:
         raise DatasetError(f"{p}: run file not found") from None
     except (OSError, ValueError, KeyError, zipfile.BadZipFile, EOFError) as exc:
         raise DatasetError(f"{p}: cannot read run file: {exc}") from None
-    if cells.size:
+    if cells.shape[0] and cells.shape[1] * cells.shape[2]:
         as_cells(cells[0], name=f"{p}: cells")
     return rec
 

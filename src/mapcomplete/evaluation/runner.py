@@ -56,7 +56,6 @@ from mapcomplete.stopping import (
     Criterion,
     CriterionInput,
     GroundTruth,
-    first_stop,
     parse_criterion_spec,
 )
 
@@ -110,6 +109,11 @@ DEFAULT_THETAS: tuple[float, ...] = (0.5, 0.8)
 #: ``predict(grids) -> (p_explored [n], area_estimate [n] or None)``, optionally with a third
 #: item, the calibrated p_explored ``[n]`` (or None): ``(p, a, p_calibrated)``.
 BatchPredictor = Callable[[Sequence[OccupancyGrid]], tuple[Any, ...]]
+
+#: Cells of a run's maps built for one predictor call (an ordinary run: all its maps in one call)
+#: and the smallest number of maps per call (a multiple of the usual batch size).
+_PREDICT_CHUNK_BYTES = 512 << 20
+_PREDICT_CHUNK_MIN = 32
 
 
 def estimator_predictor(estimator: Any, *, batch_size: int = 16) -> BatchPredictor:
@@ -329,22 +333,29 @@ def evaluate_dataset(
         idx = [i for i in snaps if 0 <= i < rec.n_snapshots]
         if len(idx) != len(snaps):
             raise EvaluationError(f"{st.path / file}: manifest lists snapshots the run file does not hold")
-        grids = [rec.grid(i) for i in idx]
         where = str(st.path)
         todo = [k for k, i in enumerate(idx) if (where, file, i) not in cache]
-        if todo:
+        # a run's maps are built from its file a chunk at a time (all at once for a run of up to
+        # _PREDICT_CHUNK_BYTES of cells): a large building's run (722 maps of 22 M cells) never
+        # holds all its maps in memory
+        cells_per_map = max(1, int(rec.cells.shape[1]) * int(rec.cells.shape[2]))
+        chunk = max(_PREDICT_CHUNK_MIN, _PREDICT_CHUNK_BYTES // cells_per_map)
+        if chunk < len(todo):
+            chunk -= chunk % _PREDICT_CHUNK_MIN  # whole batches of the predictor's usual size
+        for c0 in range(0, len(todo), chunk):
+            part = todo[c0:c0 + chunk]
             t0 = time.perf_counter()
-            out = tuple(predictor([grids[k] for k in todo]))
+            out = tuple(predictor([rec.grid(idx[k]) for k in part]))
             t_predict += time.perf_counter() - t0
             if len(out) not in (2, 3):
                 raise EvaluationError(f"predictor: expected (p, area[, p_calibrated]), got {len(out)} values")
             p, a = np.asarray(out[0], np.float64), out[1]
             pc = None if len(out) == 2 or out[2] is None else np.asarray(out[2], np.float64)
-            if (p.shape != (len(todo),) or (a is not None and np.asarray(a).shape != (len(todo),))
-                    or (pc is not None and pc.shape != (len(todo),))):
-                raise EvaluationError(f"predictor: expected {len(todo)} predictions, got shape {p.shape}")
-            n_predicted += len(todo)
-            for j, k in enumerate(todo):
+            if (p.shape != (len(part),) or (a is not None and np.asarray(a).shape != (len(part),))
+                    or (pc is not None and pc.shape != (len(part),))):
+                raise EvaluationError(f"predictor: expected {len(part)} predictions, got shape {p.shape}")
+            n_predicted += len(part)
+            for j, k in enumerate(part):
                 cache[(where, file, idx[k])] = (float(p[j]), None if a is None else float(np.asarray(a)[j]),
                                                 None if pc is None else float(min(max(pc[j], 0.0), 1.0)))
         preds = [cache[(where, file, i)] for i in idx]
@@ -355,25 +366,30 @@ def evaluate_dataset(
         times = rec.times_s[idx]
         areas = rec.area_fraction[idx]
         n_frontiers = _reachable_frontiers(rec, idx)
-        inputs = [
-            CriterionInput(
-                time_s=float(times[k]),
-                grid=grids[k],
-                n_frontiers=n_frontiers[k],
-                p_explored=preds[k][0],
-                area_estimate=preds[k][1],
-                p_calibrated=preds[k][2],
-            )
-            for k, i in enumerate(idx)
-        ]
         t_bar = None if math.isnan(rec.t_bar_s) else float(rec.t_bar_s)
         t0 = time.perf_counter()
+        # every criterion sees the maps in time order, one map at a time (what first_stop does for
+        # one criterion), so only the current map (and what a criterion keeps of earlier ones) is held
         for c in crits:
-            truth = GroundTruth(t_bar_s=t_bar) if c.uses_truth else None
-            stop = first_stop(c, inputs, truth=truth)
+            c.reset(truth=GroundTruth(t_bar_s=t_bar) if c.uses_truth else None)
+        first: dict[str, int | None] = {c.label: None for c in crits}
+        live = list(crits)
+        for k, i in enumerate(idx):
+            if not live:
+                break
+            obs = CriterionInput(time_s=float(times[k]), grid=rec.grid(i), n_frontiers=n_frontiers[k],
+                                 p_explored=preds[k][0], area_estimate=preds[k][1], p_calibrated=preds[k][2])
+            still = []
+            for c in live:
+                if c.observe(obs):
+                    first[c.label] = k
+                else:
+                    still.append(c)
+            live = still
+        for c in crits:
             stops[c.label].append(
                 run_stop(env=rec.env, run=rec.run, times_s=times, area_fraction=areas, T_s=rec.T_s,
-                         t_bar_s=t_bar, stop_index=stop)
+                         t_bar_s=t_bar, stop_index=first[c.label])
             )
         t_crit += time.perf_counter() - t0
         for k, i in enumerate(idx):
