@@ -20,6 +20,7 @@ from mapcomplete.errors import ConfigError, DatasetError, EvaluationError, Regis
 from mapcomplete.evaluation.realbench import (
     BENCH_CRITERIA,
     DEFAULT_SETUPS,
+    KILL_EVAL_ENV,
     SETUPS,
     RobotSetup,
     build_real_data,
@@ -379,6 +380,22 @@ def test_set_ups_evaluated_on_two_processes_give_the_figures_of_one(realmaps: Pa
                                 .replace(str(tmp_path / d), "OUT")) for d in ("two", "one"))
         got.pop("timing_s"), want.pop("timing_s")  # wall times
         assert got == want
+
+
+def test_an_evaluation_process_killed_by_the_os_is_an_error_not_a_hang(realmaps: Path, tiny_model: Path,
+                                                                        tmp_path: Path,
+                                                                        monkeypatch: pytest.MonkeyPatch) -> None:
+    """The process evaluating one set-up is killed (the stand-in for the OOM killer): the command
+    fails with an EvaluationError naming the set-up instead of waiting for ever; run again, it
+    resumes from the kept runs and finishes."""
+    slow = RobotSetup("fast-short", "test: 360°, 4 m, 0.1 m cells", resolution_m=0.1, max_range_m=4.0, n_beams=90)
+    kw = {"splits": ["test"], "split_file": realmaps / "split.yaml", "runs_per_env": 1}
+    monkeypatch.setenv(KILL_EVAL_ENV, "fast-short")
+    with pytest.raises(EvaluationError, match=r"evaluation process died .* not evaluated: .*fast-short"):
+        run_real_benchmark(str(tiny_model), realmaps, [FAST, slow], tmp_path / "out", 3, workers=2, **kw)
+    monkeypatch.delenv(KILL_EVAL_ENV)
+    again = run_real_benchmark(str(tiny_model), realmaps, [FAST, slow], tmp_path / "out", 3, workers=2, **kw)
+    assert set(again["setups"]) == {"fast", "fast-short"}
 
 
 def test_cli_dataset_real_builds_training_data_of_a_split(realmaps: Path, tmp_path: Path,

@@ -43,6 +43,7 @@ import io
 import logging
 import math
 import os
+import signal
 import time
 import zlib
 from collections.abc import Callable, Sequence
@@ -125,6 +126,8 @@ log = logging.getLogger(__name__)
 RESULTS_FORMAT = "mapcomplete-realbench/1"
 CONFIG_FILE = "config.json"
 RESULTS_FILE = "results.json"
+#: set-up name whose evaluation process kills itself (tests: a stand-in for the OOM killer)
+KILL_EVAL_ENV = "MAPCOMPLETE_TEST_KILL_EVAL"
 
 _BATCH_EVERY_S = 600.0
 
@@ -498,6 +501,8 @@ def _evaluate_setup(args: tuple[_SetupTask, Any, int]) -> EvaluationResult | Non
     from mapcomplete.evaluation.report import write_report
 
     task, model, batch_size = args
+    if os.environ.get(KILL_EVAL_ENV) == task.name:
+        os.kill(os.getpid(), signal.SIGKILL)  # a test's stand-in for the OOM killer
     predictor = model if callable(model) and not isinstance(model, (str, os.PathLike)) else \
         _resolve_model(model, batch_size)[0]
     store = _setup_store(task.data_dir)
@@ -602,11 +607,22 @@ def run_real_benchmark(
     if n_proc > 1 and (model is None or isinstance(model, (str, os.PathLike))):
         # one process per set-up at a time, each loading the model from its file
         import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+        from concurrent.futures.process import BrokenProcessPool
 
         stage(f"evaluating {len(tasks)} set-ups on {n_proc} processes")
-        ctx = multiprocessing.get_context("spawn")
-        with ctx.Pool(n_proc) as pool:
-            done = pool.map(_evaluate_setup, [(t, model, batch_size) for t in tasks], chunksize=1)
+        # an executor, not multiprocessing.Pool: a process killed by the OS (out of memory) breaks
+        # the executor and is reported, where a pool would wait for its result for ever
+        with ProcessPoolExecutor(n_proc, mp_context=multiprocessing.get_context("spawn")) as ex:
+            futures = [ex.submit(_evaluate_setup, (t, model, batch_size)) for t in tasks]
+            try:
+                done = [f.result() for f in futures]
+            except BrokenProcessPool:
+                lost = [t.name for t, f in zip(tasks, futures) if not f.done() or f.exception() is not None]
+                raise EvaluationError(
+                    f"realbench: an evaluation process died (killed by the OS, out of memory?); set-up(s) "
+                    f"not evaluated: {', '.join(lost)}; the runs are kept in {out / 'data'}: run the "
+                    f"command again (it resumes), with --workers 1 for less memory") from None
     else:
         done = []
         for t in tasks:
