@@ -173,3 +173,23 @@ def test_default_online_criterion_is_used_by_the_observer_and_the_monitor() -> N
     assert make_criterion(None).label == label
     assert CriterionObserver(predictor=lambda g: (0.5, 0.5)).criterion.label == label
     assert CriterionObserver("cnn:theta=0.8", predictor=lambda g: (0.5, 0.5)).criterion.label == "cnn(theta=0.8)"
+
+
+def test_a_model_without_an_area_regressor_gives_no_area_estimate_online() -> None:
+    """``estimator_single_predictor`` passes Â = None (not 0) for predictions without an area: the
+    gated criterion then says so, where an Â of 0 would have kept it from ever stopping."""
+    from types import SimpleNamespace
+
+    from mapcomplete.stopping import estimator_single_predictor
+
+    class ClassifierOnly:  # what CompletenessEstimator.predict gives for a classifier-only model
+        def predict(self, grid: OccupancyGrid) -> SimpleNamespace:
+            return SimpleNamespace(p_explored=0.9, area_fraction=None, p_calibrated=None, judgeable=True)
+
+    obs = CriterionObserver("sprt:threshold=3:p0=0.5", predictor=estimator_single_predictor(ClassifierOnly()))
+    snap = SimpleNamespace(time_s=60.0, grid=GRID, n_frontiers=None)
+    assert obs(snap) is False and obs.decisions[0].area_estimate is None
+    gated = CriterionObserver("sprt:threshold=3:p0=0.5:min_area=0.7",
+                              predictor=estimator_single_predictor(ClassifierOnly()))
+    with pytest.raises(EvaluationError, match="min_area needs the model's area estimate"):
+        gated(snap)

@@ -42,9 +42,10 @@ __all__ = [
 TIME_TOL_S = 1e-6
 
 #: ``predictor(grid) -> (p_explored, area_estimate)``: how a criterion's caller
-#: plugs in a completeness model without this layer importing torch. A third value, the
-#: calibrated p_explored (or None), may follow: ``(p_explored, area_estimate, p_calibrated)``.
-Predictor = Callable[[OccupancyGrid], tuple[float, ...]]
+#: plugs in a completeness model without this layer importing torch (``area_estimate`` None for a
+#: model without an area regressor). A third value, the calibrated p_explored (or None), may
+#: follow: ``(p_explored, area_estimate, p_calibrated)``.
+Predictor = Callable[[OccupancyGrid], tuple[float | None, ...]]
 
 
 @dataclass(frozen=True, eq=False)

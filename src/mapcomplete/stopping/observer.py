@@ -44,12 +44,14 @@ def estimator_single_predictor(estimator: Any) -> Predictor:
     With a calibrated model the predictor also returns the calibrated p: ``(p, Â, p_calibrated)``.
     A map with no known cell is ``(0.0, 0.0)`` without calling the model, and so is a map the
     model cannot judge (its prediction has ``judgeable=False``: below ``min_known_m2``), so
-    that no criterion stops on it.
+    that no criterion stops on it. A model without an area regressor gives ``Â = None`` (not 0):
+    a criterion that needs Â (``sprt:min_area``, ``cnn-conservative:area_threshold``) then says
+    so instead of never stopping.
     """
     if not callable(getattr(estimator, "predict", None)):
         raise EvaluationError(f"estimator: expected an object with predict(), got {type(estimator).__name__}")
 
-    def predict(grid: Any) -> tuple[float, ...]:
+    def predict(grid: Any) -> tuple[float | None, ...]:
         if not grid.known_mask.any():
             return 0.0, 0.0
         pr = estimator.predict(grid)
@@ -58,8 +60,8 @@ def estimator_single_predictor(estimator: Any) -> Predictor:
         a = pr.area_fraction
         c = getattr(pr, "p_calibrated", None)
         if c is None:
-            return float(pr.p_explored), (0.0 if a is None else float(a))
-        return float(pr.p_explored), (0.0 if a is None else float(a)), float(c)
+            return float(pr.p_explored), (None if a is None else float(a))
+        return float(pr.p_explored), (None if a is None else float(a)), float(c)
 
     return predict
 
