@@ -193,3 +193,17 @@ def test_a_model_without_an_area_regressor_gives_no_area_estimate_online() -> No
                               predictor=estimator_single_predictor(ClassifierOnly()))
     with pytest.raises(EvaluationError, match="min_area needs the model's area estimate"):
         gated(snap)
+
+
+def test_criteria_with_an_area_gate_say_so_and_are_refused_up_front_for_a_model_without_one() -> None:
+    from mapcomplete.ros2.core import make_criterion
+
+    assert parse_criterion_spec("sprt:min_area=0.7").needs_area
+    assert not parse_criterion_spec("sprt").needs_area and not parse_criterion_spec("cnn").needs_area
+    assert parse_criterion_spec("cnn-conservative:area_threshold=0.9").needs_area
+    assert parse_criterion_spec("frontiers|sprt:min_area=0.7").needs_area
+    assert not parse_criterion_spec("frontiers|sprt").needs_area
+    with pytest.raises(ConfigError, match="needs the model's area estimate, and the model has no area regressor"):
+        make_criterion("sprt:min_area=0.7", has_area=False)
+    assert make_criterion("sprt:min_area=0.7", has_area=True).needs_area
+    assert make_criterion("sprt", has_area=False).name == "sprt"

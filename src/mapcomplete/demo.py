@@ -230,6 +230,9 @@ def run_demo(
     wall0 = time.perf_counter()
     crit = _make_criterion(criterion, threshold)  # a bad spec fails before the run
     estimator = CompletenessEstimator.load(model, threshold=threshold)
+    if crit.needs_area and not estimator.has_area:
+        raise ConfigError(f"criterion {crit.label!r} needs the model's area estimate, and {estimator.source} has "
+                          f"no area regressor: choose a criterion without an area gate")
     rec = record_demo(env=env, seed=seed, snapshot_every_s=snapshot_every_s, max_time_s=max_time_s,
                       progress=progress, estimator=estimator)
     environment, T_s, ser = rec.environment, rec.T_s, rec.series

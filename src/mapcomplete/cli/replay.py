@@ -104,6 +104,7 @@ def run(args: argparse.Namespace) -> int:
     if args.min_known_m2 is not None:
         load_kw["min_known_m2"] = args.min_known_m2
     estimator = CompletenessEstimator.load(args.model, **load_kw)
+    make_criterion(args.criterion, threshold=args.threshold, has_area=estimator.has_area)
     bar = tqdm(desc="replay", unit="map", file=sys.stderr, disable=not progress_enabled(args))
 
     def tick(_sample: Any) -> None:

@@ -213,13 +213,16 @@ class RateGate:
         return True
 
 
-def make_criterion(spec: str | Criterion | None = None, *, threshold: float | None = None) -> Criterion:
+def make_criterion(spec: str | Criterion | None = None, *, threshold: float | None = None,
+                   has_area: bool | None = None) -> Criterion:
     """A criterion from ``NAME[:KEY=VALUE...]`` (e.g. ``cnn``, ``cnn-conservative:k=3``) or as given.
 
     ``None``: the default online criterion (:data:`~mapcomplete.stopping.DEFAULT_ONLINE_CRITERION`).
 
     A bare ``cnn``/``cnn-conservative`` takes ``theta = threshold`` when a threshold is given.
     Criteria that need the ground truth (``oracle``) are refused: a robot has none.
+    ``has_area=False`` (the model has no area regressor) refuses a criterion with an area gate
+    (``sprt:min_area``, ``cnn-conservative:area_threshold``) up front, instead of at the first map.
     """
     if spec is None:
         spec = DEFAULT_ONLINE_CRITERION
@@ -233,6 +236,9 @@ def make_criterion(spec: str | Criterion | None = None, *, threshold: float | No
         crit = parse_criterion_spec(spec)
     if crit.uses_truth:
         raise ConfigError(f"criterion {crit.name!r} needs the ground truth, which a recording does not have")
+    if has_area is False and crit.needs_area:
+        raise ConfigError(f"criterion {crit.label!r} needs the model's area estimate, and the model has no area "
+                          f"regressor: choose a criterion without an area gate")
     return crit
 
 

@@ -199,7 +199,13 @@ class CompletenessNode:
             raise
         self.estimator: EstimatorLike = estimator
         self._saliency_failed = False
-        self.monitor = StopMonitor(make_criterion(s.criterion, threshold=s.threshold))
+        try:
+            criterion = make_criterion(s.criterion, threshold=s.threshold,
+                                       has_area=getattr(estimator, "has_area", None))
+        except ConfigError as exc:
+            self.node.destroy_node()
+            raise ConfigError(f"parameter criterion: {exc}") from None
+        self.monitor = StopMonitor(criterion)
         durability = (
             qos.DurabilityPolicy.TRANSIENT_LOCAL if s.map_durability == "transient_local"
             else qos.DurabilityPolicy.VOLATILE

@@ -166,6 +166,12 @@ class Criterion(abc.ABC):
     name: ClassVar[str] = "criterion"
     needs_model: ClassVar[bool] = False
     uses_truth: ClassVar[bool] = False
+
+    @property
+    def needs_area(self) -> bool:
+        """Whether the inputs must carry the model's area estimate Â (an area gate is set);
+        callers that know their model check it up front (``ros2.make_criterion(has_area=...)``)."""
+        return False
     #: no stop before this exploration time (s); the criteria that take ``min_time_s`` set it
     #: (:meth:`_set_min_time`) — they keep observing (a streak or the evidence goes on) but
     #: answer ``False`` until then
@@ -352,6 +358,10 @@ class AnyOf(Criterion):
     @property
     def uses_truth(self) -> bool:  # type: ignore[override]
         return any(m.uses_truth for m in self.members)
+
+    @property
+    def needs_area(self) -> bool:
+        return any(m.needs_area for m in self.members)
 
     @property
     def params(self) -> dict[str, Any]:

@@ -131,6 +131,10 @@ class ConservativeCnnCriterion(Criterion):
             out["hold_s"] = self.hold_s
         return {**out, **self._guard_params()}
 
+    @property
+    def needs_area(self) -> bool:
+        return self.area_threshold is not None
+
     def _reset_state(self) -> None:
         self._run = 0
         self._since: float | None = None

@@ -24,7 +24,7 @@ DEFAULT_ONLINE_CRITERION = "sprt:threshold=3:p0=0.5"
 #: the selection of 2026-12-24 rerun after the shipped calibration was refitted with folds by building
 #: (identity: the raw p): benchmarks/results/criteria_real_val_identity_calibration.json,
 #: criteria_generated_online_identity_calibration.json, demo_seeds_selection_identity_calibration.json,
-#: criteria_test_report_identity_calibration.json; docs/evaluation-real.md, "The selection after the
+#: criteria_test_report_identity_calibration.json; docs/criteria-selections.md, "The selection after the
 #: calibration was refitted by building"). The default until then: cnn-conservative:theta=0.5:hold_s=180.
 DEFAULT_CRITERION_SELECTION: dict[str, object] = {
     "command": "python benchmarks/bench_criteria.py --data RVT/data/reference RVT/data/front-180 "

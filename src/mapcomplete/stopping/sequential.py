@@ -31,7 +31,7 @@ here the change from not-explored to explored). For each map i, in time order:
   counts). The label itself calls a map with less than α = 0.7 of the area known not-explored, so
   a model that says "explored" while its own Â says "two thirds known" contradicts itself; with
   ``min_area=0.7`` such a map cannot push the test toward a stop (a large floor whose first
-  looks see one finished-looking hall: docs/evaluation-real.md, "An area gate");
+  looks see one finished-looking hall: docs/criteria-selections.md, "An area gate");
 * ``S_i = max(0, S_{i−1} · decay_i + w_i · ℓ_i)``; stop at the first map with ``S_i >= threshold``.
 
 A map the model cannot judge (``judgeable=False``) resets S to 0. With constant evidence the stop
@@ -116,6 +116,10 @@ class SprtCriterion(Criterion):
         return {"threshold": self.threshold, "p0": self.p0, "corr_s": self.corr_s,
                 "decay_growth": self.decay_growth, "p_clip": self.p_clip,
                 **({} if self.min_area is None else {"min_area": self.min_area}), **self._guard_params()}
+
+    @property
+    def needs_area(self) -> bool:
+        return self.min_area is not None
 
     @property
     def llr(self) -> float:
