@@ -7,8 +7,11 @@ candidates (``cnn`` θ, the hold rule θ × ``hold_s``, ``sprt`` threshold × p0
 a mean area missed <= 0.5 % and no run missing more than 3 %; since 2026-12-23 the pick must also
 stop no run of the demo's seeds 0-9 before t̄ and pass a release check on the test runs (mean area
 missed <= 1 %, no run over 2.9 %; otherwise the default stays); since 2026-12-24 it must also be
-admissible on generated online runs. The per-map rule stays available by name (``cnn``,
-``cnn:theta=0.8``), the previous defaults as ``cnn-conservative:theta=0.8:hold_s=30`` and
+admissible on generated online runs. Since 2026-12-24 (tenth session) the default carries the area
+gate ``min_area=0.7`` (the label's alpha: a map whose own area estimate is below it brings no
+evidence for explored), adopted by a rule written before its figures (docs/criteria-selections.md,
+"An area gate for sprt"). The per-map rule stays available by name (``cnn``, ``cnn:theta=0.8``),
+the previous defaults as ``sprt:threshold=3:p0=0.5``, ``cnn-conservative:theta=0.8:hold_s=30`` and
 ``cnn-conservative:theta=0.5:hold_s=180``. Rerun the selection whenever the shipped model or its
 ``calibration.json`` changes, and put its outcome here.
 """
@@ -18,7 +21,7 @@ from __future__ import annotations
 __all__ = ["DEFAULT_ONLINE_CRITERION", "DEFAULT_CRITERION_SELECTION"]
 
 #: ``NAME[:KEY=VALUE...]`` spec of the default online criterion.
-DEFAULT_ONLINE_CRITERION = "sprt:threshold=3:p0=0.5"
+DEFAULT_ONLINE_CRITERION = "sprt:threshold=3:p0=0.5:min_area=0.7"
 
 #: Where the pick came from (benchmarks/bench_criteria.py's output, abridged; fractions of T / of the area;
 #: the selection of 2026-12-24 rerun after the shipped calibration was refitted with folds by building
@@ -26,6 +29,8 @@ DEFAULT_ONLINE_CRITERION = "sprt:threshold=3:p0=0.5"
 #: criteria_generated_online_identity_calibration.json, demo_seeds_selection_identity_calibration.json,
 #: criteria_test_report_identity_calibration.json; docs/criteria-selections.md, "The selection after the
 #: calibration was refitted by building"). The default until then: cnn-conservative:theta=0.5:hold_s=180.
+#: The area gate (min_area=0.7) was added afterwards by its own pre-registered rule; it changes no stop on
+#: any selection, generated, demo, training-floor or test run above (area_gate below).
 DEFAULT_CRITERION_SELECTION: dict[str, object] = {
     "command": "python benchmarks/bench_criteria.py --data RVT/data/reference RVT/data/front-180 "
                "RVT/data/random-start --model src/mapcomplete/data/model --select-split val --report-split test "
@@ -48,4 +53,13 @@ DEFAULT_CRITERION_SELECTION: dict[str, object] = {
     "report_runs": "test: 16 floors, 87 runs, 8,576 maps",
     "pick_on_report_runs": {"delta_t_hat": 0.222, "area_missed": 0.0017, "area_missed_max": 0.019},
     "pick_on_generated_runs": {"delta_t_hat": 0.251, "area_missed": 0.0036, "area_missed_max": 0.025},
+    "area_gate": {
+        "spec": "sprt:threshold=3:p0=0.5:min_area=0.7",
+        "why": "a coarse-cell test floor (kth-50015848) stopped at 90 s with 91.8 % of the area missed: p 0.95/0.86/0.85 "
+               "while the model's own area estimate was 0.63/0.59/0.59 (the label calls A < 0.7 not-explored)",
+        "rule": "same stops or better than the ungated spec on the val selection runs (and admissible), the generated runs, "
+                "the demo seeds and the training floors' coarse and short-range runs; release check on the test runs",
+        "results": "benchmarks/results/criteria_*_area_gate.json, demo_seeds_area_gate.json",
+        "outcome": "every check passes with the ungated spec's figures (val 20.1 % / 0.32 %, test 22.2 % / 0.17 %)",
+    },
 }
