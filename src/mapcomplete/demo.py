@@ -36,7 +36,12 @@ from mapcomplete.errors import ConfigError
 from mapcomplete.grid import Cell, OccupancyGrid
 from mapcomplete.model.remaining import CoverageRate
 from mapcomplete.sim import SimConfig, Snapshot, run_exploration
-from mapcomplete.stopping import DEFAULT_ONLINE_CRITERION, create_criterion, parse_criterion_spec
+from mapcomplete.stopping import (
+    DEFAULT_ONLINE_CRITERION,
+    create_criterion,
+    parse_criterion_spec,
+    require_area_estimate,
+)
 from mapcomplete.stopping.base import Criterion, CriterionInput, first_stop
 
 if TYPE_CHECKING:
@@ -230,9 +235,7 @@ def run_demo(
     wall0 = time.perf_counter()
     crit = _make_criterion(criterion, threshold)  # a bad spec fails before the run
     estimator = CompletenessEstimator.load(model, threshold=threshold)
-    if crit.needs_area and not estimator.has_area:
-        raise ConfigError(f"criterion {crit.label!r} needs the model's area estimate, and {estimator.source} has "
-                          f"no area regressor: choose a criterion without an area gate")
+    require_area_estimate(crit, has_area=estimator.has_area, model=str(estimator.source))
     rec = record_demo(env=env, seed=seed, snapshot_every_s=snapshot_every_s, max_time_s=max_time_s,
                       progress=progress, estimator=estimator)
     environment, T_s, ser = rec.environment, rec.T_s, rec.series

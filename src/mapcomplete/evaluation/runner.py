@@ -248,6 +248,11 @@ def _check_protocol(protocol: str, store: DatasetStore, notes: list[str]) -> flo
     return every_s
 
 
+def _grid_of(rec: RunRecord, idx: Sequence[int], grids: Sequence[OccupancyGrid] | None, k: int) -> OccupancyGrid:
+    """Map ``k`` of the evaluated snapshots ``idx``: built once (``grids``) or from the run file."""
+    return grids[k] if grids is not None else rec.grid(idx[k])
+
+
 def _reachable_frontiers(rec: Any, idx: Sequence[int]) -> list[int]:
     """Frontier counts as the explorer knows them online.
 
@@ -335,17 +340,19 @@ def evaluate_dataset(
             raise EvaluationError(f"{st.path / file}: manifest lists snapshots the run file does not hold")
         where = str(st.path)
         todo = [k for k, i in enumerate(idx) if (where, file, i) not in cache]
-        # a run's maps are built from its file a chunk at a time (all at once for a run of up to
-        # _PREDICT_CHUNK_BYTES of cells): a large building's run (722 maps of 22 M cells) never
-        # holds all its maps in memory
+        # a run of up to _PREDICT_CHUNK_BYTES of cells: its maps built once, predicted in one call
+        # and observed by the criteria; a larger one (a large building's: 722 maps of 22 M cells)
+        # is built from its file a chunk at a time for the model and a map at a time for the
+        # criteria, so that it never holds all its maps in memory
         cells_per_map = max(1, int(rec.cells.shape[1]) * int(rec.cells.shape[2]))
+        grids = [rec.grid(i) for i in idx] if len(idx) * cells_per_map <= _PREDICT_CHUNK_BYTES else None
         chunk = max(_PREDICT_CHUNK_MIN, _PREDICT_CHUNK_BYTES // cells_per_map)
         if chunk < len(todo):
             chunk -= chunk % _PREDICT_CHUNK_MIN  # whole batches of the predictor's usual size
         for c0 in range(0, len(todo), chunk):
             part = todo[c0:c0 + chunk]
             t0 = time.perf_counter()
-            out = tuple(predictor([rec.grid(idx[k]) for k in part]))
+            out = tuple(predictor([_grid_of(rec, idx, grids, k) for k in part]))
             t_predict += time.perf_counter() - t0
             if len(out) not in (2, 3):
                 raise EvaluationError(f"predictor: expected (p, area[, p_calibrated]), got {len(out)} values")
@@ -374,10 +381,10 @@ def evaluate_dataset(
             c.reset(truth=GroundTruth(t_bar_s=t_bar) if c.uses_truth else None)
         first: dict[str, int | None] = {c.label: None for c in crits}
         live = list(crits)
-        for k, i in enumerate(idx):
+        for k in range(len(idx)):
             if not live:
                 break
-            obs = CriterionInput(time_s=float(times[k]), grid=rec.grid(i), n_frontiers=n_frontiers[k],
+            obs = CriterionInput(time_s=float(times[k]), grid=_grid_of(rec, idx, grids, k), n_frontiers=n_frontiers[k],
                                  p_explored=preds[k][0], area_estimate=preds[k][1], p_calibrated=preds[k][2])
             still = []
             for c in live:

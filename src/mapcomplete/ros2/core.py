@@ -37,6 +37,7 @@ from mapcomplete.stopping import (
     CriterionInput,
     create_criterion,
     parse_criterion_spec,
+    require_area_estimate,
 )
 
 __all__ = [
@@ -236,9 +237,8 @@ def make_criterion(spec: str | Criterion | None = None, *, threshold: float | No
         crit = parse_criterion_spec(spec)
     if crit.uses_truth:
         raise ConfigError(f"criterion {crit.name!r} needs the ground truth, which a recording does not have")
-    if has_area is False and crit.needs_area:
-        raise ConfigError(f"criterion {crit.label!r} needs the model's area estimate, and the model has no area "
-                          f"regressor: choose a criterion without an area gate")
+    if has_area is not None:
+        require_area_estimate(crit, has_area=has_area)
     return crit
 
 

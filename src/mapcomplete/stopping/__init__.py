@@ -19,6 +19,7 @@ from mapcomplete.stopping.base import (
     first_stop,
     make_input,
     parse_criterion_spec,
+    require_area_estimate,
 )
 from mapcomplete.stopping.criteria import (
     BaselineCriterion,
@@ -49,6 +50,7 @@ __all__ = [
     "create_criterion",
     "criterion_params",
     "first_stop",
+    "require_area_estimate",
     "make_input",
     "parse_criterion_spec",
     "BaselineCriterion",

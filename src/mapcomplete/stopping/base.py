@@ -26,6 +26,7 @@ from mapcomplete.grid import OccupancyGrid
 
 __all__ = [
     "CriterionInput",
+    "require_area_estimate",
     "GroundTruth",
     "Criterion",
     "AnyOf",
@@ -413,6 +414,14 @@ def parse_criterion_spec(spec: str) -> Criterion:
             raise ConfigError(f"criterion spec {spec!r}: expected KEY=VALUE, got {part!r}")
         params[key.strip()] = _parse_value(value)
     return create_criterion(name, **params)
+
+
+def require_area_estimate(criterion: Criterion, *, has_area: bool, model: str = "the model") -> None:
+    """Refuse, before a run, a criterion with an area gate for a model without an area regressor
+    (``ConfigError``); its first map would otherwise be an error."""
+    if criterion.needs_area and not has_area:
+        raise ConfigError(f"criterion {criterion.label!r} needs the model's area estimate, and {model} has no area "
+                          f"regressor: choose a criterion without an area gate")
 
 
 def first_stop(
