@@ -185,9 +185,9 @@ def read_run(path: str | os.PathLike[str], *, max_eager_bytes: int | None = None
     """Read a run file written by :func:`write_run`.
 
     Cells of at most ``max_eager_bytes`` (decompressed; default :data:`EAGER_READ_MAX_BYTES`) are
-    read whole, as an array; larger ones
-    as a :class:`~mapcomplete._io.NpzFrames`, which decompresses one snapshot per index (fast in
-    time order, slow backward): the memory a run takes stays that of one snapshot."""
+    read whole, as an array; larger ones as a :class:`~mapcomplete._io.NpzFrames`, which
+    decompresses one snapshot per index (fast in time order, slow backward): the memory such a
+    run takes stays that of one snapshot."""
     p = Path(path)
     try:
         limit = EAGER_READ_MAX_BYTES if max_eager_bytes is None else int(max_eager_bytes)
