@@ -10,8 +10,10 @@ missed <= 1 %, no run over 2.9 %; otherwise the default stays); since 2026-12-24
 admissible on generated online runs. Since 2026-12-24 (tenth session) the default carries the area
 gate ``min_area=0.7`` (the label's alpha: a map whose own area estimate is below it brings no
 evidence for explored), adopted by a rule written before its figures (docs/criteria-selections.md,
-"An area gate for sprt"). The per-map rule stays available by name (``cnn``, ``cnn:theta=0.8``),
-the previous defaults as ``sprt:threshold=3:p0=0.5``, ``cnn-conservative:theta=0.8:hold_s=30`` and
+"An area gate for sprt"), and then the decay ``decay_growth=0.03`` by the selection rerun with the
+``coarse`` and ``short-range`` validation runs added (same rule; "The selection with the coarse and
+short-range set-ups"). The per-map rule stays available by name (``cnn``, ``cnn:theta=0.8``),
+the previous defaults as ``sprt:threshold=3:p0=0.5:min_area=0.7``, ``sprt:threshold=3:p0=0.5``, ``cnn-conservative:theta=0.8:hold_s=30`` and
 ``cnn-conservative:theta=0.5:hold_s=180``. Rerun the selection whenever the shipped model or its
 ``calibration.json`` changes, and put its outcome here.
 """
@@ -21,7 +23,7 @@ from __future__ import annotations
 __all__ = ["DEFAULT_ONLINE_CRITERION", "DEFAULT_CRITERION_SELECTION"]
 
 #: ``NAME[:KEY=VALUE...]`` spec of the default online criterion.
-DEFAULT_ONLINE_CRITERION = "sprt:threshold=3:p0=0.5:min_area=0.7"
+DEFAULT_ONLINE_CRITERION = "sprt:threshold=3:p0=0.5:decay_growth=0.03:min_area=0.7"
 
 #: Where the pick came from (benchmarks/bench_criteria.py's output, abridged; fractions of T / of the area;
 #: the selection of 2026-12-24 rerun after the shipped calibration was refitted with folds by building
@@ -61,5 +63,18 @@ DEFAULT_CRITERION_SELECTION: dict[str, object] = {
                 "the demo seeds and the training floors' coarse and short-range runs; release check on the test runs",
         "results": "benchmarks/results/criteria_*_area_gate.json, demo_seeds_area_gate.json",
         "outcome": "every check passes with the ungated spec's figures (val 20.1 % / 0.32 %, test 22.2 % / 0.17 %)",
+    },
+    "coarse_short_range_selection": {
+        "command": "bench_criteria.py --data RVT/data/{reference,front-180,random-start} R6/data/coarse R6/data/short-range "
+                   "--select-split val --report-split val --guards 0,60,120,300,600 --area-gate 0.7; bench_demo_seeds.py "
+                   "--select THAT --guards 0,60,120,300,600 --area-gate 0.7 --also GEN; release check --only on RVT test",
+        "selection_runs": "val: 240 runs, 19,942 maps; 860 candidates, 690 admissible, 670 also demo-safe and generated-admissible",
+        "rule_pick": "sprt:threshold=3:p0=0.5:decay_growth=0.03 (its min_area=0.7 twin ties on every run read: kept)",
+        "pick_on_selection_runs": {"delta_t_hat": 0.194, "area_missed": 0.0031, "area_missed_max": 0.020},
+        "pick_on_generated_runs": {"delta_t_hat": 0.249, "area_missed": 0.0034, "area_missed_max": 0.025},
+        "pick_on_report_runs": {"delta_t_hat": 0.218, "area_missed": 0.0015, "area_missed_max": 0.019},
+        "release_check": "passes",
+        "results": "benchmarks/results/criteria_val5_area_gate.json, demo_seeds_val5_area_gate.json, "
+                   "criteria_test_release_val5.json, criteria_coarse_short_range_test_val5.json",
     },
 }
