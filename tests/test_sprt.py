@@ -207,3 +207,15 @@ def test_criteria_with_an_area_gate_say_so_and_are_refused_up_front_for_a_model_
         make_criterion("sprt:min_area=0.7", has_area=False)
     assert make_criterion("sprt:min_area=0.7", has_area=True).needs_area
     assert make_criterion("sprt", has_area=False).name == "sprt"
+
+
+def test_first_stops_equals_first_stop_of_each_criterion() -> None:
+    from mapcomplete.stopping import GroundTruth, first_stops
+
+    obs = inputs([30, 60, 90, 120, 150], [0.95, 0.95, 0.4, 0.95, 0.95])
+    specs = ["sprt:threshold=4", "cnn:theta=0.9", "cnn-conservative:theta=0.8:hold_s=60", "oracle"]
+    crits = [parse_criterion_spec(s) for s in specs]
+    truth = GroundTruth(t_bar_s=100.0)
+    want = [first_stop(parse_criterion_spec(s), obs, truth=truth if s == "oracle" else None) for s in specs]
+    assert want == [3, 0, None, 3]
+    assert first_stops(crits, iter(obs), truth=truth) == want

@@ -56,6 +56,7 @@ from mapcomplete.stopping import (
     Criterion,
     CriterionInput,
     GroundTruth,
+    first_stops,
     parse_criterion_spec,
 )
 
@@ -375,28 +376,14 @@ def evaluate_dataset(
         n_frontiers = _reachable_frontiers(rec, idx)
         t_bar = None if math.isnan(rec.t_bar_s) else float(rec.t_bar_s)
         t0 = time.perf_counter()
-        # every criterion sees the maps in time order, one map at a time (what first_stop does for
-        # one criterion), so only the current map (and what a criterion keeps of earlier ones) is held
-        for c in crits:
-            c.reset(truth=GroundTruth(t_bar_s=t_bar) if c.uses_truth else None)
-        first: dict[str, int | None] = {c.label: None for c in crits}
-        live = list(crits)
-        for k in range(len(idx)):
-            if not live:
-                break
-            obs = CriterionInput(time_s=float(times[k]), grid=_grid_of(rec, idx, grids, k), n_frontiers=n_frontiers[k],
+        # every criterion sees the maps in one pass, in time order, each map built when it is needed
+        inputs = (CriterionInput(time_s=float(times[k]), grid=_grid_of(rec, idx, grids, k), n_frontiers=n_frontiers[k],
                                  p_explored=preds[k][0], area_estimate=preds[k][1], p_calibrated=preds[k][2])
-            still = []
-            for c in live:
-                if c.observe(obs):
-                    first[c.label] = k
-                else:
-                    still.append(c)
-            live = still
-        for c in crits:
+                  for k in range(len(idx)))
+        for c, stop in zip(crits, first_stops(crits, inputs, truth=GroundTruth(t_bar_s=t_bar)), strict=True):
             stops[c.label].append(
                 run_stop(env=rec.env, run=rec.run, times_s=times, area_fraction=areas, T_s=rec.T_s,
-                         t_bar_s=t_bar, stop_index=first[c.label])
+                         t_bar_s=t_bar, stop_index=stop)
             )
         t_crit += time.perf_counter() - t0
         for k, i in enumerate(idx):

@@ -26,6 +26,7 @@ from mapcomplete.grid import OccupancyGrid
 
 __all__ = [
     "CriterionInput",
+    "first_stops",
     "require_area_estimate",
     "GroundTruth",
     "Criterion",
@@ -436,4 +437,30 @@ def first_stop(
         if criterion.observe(obs):
             return i
     return None
+
+
+def first_stops(
+    criteria: Sequence[Criterion],
+    inputs: Iterable[CriterionInput],
+    *,
+    truth: GroundTruth | None = None,
+) -> list[int | None]:
+    """:func:`first_stop` of every criterion in one pass over ``inputs`` (each criterion gets
+    ``truth`` if it uses it): an input is built, or read, once for all of them, and the pass
+    ends when every criterion has stopped."""
+    for c in criteria:
+        c.reset(truth=truth if c.uses_truth else None)
+    first: list[int | None] = [None] * len(criteria)
+    live = list(range(len(criteria)))
+    for i, obs in enumerate(inputs):
+        if not live:
+            break
+        still = []
+        for j in live:
+            if criteria[j].observe(obs):
+                first[j] = i
+            else:
+                still.append(j)
+        live = still
+    return first
 
