@@ -278,3 +278,46 @@ def test_sample_start_draws_reachable_robot_centres_only() -> None:
         sample_start(env, rng=np.random.default_rng(0), robot_radius_m=-1.0)
     with pytest.raises(TypeError, match="Generator"):
         sample_start(env, rng=7, robot_radius_m=0.2)  # type: ignore[arg-type]
+
+
+def test_derived_values_are_computed_once_per_environment_and_key() -> None:
+    cells = np.full((3, 4), int(Cell.FREE), np.uint8)
+    a = Environment("a", OccupancyGrid(cells, 0.05), Pose2D(0.0, 0.0, 0.0))
+    b = Environment("b", OccupancyGrid(cells.copy(), 0.05), Pose2D(0.0, 0.0, 0.0))
+    calls: list[tuple[str, int]] = []
+
+    def count(k: int):  # type: ignore[no-untyped-def]
+        def compute(env: Environment) -> int:
+            calls.append((env.name, k))
+            return int(env.free_mask.sum()) + k
+        return compute
+
+    assert a.derived(("n", 1), count(1)) == 13
+    assert a.derived(("n", 1), count(1)) == 13
+    assert a.derived(("n", 2), count(2)) == 14
+    assert b.derived(("n", 1), count(1)) == 13
+    assert calls == [("a", 1), ("a", 2), ("b", 1)]
+    import pickle
+
+    c = pickle.loads(pickle.dumps(a))  # the derived values are not sent to a worker
+    assert "_derived_cache" not in c.__dict__ and c.name == "a"
+    assert np.array_equal(c.grid.cells, a.grid.cells)
+
+
+def test_a_worker_reads_an_environment_again_after_its_file_changed(tmp_path: Path) -> None:
+    import os
+
+    from mapcomplete.dataset.runs import _load_env
+    from mapcomplete.envs import save_environment
+
+    cells = np.full((4, 4), int(Cell.FREE), np.uint8)
+    path = save_environment(Environment("e", OccupancyGrid(cells, 0.05), Pose2D(0.1, 0.1, 0.0)), tmp_path)
+    first = _load_env(str(path))
+    assert _load_env(str(path)) is first
+    cells[0, :] = int(Cell.OCCUPIED)
+    save_environment(Environment("e", OccupancyGrid(cells, 0.05), Pose2D(0.1, 0.1, 0.0)), tmp_path)
+    st = os.stat(path)
+    os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000))  # a new mtime even on coarse clocks
+    second = _load_env(str(path))
+    assert second is not first
+    assert int((second.grid.cells == int(Cell.OCCUPIED)).sum()) == 4

@@ -209,8 +209,19 @@ class RunOutcome:
     cpu_time_s: float = 0.0
 
 
-@functools.lru_cache(maxsize=4)
 def _load_env(path: str) -> Environment:
+    """The environment file ``path``, read once per worker process while the file is unchanged
+    (keyed by its modification time and size, so a rebuilt environment of the same name is read
+    again by a long-lived worker)."""
+    try:
+        st = os.stat(path)
+    except OSError:
+        return load_environment(path)  # names the file in its error
+    return _load_env_version(path, st.st_mtime_ns, st.st_size)
+
+
+@functools.lru_cache(maxsize=4)
+def _load_env_version(path: str, mtime_ns: int, size: int) -> Environment:
     return load_environment(path)
 
 

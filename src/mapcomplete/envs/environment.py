@@ -18,9 +18,10 @@ from __future__ import annotations
 
 import json
 import os
+from collections.abc import Callable, Hashable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -31,6 +32,8 @@ from mapcomplete.grid import Cell, OccupancyGrid, Pose2D
 from mapcomplete.mapio import load_ros_map, save_ros_map
 
 __all__ = ["Environment", "load_environment", "save_environment", "list_environments"]
+
+_T = TypeVar("_T")
 
 
 @dataclass(frozen=True, eq=False)
@@ -54,6 +57,27 @@ class Environment:
     @property
     def resolution_m(self) -> float:
         return self.grid.resolution_m
+
+    def derived(self, key: Hashable, compute: Callable[[Environment], _T]) -> _T:
+        """``compute(self)``, worked out once per environment object and ``key`` and kept with
+        it (an environment is immutable, so a value derived from it stays valid while the object
+        lives): the place for masks that later layers derive from the full map, e.g. the
+        simulator's collision mask, instead of a module-level cache."""
+        cache: dict[Hashable, Any] | None = self.__dict__.get("_derived_cache")
+        if cache is None:
+            cache = {}
+            object.__setattr__(self, "_derived_cache", cache)
+        if key not in cache:
+            cache[key] = compute(self)
+        return cache[key]  # type: ignore[no-any-return]
+
+    def __getstate__(self) -> dict[str, Any]:
+        # derived values stay behind: a worker process works them out again if it needs them
+        return {k: v for k, v in self.__dict__.items() if k != "_derived_cache"}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        for k, v in state.items():
+            object.__setattr__(self, k, v)
 
 
 def save_environment(env: Environment, out_dir: str | os.PathLike[str]) -> Path:

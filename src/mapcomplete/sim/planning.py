@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import weakref
 from typing import Any
 
 import numpy as np
@@ -94,21 +93,19 @@ def path_length_m(path: NDArray[np.int64], *, resolution_m: float) -> float:
     return float(np.sqrt((d * d).sum(axis=1)).sum() * resolution_m)
 
 
-_TRUTH_BLOCKED: weakref.WeakKeyDictionary[Environment, dict[float, NDArray[np.bool_]]] = weakref.WeakKeyDictionary()
-
-
 def truth_blocked(env: Environment, limit_m: float) -> NDArray[np.bool_]:
-    """Cells closer than ``limit_m`` to an OCCUPIED cell of the full map (cached per environment).
+    """Cells closer than ``limit_m`` to an OCCUPIED cell of the full map (kept with the
+    environment object: :meth:`~mapcomplete.envs.Environment.derived`).
 
     Exactly ``clearance < limit_m`` for the clearance the explorer used before, the Euclidean
     distance transform ``float32(distance_cells * resolution_m)``: that value grows with the
     distance, so the mask is the union of the obstacles shifted by every offset whose own
     value is below ``limit_m`` (a handful of offsets: 5 for the default 6 cm), without the
     distance transform of the whole map (0.6 s and 29 MB for a 13,000 m² building)."""
-    per_env = _TRUTH_BLOCKED.setdefault(env, {})
-    cached = per_env.get(limit_m)
-    if cached is not None:
-        return cached
+    return env.derived(("truth_blocked", float(limit_m)), lambda e: _truth_blocked(e, float(limit_m)))
+
+
+def _truth_blocked(env: Environment, limit_m: float) -> NDArray[np.bool_]:
     res = env.grid.resolution_m
     occ = env.grid.cells == int(Cell.OCCUPIED)
     rows, cols = occ.shape
@@ -125,5 +122,4 @@ def truth_blocked(env: Environment, limit_m: float) -> NDArray[np.bool_]:
             if r1 > r0 and c1 > c0:
                 blocked[r0:r1, c0:c1] |= occ[r0 + dr : r1 + dr, c0 + dc : c1 + dc]
     blocked.setflags(write=False)
-    per_env[limit_m] = blocked
     return blocked
