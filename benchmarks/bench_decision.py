@@ -160,14 +160,15 @@ def main() -> None:
 
 def case_figures(bench: Path, split: str, setups: list[str], predictor: Any) -> dict[str, Any]:
     from mapcomplete.dataset.labels import LabelRule
-    from mapcomplete.evaluation.realbench import _case_figures, _run_cases
+    from mapcomplete.evaluation.realbench_cases import case_figures as figures_of_cases
+    from mapcomplete.evaluation.realbench_cases import run_case_sets
 
     inputs = realbench_case_inputs(bench, split, ",".join(setups))
     data = inputs["data"]
-    rows, skipped = _run_cases(data, inputs["stores"], lambda grids: predictor(list(grids)), inputs["seed"],
-                               inputs["options"], LabelRule())
-    return {"pooled": _case_figures(rows), "skipped": skipped,
-            "per_setup": {s.name: _case_figures([r for r in rows if r["setup"] == s.name]) for s in data.setups}}
+    rows, skipped = run_case_sets(data, inputs["stores"], lambda grids: predictor(list(grids)), inputs["seed"],
+                                  inputs["options"], LabelRule())
+    return {"pooled": figures_of_cases(rows), "skipped": skipped,
+            "per_setup": {s.name: figures_of_cases([r for r in rows if r["setup"] == s.name]) for s in data.setups}}
 
 
 if __name__ == "__main__":

@@ -23,7 +23,7 @@ from typing import Any
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import emit, realbench_case_inputs  # noqa: E402
 from mapcomplete.dataset.labels import LabelRule  # noqa: E402
-from mapcomplete.evaluation.realbench import _case_figures, _run_cases  # noqa: E402
+from mapcomplete.evaluation.realbench_cases import case_figures, run_case_sets  # noqa: E402
 from mapcomplete.evaluation.runner import estimator_predictor  # noqa: E402
 from mapcomplete.model.infer import CompletenessEstimator  # noqa: E402
 
@@ -45,10 +45,10 @@ def main() -> None:
         name, _, path = spec.partition("=")
         t0 = time.perf_counter()
         predictor = estimator_predictor(CompletenessEstimator.load(path))
-        rows, skipped = _run_cases(data, stores, predictor, seed, options, LabelRule())
+        rows, skipped = run_case_sets(data, stores, predictor, seed, options, LabelRule())
         out["models"][name] = {
-            "path": path, "pooled": _case_figures(rows),
-            "by_setup": {s.name: _case_figures([r for r in rows if r["setup"] == s.name]) for s in setups},
+            "path": path, "pooled": case_figures(rows),
+            "by_setup": {s.name: case_figures([r for r in rows if r["setup"] == s.name]) for s in setups},
             "skipped": skipped, "wall_s": time.perf_counter() - t0}
     emit("room_cases", out)
 

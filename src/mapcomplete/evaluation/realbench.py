@@ -38,14 +38,11 @@ listed in ``__all__``.
 
 from __future__ import annotations
 
-import csv
-import io
 import logging
 import math
 import os
 import signal
 import time
-import zlib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -60,7 +57,6 @@ from mapcomplete._version import __version__
 from mapcomplete.dataset.build import resolve_workers
 from mapcomplete.dataset.labels import LabelRule
 from mapcomplete.dataset.store import DatasetStore
-from mapcomplete.envs import load_environment
 from mapcomplete.envs.realmaps import RealMap
 from mapcomplete.errors import ConfigError, EvaluationError, MapCompleteError
 from mapcomplete.evaluation.metrics import (
@@ -70,7 +66,8 @@ from mapcomplete.evaluation.metrics import (
     run_stop,
     summarize_stops,
 )
-from mapcomplete.evaluation.realcases import CaseOptions, build_case_set
+from mapcomplete.evaluation.realbench_cases import case_figures, cases_csv, run_case_sets
+from mapcomplete.evaluation.realcases import CaseOptions
 from mapcomplete.evaluation.realdata import (
     BENCH_CRITERIA,
     DEFAULT_SETUPS,
@@ -407,74 +404,6 @@ def _check_config(path: Path, selection: dict[str, Any]) -> None:
                               f"({', '.join(diff)} differ); use another output folder")
 
 
-def _case_rng(seed: int, env: str, setup: str) -> np.random.Generator:
-    return np.random.default_rng(np.random.SeedSequence([int(seed), zlib.crc32(env.encode()),
-                                                         zlib.crc32(setup.encode())]))
-
-
-def _run_cases(data: RealData, stores: dict[str, DatasetStore], predictor: BatchPredictor, seed: int,
-               options: CaseOptions, rule: LabelRule) -> tuple[list[dict[str, Any]], dict[str, int]]:
-    rows: list[dict[str, Any]] = []
-    skipped: dict[str, int] = {"map_without_run": 0}
-    for s in data.setups:
-        store = stores.get(s.name)
-        if store is None:
-            continue
-        first_run: dict[str, str] = {}
-        for r in sorted(store.rows(None), key=lambda r: (r.env, r.run)):
-            first_run.setdefault(r.env, r.file)
-        for m in data.maps:
-            name = env_name(m)
-            env_path = data.envs_dirs[s.resolution_m] / f"{name}.yaml"
-            env = load_environment(env_path)
-            rooms = env.metadata.get("rooms")
-            if not rooms:
-                continue
-            if name not in first_run:
-                skipped["map_without_run"] += 1
-                continue
-            rec = store.run(first_run[name])
-            r0, r1, c0, c1 = (int(v) for v in rec.extra["crop"])
-            base = rec.grid(rec.n_snapshots - 1)
-            cs = build_case_set(base, env.free_mask[r0:r1, c0:c1], rooms, _case_rng(seed, name, s.name),
-                                start_xy=(env.start.x, env.start.y), options=options, rule=rule,
-                                env_cells=env.grid.cells[r0:r1, c0:c1])
-            for k, v in cs.skipped.items():
-                skipped[k] = skipped.get(k, 0) + v
-            out = predictor([c.grid for c in cs.cases])
-            p, est = out[0], out[1]
-            for i, c in enumerate(cs.cases):
-                row = {"setup": s.name, "env": name, "group": group_of(m.source), "run": rec.run,
-                       **c.row(), "p_explored": float(p[i]),
-                       "area_estimate": None if est is None else float(est[i])}
-                rows.append(row)
-    return rows, skipped
-
-
-def _case_figures(rows: Sequence[dict[str, Any]], theta: float = 0.5) -> dict[str, Any]:
-    def frac(kind: str, explored: bool) -> dict[str, Any]:
-        sel = [r for r in rows if r["kind"] == kind]
-        hit = [r for r in sel if (r["p_explored"] >= theta) == explored]
-        return {"n": len(sel), "n_right": len(hit), "fraction": len(hit) / len(sel) if sel else None,
-                "mean_p_explored": float(np.mean([r["p_explored"] for r in sel])) if sel else None}
-
-    return {"room_missing_called_not_explored": frac("room-missing", False),
-            "corners_called_explored": frac("corners", True),
-            "base_called_explored": frac("base", True)}
-
-
-def _cases_csv(rows: Sequence[dict[str, Any]]) -> str:
-    cols = ["setup", "env", "group", "run", "kind", "base", "intended_explored", "explored", "area_fraction",
-            "largest_cluster_m2", "blanked_m2", "room_id", "room_label", "room_area_m2", "n_patches",
-            "p_explored", "area_estimate"]
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=cols, extrasaction="ignore", lineterminator="\n")
-    w.writeheader()
-    for r in rows:
-        w.writerow({k: r.get(k, "") for k in cols})
-    return buf.getvalue()
-
-
 @dataclass(frozen=True)
 class _SetupTask:
     """The evaluation of one set-up's runs (picklable: it may run in another process)."""
@@ -651,13 +580,13 @@ def run_real_benchmark(
     pooled = _pool(results, groups, every_s, map_splits)
     stage("building and predicting the room-missing / corners case set")
     t_cases = time.perf_counter()
-    case_rows, case_skipped = _run_cases(data, stores, predictor, seed, opts, rule)
-    atomic_write_text(out / "cases.csv", _cases_csv(case_rows))
+    case_rows, case_skipped = run_case_sets(data, stores, predictor, seed, opts, rule)
+    atomic_write_text(out / "cases.csv", cases_csv(case_rows))
     case_groups = [g for g in present if any(r["group"] == g for r in case_rows)]
     cases = {
-        "overall": _case_figures(case_rows),
-        "by_group": {g: _case_figures([r for r in case_rows if r["group"] == g]) for g in case_groups},
-        "by_setup": {s.name: _case_figures([r for r in case_rows if r["setup"] == s.name]) for s in sets},
+        "overall": case_figures(case_rows),
+        "by_group": {g: case_figures([r for r in case_rows if r["group"] == g]) for g in case_groups},
+        "by_setup": {s.name: case_figures([r for r in case_rows if r["setup"] == s.name]) for s in sets},
         "skipped": case_skipped,
         "theta": 0.5,
         "file": "cases.csv",
