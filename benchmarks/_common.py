@@ -9,7 +9,7 @@ import sys
 from importlib import metadata
 from typing import Any
 
-__all__ = ["machine_info", "emit", "realbench_case_inputs"]
+__all__ = ["machine_info", "emit", "realbench_case_inputs", "Despeckled"]
 
 _LIBS = ("numpy", "numba", "scipy", "scikit-learn", "torch", "timm", "onnxruntime", "mapcomplete")
 
@@ -64,3 +64,27 @@ def realbench_case_inputs(bench: Any, split: str, setups: str) -> dict[str, Any]
                     data_dirs={s.name: bench / "data" / s.name for s in sets})
     stores = {s.name: DatasetStore(data.data_dirs[s.name], cache_runs=2) for s in sets}
     return {"data": data, "stores": stores, "seed": int(config["selection"]["seed"]), "options": options}
+
+
+class Despeckled:
+    """An estimator whose input maps are first despeckled
+    (:func:`mapcomplete.grid.despeckle.fill_enclosed_unknown` with ``max_area_m2``): the
+    question-H candidate of docs/model-experiments.md, measured without changing the model."""
+
+    def __init__(self, estimator: Any, max_area_m2: float) -> None:
+        self.estimator = estimator
+        self.max_area_m2 = float(max_area_m2)
+
+    def _fill(self, grid: Any) -> Any:
+        from mapcomplete.grid.despeckle import fill_enclosed_unknown
+
+        return fill_enclosed_unknown(grid, max_area_m2=self.max_area_m2)
+
+    def predict(self, grid: Any) -> Any:
+        return self.estimator.predict(self._fill(grid))
+
+    def predict_many(self, grids: Any, *, batch_size: int = 16) -> Any:
+        return self.estimator.predict_many([self._fill(g) for g in grids], batch_size=batch_size)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.estimator, name)

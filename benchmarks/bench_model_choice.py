@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from _common import machine_info
+from _common import Despeckled, machine_info
 from mapcomplete.evaluation.metrics import confusion
 from mapcomplete.evaluation.runner import estimator_predictor, evaluate_dataset
 from mapcomplete.model.infer import CompletenessEstimator
@@ -56,15 +56,19 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--model", nargs="+", required=True, metavar="NAME=PATH")
     ap.add_argument("--split", default="val")
     ap.add_argument("--protocol", default="online", choices=("online", "batch"))
+    ap.add_argument("--despeckle-m2", type=float, default=None,
+                    help="despeckle every map first (small enclosed unknown components up to this area, m²)")
     args = ap.parse_args(argv)
     report: dict = {"benchmark": "model_choice", "machine": machine_info(), "split": args.split,
-                    "protocol": args.protocol, "data": args.data, "criteria": list(CRITERIA), "models": {}}
+                    "protocol": args.protocol, "data": args.data, "criteria": list(CRITERIA),
+                    "despeckle_m2": args.despeckle_m2, "models": {}}
     for spec in args.model:
         name, _, path = spec.partition("=")
         t0 = time.perf_counter()
         # the model's calibration.json (when there is one) feeds the criteria that read p_calibrated
         est = CompletenessEstimator.load(path or None, backend="onnx" if Path(path, "model.onnx").is_file() else "auto")
-        pred = estimator_predictor(est, batch_size=32)
+        pred = estimator_predictor(est if args.despeckle_m2 is None else Despeckled(est, args.despeckle_m2),
+                                   batch_size=32)
         results = [evaluate_dataset(d, pred, protocol=args.protocol, split=args.split, criteria=CRITERIA)
                    for d in args.data]
         per_set = {Path(d).name: pooled([r]) for d, r in zip(args.data, results)}

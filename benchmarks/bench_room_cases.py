@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import emit, realbench_case_inputs  # noqa: E402
+from _common import Despeckled, emit, realbench_case_inputs  # noqa: E402
 from mapcomplete.dataset.labels import LabelRule  # noqa: E402
 from mapcomplete.evaluation.realbench_cases import case_figures, run_case_sets  # noqa: E402
 from mapcomplete.evaluation.runner import estimator_predictor  # noqa: E402
@@ -34,17 +34,20 @@ def main() -> None:
     ap.add_argument("--split", default="val")
     ap.add_argument("--setups", default="reference,coarse-utility,front-180")
     ap.add_argument("--model", nargs="+", required=True, metavar="NAME=PATH")
+    ap.add_argument("--despeckle-m2", type=float, default=None,
+                    help="despeckle every case map first (small enclosed unknown components up to this area, m²)")
     args = ap.parse_args()
     bench = Path(args.bench)
     inputs = realbench_case_inputs(bench, args.split, args.setups)
     data, stores, seed, options = inputs["data"], inputs["stores"], inputs["seed"], inputs["options"]
     setups = data.setups
     out: dict[str, Any] = {"bench": str(bench), "split": args.split, "setups": [s.name for s in setups], "seed": seed,
-                           "case_options": options.to_dict(), "models": {}}
+                           "case_options": options.to_dict(), "despeckle_m2": args.despeckle_m2, "models": {}}
     for spec in args.model:
         name, _, path = spec.partition("=")
         t0 = time.perf_counter()
-        predictor = estimator_predictor(CompletenessEstimator.load(path))
+        est = CompletenessEstimator.load(path)
+        predictor = estimator_predictor(est if args.despeckle_m2 is None else Despeckled(est, args.despeckle_m2))
         rows, skipped = run_case_sets(data, stores, predictor, seed, options, LabelRule())
         out["models"][name] = {
             "path": path, "pooled": case_figures(rows),
