@@ -478,3 +478,35 @@ def test_baseline_idle_end_after_a_long_history() -> None:
         m[0, : i + 1] = F
         assert not tr.record(30.0 * i, m)
     assert tr.finish_idle(1490.0, m) == 30.0 * 49 + 60.0
+
+
+def _front_180(known_start_footprint: bool) -> SimConfig:
+    return SimConfig.from_dict({"lidar": {"n_beams": 180, "fov_rad": math.pi, "max_range_m": 15.0},
+                                "mapping": {"known_start_footprint": known_start_footprint}})
+
+
+def test_a_front_laser_robot_that_knows_its_footprint_leaves_its_start() -> None:
+    """A generated hall where a 180° front laser leaves the cells under the robot unknown: without
+    the footprint no path leaves the start, the first goal is blacklisted and the run ends at once
+    (the default, kept so that recorded runs reproduce); with it the robot explores the hall."""
+    from mapcomplete.envs import generate_environment
+    from mapcomplete.sim.explorer import ExplorationSim
+
+    env = generate_environment(family="hall", size="small", rng=np.random.default_rng(6))
+    stuck = ExplorationSim(env, _front_180(False))
+    stuck.reset(seed=1)
+    _obs, terminated, _trunc, _info = stuck.step()
+    assert terminated and stuck.observation().time_s < 5.0
+    sim = ExplorationSim(env, _front_180(True))
+    sim.reset(seed=1)
+    terminated = truncated = False
+    while not (terminated or truncated):
+        _obs, terminated, truncated, _info = sim.step()
+    known = (sim.observation().grid.cells == int(Cell.FREE)) & env.free_mask
+    assert known.sum() / env.free_mask.sum() > 0.9
+    assert sim.observation().time_s > 60.0
+
+
+def test_known_start_footprint_must_be_a_bool() -> None:
+    with pytest.raises(ConfigError, match="known_start_footprint"):
+        SimConfig.from_dict({"mapping": {"known_start_footprint": 1}})

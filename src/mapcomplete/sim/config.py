@@ -114,6 +114,13 @@ class MappingConfig:
     #: fraction of the pose error kept from one scan to the next (scan matching pulls
     #: the error back); the stationary standard deviation is sigma / sqrt(1 - keep²)
     pose_error_keep: float = 0.98
+    #: map the robot's own footprint (its radius and two cells) from the ground truth at the
+    #: start, before the first goal is chosen, as a navigation costmap clears the footprint.
+    #: Without it a sensor that does not see behind the robot (``LidarConfig.fov_rad`` < 2π)
+    #: leaves the cells it stands on unknown, no path leaves the start, the first goal is
+    #: blacklisted and the run ends at once on some floors (a front 180° laser: 14 of 52 runs
+    #: on the 26 real validation floors). Off by default, so every recorded run keeps its seed's result.
+    known_start_footprint: bool = False
 
     def __post_init__(self) -> None:
         o = "MappingConfig"
@@ -125,6 +132,8 @@ class MappingConfig:
         _check_range(o, "pose_noise_xy_m", self.pose_noise_xy_m, 0.0, 1.0)
         _check_range(o, "pose_noise_yaw_rad", self.pose_noise_yaw_rad, 0.0, 1.0)
         _check_range(o, "pose_error_keep", self.pose_error_keep, 0.0, 1.0, hi_open=True)
+        if not isinstance(self.known_start_footprint, bool):
+            raise ConfigError(f"{o}.known_start_footprint: expected true or false, got {self.known_start_footprint!r}")
 
 
 @dataclass(frozen=True)

@@ -29,15 +29,13 @@ from mapcomplete.errors import ConfigError, SimulationError
 from mapcomplete.grid import Cell, OccupancyGrid, Pose2D
 from mapcomplete.sim.changelog import ChangeLog
 from mapcomplete.sim.config import SimConfig
-from mapcomplete.sim.frontiers import _NO_FRONTIERS, Frontier, _FrontierSet
+from mapcomplete.sim.frontiers import _NO_FRONTIERS, _FrontierSet
 from mapcomplete.sim.kernels.common import BF_ESCAPE, BF_FREE, FRONTIER_TILE
 from mapcomplete.sim.kernels.frontiers import regroup_frontiers, select_groups, update_target_counts
 from mapcomplete.sim.kernels.mapping import (
     N_STATS,
     ST_C0,
     ST_C1,
-    ST_KNOWN,
-    ST_KNOWN_TRUTH_FREE,
     ST_LOGGED,
     ST_R0,
     ST_R1,
@@ -56,6 +54,7 @@ from mapcomplete.sim.kernels.planning import (
 from mapcomplete.sim.observation import Observation
 from mapcomplete.sim.planning import disc_offsets, truth_blocked
 from mapcomplete.sim.snapshot import PackedCells
+from mapcomplete.sim.state import SimState
 from mapcomplete.sim.strategies import Strategy, make_strategy
 
 __all__ = ["Observation", "ExplorationSim"]
@@ -74,7 +73,7 @@ def _wrap(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
-class ExplorationSim:
+class ExplorationSim(SimState):
     """Frontier-based exploration of ``env`` (see the module docstring).
 
     ``strategy`` is a name in :data:`~mapcomplete.sim.strategies.STRATEGIES` (built
@@ -146,74 +145,6 @@ class ExplorationSim:
         cy, sy = self._origin_cs
         x, y = self._x, self._y
         return float(o.x + cy * x - sy * y), float(o.y + sy * x + cy * y)
-
-    # ------------------------------------------------------------------- state
-    @property
-    def time_s(self) -> float:
-        return self._time_s
-
-    @property
-    def distance_m(self) -> float:
-        return self._distance_m
-
-    @property
-    def pose(self) -> Pose2D:
-        return self._to_world(self._x, self._y, self._yaw)
-
-    @property
-    def area_fraction(self) -> float:
-        return float(self._stats[ST_KNOWN_TRUTH_FREE]) / self._n_truth_free
-
-    @property
-    def terminated(self) -> bool:
-        return self._terminated
-
-    @property
-    def frontiers(self) -> list[Frontier]:
-        return self._fset.all()
-
-    @property
-    def n_frontiers(self) -> int:
-        """Number of frontiers found at the latest goal selection (``len(frontiers)``)."""
-        return len(self._fset)
-
-    @property
-    def cells(self) -> NDArray[np.uint8]:
-        """The live partial-map cells (read-only view; it changes with every step)."""
-        v: NDArray[np.uint8] = self._cells.view()
-        v.setflags(write=False)
-        return v
-
-    @property
-    def timing(self) -> dict[str, float]:
-        """Wall seconds spent so far in scans (ray casting + map update), goal selections
-        (frontiers + planning + strategy) and, within those, frontier extraction."""
-        return dict(self._timing)
-
-    @property
-    def time_budget(self) -> dict[str, float]:
-        """Simulated seconds spent driving, turning in place, paused (planning, recovery)
-        and waiting at a reached goal for the next goal selection."""
-        return dict(self._time_budget)
-
-    @property
-    def counters(self) -> dict[str, int]:
-        """Numbers of scans, goal selections, blacklisted goals and collisions so far."""
-        return dict(self._counters)
-
-    @property
-    def n_known(self) -> int:
-        """Number of known (FREE or OCCUPIED) cells of the partial map; it never decreases."""
-        return int(self._stats[ST_KNOWN])
-
-    def known_box(self) -> tuple[int, int, int, int] | None:
-        """(row0, row1, col0, col1), half-open: the bounding box of the known cells (every cell
-        outside it is UNKNOWN), or None before any cell is known."""
-        st = self._stats
-        r0, r1, c0, c1 = int(st[ST_R0]), int(st[ST_R1]), int(st[ST_C0]), int(st[ST_C1])
-        if r1 <= r0 or c1 <= c0:
-            return None
-        return (r0, r1, c0, c1)
 
     def grid(self) -> OccupancyGrid:
         """A snapshot of the partial map as an :class:`OccupancyGrid` (a copy)."""
@@ -320,6 +251,8 @@ class ExplorationSim:
         self._timing = {"scan_s": 0.0, "replan_s": 0.0, "frontier_s": 0.0}
         self._time_budget = {"driving_s": 0.0, "turning_s": 0.0, "paused_s": 0.0, "waiting_s": 0.0}
         self._scan()
+        if self.config.mapping.known_start_footprint:
+            self._map_footprint()
         self._replan()
         return self.observation()
 
@@ -519,6 +452,24 @@ class ExplorationSim:
         self._counters["scans"] += 1
         self._scan_pose = (self._x, self._y, self._yaw)
         self._timing["scan_s"] += time.perf_counter() - t0
+
+    def _map_footprint(self) -> None:
+        """``MappingConfig.known_start_footprint``: 64 noise-free beams of the robot's radius plus
+        two cells, through the scan kernel (so every map structure stays in step), no draw from
+        the run's generator."""
+        mp = self.config.mapping
+        n = 64
+        u0, v0 = self._x / self._res, self._y / self._res
+        reach = (self.config.motion.robot_radius_m + 2.0 * self._res) / self._res
+        done = scan_update(
+            self._truth, self._cells, self._logodds, self._sat, self._skip_saturated, self._infl, self._infl_near,
+            self._front, self._ftile, self._frow, self._fdirty, self._disc, self._disc_near, self._stats, self._blocks,
+            self._bflags, self._k, u0, v0, self._yaw, u0, v0, self._yaw,
+            np.arange(n, dtype=np.float64) * (2.0 * math.pi / n), reach, np.zeros(n, np.bool_), np.zeros(n),
+            np.ones(n, np.bool_), True, mp.logodds_free, mp.logodds_occupied, mp.logodds_min, mp.logodds_max,
+            mp.occupied_threshold, None)
+        if not done:  # pragma: no cover - only a change log can run out of room, and none is kept here
+            raise SimulationError("footprint scan: the scan kernel asked for a change log")
 
     # ---------------------------------------------------------------- planning
     def _robot_rc(self) -> tuple[int, int]:
