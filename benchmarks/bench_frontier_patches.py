@@ -5,7 +5,9 @@ docs/model-experiments.md, "Frontier patches"). Two steps, both resumable:
 
     python benchmarks/bench_frontier_patches.py extract --data RT/data/reference RT/data/front-180 \\
         RT/data/coarse-utility --envs RT/envs --cache C [--workers 2]
-    python benchmarks/bench_frontier_patches.py cv --cache C [--folds 5] [--seed 2026] [--out F]
+    python benchmarks/bench_frontier_patches.py cv --cache C [--folds 5] [--seed 2026] [--cross-fit]
+        [--eval-extra CASES] [--out F]
+    python benchmarks/bench_frontier_patches.py apply --cache C --eval-cache V --save PREFIX [--cross-fit]
 
 ``extract``: for every snapshot of every run file, the shipped model's ``p_explored`` and Â, the
 reference label, and for each frontier group of the map (free cells with an unknown 4-neighbour,
@@ -21,7 +23,11 @@ folds' groups, predicts every group of the held-out maps, and a logistic combine
 ``logit p_shipped`` and ``logit max_g q_g`` (fitted on the training folds' maps) decides; the
 baselines are the shipped p as it is and the same combiner on ``logit p_shipped`` alone. Prints
 one JSON object (pooled, per source, per data set; per-group AUC of the CNN and of the group's
-length alone). Torch is used here, in a benchmark, not in the package's layers below ``model``.
+length alone); ``--eval-extra`` judges a second cache (case maps of the same buildings) held out
+by the same folds. ``apply``: the net and combiner trained on every map of ``--cache`` (the
+training floors), saved under ``--save``, and judged once on ``--eval-cache`` (for a validation
+read; not run for the 2026-12-24 candidates, which stopped at the gate). Torch is used here, in a
+benchmark, not in the package's layers below ``model``.
 """
 
 from __future__ import annotations
@@ -130,13 +136,6 @@ def patches_of(cells: np.ndarray, labels: np.ndarray, groups: np.ndarray, resolu
     return out
 
 
-def _cells_hash(cells: np.ndarray) -> str:
-    """A map's identity by content (the criteria pass looks a map's candidate p up by it)."""
-    import hashlib
-
-    return hashlib.blake2b(np.ascontiguousarray(cells).tobytes() + str(cells.shape).encode(), digest_size=16).hexdigest()
-
-
 def _extract(job: tuple[str, str, str, str]) -> str:
     run_file, envs, cache, tag = job
     out = Path(cache) / f"{tag}__{Path(run_file).parent.name}__{Path(run_file).stem}.npz"
@@ -156,7 +155,7 @@ def _extract(job: tuple[str, str, str, str]) -> str:
     truth = env.free_mask[r0:r1, c0:c1]
     res = rec.resolution_m
     maps: dict[str, list[Any]] = {k: [] for k in ("snapshot", "explored", "area_fraction", "p", "area_hat", "n_groups",
-                                                  "max_target_all_m2", "max_target_kept_m2", "cells_hash")}
+                                                  "max_target_all_m2", "max_target_kept_m2")}
     g_map, g_len, g_target, g_patch = [], [], [], []
     for i in range(rec.n_snapshots):
         g = rec.grid(i)
@@ -178,7 +177,6 @@ def _extract(job: tuple[str, str, str, str]) -> str:
         maps["p"].append(float(pred.p_explored))
         maps["area_hat"].append(float(pred.area_fraction))
         maps["n_groups"].append(n)
-        maps["cells_hash"].append(_cells_hash(cells))
         maps["max_target_all_m2"].append(float(target.max()))
         maps["max_target_kept_m2"].append(float(target[order].max()) if len(order) else 0.0)
         if len(order):
@@ -217,7 +215,7 @@ def _load_cache(cache: str) -> dict[str, Any]:
 
     b_of = buildings_by_env()
     M: dict[str, list[Any]] = {k: [] for k in ("explored", "area_fraction", "p", "area_hat", "building",
-                                               "source", "data", "env", "cells_hash")}
+                                               "source", "data", "env")}
     G: dict[str, list[Any]] = {k: [] for k in ("map", "len", "target", "patch")}
     offset = 0
     for f in sorted(Path(cache).glob("*.npz")):
@@ -234,7 +232,6 @@ def _load_cache(cache: str) -> dict[str, Any]:
         M["source"].extend([env.split("-")[0]] * n)
         M["data"].extend([str(z["data"])] * n)
         M["env"].extend([env] * n)
-        M["cells_hash"].extend(z["cells_hash"].tolist() if "cells_hash" in z.files else [""] * n)
         G["map"].append(z["g_map"] + offset)
         G["len"].append(z["g_len_m"])
         G["target"].append(z["g_target_m2"])
@@ -329,17 +326,22 @@ def _figures(explored: np.ndarray, p: np.ndarray, theta: float = 0.5) -> dict[st
             "fn_share": round(float((~call & explored).mean()), 4)}
 
 
-def cmd_cv(args: argparse.Namespace) -> None:
+def _start(args: argparse.Namespace) -> tuple[Any, float, dict[str, Any], dict[str, Any], np.ndarray]:
+    """torch seeded and threaded, the start time, the cache's maps and groups, the groups' labels."""
     import torch
-    from sklearn.linear_model import LogisticRegression
-    from sklearn.preprocessing import StandardScaler
 
     torch.manual_seed(args.seed)
     torch.set_num_threads(args.threads)
     t0 = time.perf_counter()
     d = _load_cache(args.cache)
-    maps, groups = d["maps"], d["groups"]
-    y_g = groups["target"] > 1.0
+    return torch, t0, d["maps"], d["groups"], d["groups"]["target"] > 1.0
+
+
+def cmd_cv(args: argparse.Namespace) -> None:
+    from sklearn.linear_model import LogisticRegression
+    from sklearn.preprocessing import StandardScaler
+
+    torch, t0, maps, groups, y_g = _start(args)
     buildings = np.asarray(sorted(set(maps["building"])))
     rng = np.random.default_rng(args.seed)
     fold_of_b = dict(zip(rng.permutation(buildings), np.arange(len(buildings)) % args.folds))
@@ -472,16 +474,10 @@ def cmd_apply(args: argparse.Namespace) -> None:
     """Train on every map of ``--cache`` (the training floors), judge on ``--eval-cache``."""
     import pickle
 
-    import torch
     from sklearn.linear_model import LogisticRegression
     from sklearn.preprocessing import StandardScaler
 
-    torch.manual_seed(args.seed)
-    torch.set_num_threads(args.threads)
-    t0 = time.perf_counter()
-    d = _load_cache(args.cache)
-    maps, groups = d["maps"], d["groups"]
-    y_g = groups["target"] > 1.0
+    torch, t0, maps, groups, y_g = _start(args)
     rng = np.random.default_rng([args.seed, 99])
     tr = _subsample_groups(groups, np.arange(len(y_g)), args.per_map, rng)
     net = _train_patch_net(torch, groups["patch"][tr], groups["len"][tr], y_g[tr], epochs=args.epochs, rng=rng)
@@ -551,47 +547,6 @@ def cmd_apply(args: argparse.Namespace) -> None:
     emit("frontier_patches_apply", figures, out=args.out)
 
 
-def cmd_criteria(args: argparse.Namespace) -> None:
-    """The default online criterion on ``--data`` runs with the shipped model's p and with the
-    candidate's (looked up by map content from ``apply``'s saved p of ``--eval-cache``)."""
-    sys.path.insert(0, str(Path(__file__).resolve().parent))
-    from bench_model_choice import CRITERIA, pooled
-    from mapcomplete.evaluation.runner import estimator_predictor, evaluate_dataset
-    from mapcomplete.model.infer import CompletenessEstimator
-
-    e = _load_cache(args.eval_cache)
-    z = np.load(args.save + ".eval.npz")
-    p_of = dict(zip(e["maps"]["cells_hash"].tolist(), z["p_candidate"].tolist()))
-    a_of = dict(zip(e["maps"]["cells_hash"].tolist(), e["maps"]["area_hat"].tolist()))
-    if "" in p_of:
-        raise SystemExit("--eval-cache was extracted without map hashes")
-    est = CompletenessEstimator.load(None)
-    shipped = estimator_predictor(est, batch_size=32)
-    missing: list[int] = [0]
-
-    def candidate(grids: Any) -> tuple[Any, ...]:
-        p = np.zeros(len(grids))
-        a = np.zeros(len(grids))
-        for i, g in enumerate(grids):
-            if not g.known_mask.any():
-                continue
-            h = _cells_hash(g.cells)
-            if h not in p_of:
-                missing[0] += 1
-                continue
-            p[i], a[i] = p_of[h], a_of[h]
-        return p, a, p
-
-    t0 = time.perf_counter()
-    out: dict[str, Any] = {"command": " ".join(["python", *sys.argv]), "criteria": list(CRITERIA), "data": args.data}
-    for name, pred in (("shipped", shipped), ("candidate", candidate)):
-        results = [evaluate_dataset(d, pred, protocol="online", split=args.split, criteria=CRITERIA) for d in args.data]
-        out[name] = {"pooled": pooled(results), "per_data_set": {Path(d).name: pooled([r]) for d, r in zip(args.data, results)}}
-    out["candidate_maps_not_found"] = missing[0]
-    out["wall_s"] = round(time.perf_counter() - t0, 1)
-    emit("frontier_patches_criteria", out, out=args.out)
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -626,14 +581,8 @@ def main() -> None:
     a.add_argument("--cross-fit", action="store_true")
     a.add_argument("--threads", type=int, default=2)
     a.add_argument("--out", default=None)
-    r = sub.add_parser("criteria")
-    r.add_argument("--data", nargs="+", required=True, help="the online runs (realbench R/data/SETUP)")
-    r.add_argument("--eval-cache", required=True)
-    r.add_argument("--save", required=True, help="apply's path prefix")
-    r.add_argument("--split", default="val")
-    r.add_argument("--out", default=None)
     args = ap.parse_args()
-    {"extract": cmd_extract, "cv": cmd_cv, "apply": cmd_apply, "criteria": cmd_criteria}[args.cmd](args)
+    {"extract": cmd_extract, "cv": cmd_cv, "apply": cmd_apply}[args.cmd](args)
 
 
 if __name__ == "__main__":
