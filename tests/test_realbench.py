@@ -127,8 +127,9 @@ def test_incomplete_base_is_completed_from_the_environment() -> None:
 def test_setup_registry_covers_the_robots_and_names_the_valid_ones() -> None:
     sets = get_setups(None)
     assert [s.name for s in sets] == list(DEFAULT_SETUPS)
-    # every registered set-up runs by default but the random starts, which are named
-    assert set(DEFAULT_SETUPS) == set(SETUPS.names()) - {"random-start"}
+    # every registered set-up runs by default but the random starts and the front laser that knows
+    # its start footprint, which are named
+    assert set(DEFAULT_SETUPS) == set(SETUPS.names()) - {"random-start", "front-180-footprint"}
     assert SETUPS.get("random-start").start == "random" and all(s.start == "env" for s in sets)
     assert min(s.max_range_m for s in sets) == 5.0 and max(s.max_range_m for s in sets) == 30.0
     assert {s.fov_deg for s in sets} == {180.0, 270.0, 360.0}
@@ -136,7 +137,8 @@ def test_setup_registry_covers_the_robots_and_names_the_valid_ones() -> None:
     assert {s.strategy for s in sets} == {"nearest", "utility"}
     assert [s.name for s in get_setups("reference, coarse")] == ["reference", "coarse"]
     with pytest.raises(RegistryError, match=r"unknown robot set-up 'bogus'; valid names: coarse, coarse-utility, "
-                                            r"front-180, long-range-270, random-start, reference, short-range"):
+                                            r"front-180, front-180-footprint, long-range-270, random-start, "
+                                            r"reference, short-range"):
         get_setups("reference,bogus")
     with pytest.raises(RegistryError, match="unknown exploration strategy 'spiral'"):
         RobotSetup("x", "x", strategy="spiral")
@@ -144,6 +146,10 @@ def test_setup_registry_covers_the_robots_and_names_the_valid_ones() -> None:
         RobotSetup("x", "x", start="dock")
     s = SETUPS.get("front-180").sim_config()
     assert s["lidar"]["fov_rad"] == pytest.approx(math.pi) and s["lidar"]["n_beams"] == 180
+    assert "mapping" not in s and "known_start_footprint" not in SETUPS.get("front-180").to_dict()
+    f = SETUPS.get("front-180-footprint")
+    assert f.sim_config() == {**s, "mapping": {"known_start_footprint": True}}
+    assert f.to_dict()["known_start_footprint"] is True
 
 
 def test_coarsen_cells_matches_the_block_rule() -> None:

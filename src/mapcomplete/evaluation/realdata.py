@@ -106,6 +106,9 @@ class RobotSetup:
     #: where each run starts: the imported floor's own start (its most open spot, ``"env"``) or a
     #: pose drawn per run among the reachable robot centres (``"random"``)
     start: str = "env"
+    #: map the robot's footprint at the start (``MappingConfig.known_start_footprint``): a sensor
+    #: that does not see behind the robot needs it to leave its start on some floors
+    known_start_footprint: bool = False
 
     def __post_init__(self) -> None:
         from mapcomplete.sim import SimConfig
@@ -130,11 +133,16 @@ class RobotSetup:
 
     def sim_config(self) -> dict[str, Any]:
         """The :class:`~mapcomplete.sim.SimConfig` overrides of this set-up (a plain dict)."""
-        return {"lidar": {"n_beams": int(self.n_beams), "fov_rad": math.radians(float(self.fov_deg)),
-                          "max_range_m": float(self.max_range_m)}}
+        out: dict[str, Any] = {"lidar": {"n_beams": int(self.n_beams), "fov_rad": math.radians(float(self.fov_deg)),
+                                         "max_range_m": float(self.max_range_m)}}
+        if self.known_start_footprint:  # only then: the set-ups without it keep their recorded config
+            out["mapping"] = {"known_start_footprint": True}
+        return out
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
+        if not self.known_start_footprint:  # the records of the set-ups without it stay as they were
+            del d["known_start_footprint"]
         d["sim_config"] = self.sim_config()
         return d
 
@@ -156,11 +164,14 @@ for _s in (
     RobotSetup("random-start", "the reference robot (360°, 15 m, 0.05 m cells, nearest frontier) started at a "
                "pose drawn per run anywhere in the reachable free space, not at the floor's most open spot",
                start="random"),
+    RobotSetup("front-180-footprint", "the front-180 robot (180° front laser, 15 m, 0.05 m cells, nearest "
+               "frontier) knowing its footprint at the start, as a costmap does: without it the robot cannot "
+               "leave its start on some floors", fov_deg=180.0, n_beams=180, known_start_footprint=True),
 ):
     SETUPS.add(_s.name, _s)
 
-#: the set-ups run when none are named (every registered one but ``random-start``, which is
-#: named: the six set-ups of the published figures)
+#: the set-ups run when none are named (every registered one but ``random-start`` and
+#: ``front-180-footprint``, which are named: the six set-ups of the published figures)
 DEFAULT_SETUPS: tuple[str, ...] = ("reference", "short-range", "front-180", "coarse", "coarse-utility",
                                    "long-range-270")
 
