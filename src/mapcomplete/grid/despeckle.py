@@ -70,8 +70,8 @@ def enclosed_unknown(grid: OccupancyGrid, *, max_area_m2: float = 1.0) -> NDArra
     """The cells ``[rows, cols]`` of the 8-connected unknown components of ``grid`` that do not
     touch its known box's border and hold at most ``max_area_m2`` (see the module docstring).
     All false for a map without known cells."""
-    out = np.zeros(grid.cells.shape if isinstance(grid, OccupancyGrid) else (0, 0), np.bool_)
-    found = _enclosed_in_box(grid, max_area_m2)
+    found = _enclosed_in_box(grid, max_area_m2)  # checks the arguments
+    out = np.zeros(grid.cells.shape, np.bool_)
     if found is not None:
         box, labels, small = found
         out[box] = small[labels]
