@@ -146,6 +146,10 @@ class ExplorationSim(SimState):
         x, y = self._x, self._y
         return float(o.x + cy * x - sy * y), float(o.y + sy * x + cy * y)
 
+    @property
+    def pose(self) -> Pose2D:
+        return self._to_world(self._x, self._y, self._yaw)
+
     def grid(self) -> OccupancyGrid:
         """A snapshot of the partial map as an :class:`OccupancyGrid` (a copy)."""
         # the simulator's cells are valid Cell values by construction: copy without re-checking

@@ -11,7 +11,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from mapcomplete.grid import Pose2D
 from mapcomplete.sim.frontiers import Frontier
 from mapcomplete.sim.kernels.mapping import (
     ST_C0,
@@ -26,13 +25,11 @@ __all__ = ["SimState"]
 
 
 class SimState:
-    """Time, distance, pose, coverage, frontiers, counters and the known box of a run."""
+    """Time, distance, coverage, frontiers, counters and the known box of a run (the pose, which
+    needs the simulator's frame, is :class:`~mapcomplete.sim.explorer.ExplorationSim`'s own)."""
 
     _time_s: float
     _distance_m: float
-    _x: float
-    _y: float
-    _yaw: float
     _stats: NDArray[np.int64]
     _n_truth_free: int
     _terminated: bool
@@ -42,9 +39,6 @@ class SimState:
     _time_budget: dict[str, float]
     _counters: dict[str, int]
 
-    def _to_world(self, x: float, y: float, yaw: float) -> Pose2D:  # pragma: no cover - the simulator's
-        raise NotImplementedError
-
     @property
     def time_s(self) -> float:
         return self._time_s
@@ -52,10 +46,6 @@ class SimState:
     @property
     def distance_m(self) -> float:
         return self._distance_m
-
-    @property
-    def pose(self) -> Pose2D:
-        return self._to_world(self._x, self._y, self._yaw)
 
     @property
     def area_fraction(self) -> float:
