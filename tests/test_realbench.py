@@ -127,9 +127,10 @@ def test_incomplete_base_is_completed_from_the_environment() -> None:
 def test_setup_registry_covers_the_robots_and_names_the_valid_ones() -> None:
     sets = get_setups(None)
     assert [s.name for s in sets] == list(DEFAULT_SETUPS)
-    # every registered set-up runs by default but the random starts and the front laser that knows
-    # its start footprint, which are named
-    assert set(DEFAULT_SETUPS) == set(SETUPS.names()) - {"random-start", "front-180-footprint"}
+    # every registered set-up runs by default but the random starts and the front laser that does
+    # not know its start footprint (the shipped model's training set-up), which are named
+    assert set(DEFAULT_SETUPS) == set(SETUPS.names()) - {"random-start", "front-180"}
+    assert "front-180-footprint" in DEFAULT_SETUPS
     assert SETUPS.get("random-start").start == "random" and all(s.start == "env" for s in sets)
     assert min(s.max_range_m for s in sets) == 5.0 and max(s.max_range_m for s in sets) == 30.0
     assert {s.fov_deg for s in sets} == {180.0, 270.0, 360.0}
@@ -322,8 +323,12 @@ def test_cli_errors(tmp_path: Path, realmaps: Path, capsys: pytest.CaptureFixtur
     err = capsys.readouterr().err
     assert err.startswith(f"error: {blocker / 'sub'}:") and err.count("\n") == 1
     assert main(["realbench", "--list-setups"]) == 0
-    listed = capsys.readouterr().out
-    assert all(name in listed for name in DEFAULT_SETUPS)
+    listed = capsys.readouterr().out.splitlines()
+    marked = {line.split(":")[0].removesuffix(" (default)") for line in listed if " (default):" in line}
+    assert marked == set(DEFAULT_SETUPS) and len(listed) == len(SETUPS.names())
+    assert any(line.startswith("front-180-footprint (default):") and "start footprint known" in line
+               for line in listed)
+    assert any(line.startswith("front-180:") for line in listed)
 
 
 @pytest.fixture(scope="module")

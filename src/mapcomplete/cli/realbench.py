@@ -36,7 +36,7 @@ def register(sub: Any) -> None:
                    help="model file (.onnx/.pt) or directory (default: the shipped model)")
     p.add_argument("--out", metavar="DIR", default=None, help="output folder (resumable)")
     p.add_argument("--setups", default=None, metavar="A,B,...",
-                   help="robot set-ups, comma-separated (default: the six of the published figures, all but random-start; --list-setups shows them)")
+                   help="robot set-ups, comma-separated (default: six set-ups, every registered one but random-start and front-180 (run as front-180-footprint); --list-setups shows them)")
     p.add_argument("--runs-per-env", type=int, default=2, metavar="K", help="runs per map and set-up (default 2)")
     p.add_argument("--seed", type=int, default=0, help="base seed (default 0)")
     p.add_argument("--workers", type=int, default=None, help="simulation processes, and evaluation processes over the set-ups (default: all CPUs)")
@@ -76,13 +76,15 @@ def _headline(result: dict[str, Any]) -> dict[str, Any]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from mapcomplete.evaluation.realbench import SETUPS, get_setups, run_real_benchmark
+    from mapcomplete.evaluation.realbench import DEFAULT_SETUPS, SETUPS, get_setups, run_real_benchmark
 
     if args.list_setups:
         for name in SETUPS.names():
             s = SETUPS.get(name)
-            print(f"{name}: {s.description} [{s.fov_deg:g} deg, {s.n_beams} beams, {s.max_range_m:g} m, "
-                  f"{s.resolution_m:g} m cells, {s.strategy}]")
+            extra = (", start footprint known" if s.known_start_footprint else "") + (
+                ", start anywhere" if s.start == "random" else "")
+            print(f"{name}{' (default)' if name in DEFAULT_SETUPS else ''}: {s.description} [{s.fov_deg:g} deg, "
+                  f"{s.n_beams} beams, {s.max_range_m:g} m, {s.resolution_m:g} m cells, {s.strategy}{extra}]")
         return 0
     if args.realmaps is None:
         raise ConfigError("realbench: give --realmaps DIR (the real-map folder, e.g. ../shared/realmaps)")

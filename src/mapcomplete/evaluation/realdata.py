@@ -154,7 +154,7 @@ for _s in (
     RobotSetup("short-range", "a short-range 360° lidar (5 m), 0.05 m cells, nearest frontier",
                max_range_m=5.0),
     RobotSetup("front-180", "a front 180° laser (SICK class, 180 beams), 15 m, 0.05 m cells, nearest frontier",
-               fov_deg=180.0, n_beams=180),
+               fov_deg=180.0, n_beams=180),  # as recorded: the shipped model's training set-up (see below)
     RobotSetup("coarse", "the reference lidar (360°, 15 m) on 0.1 m cells, nearest frontier", resolution_m=0.1),
     RobotSetup("coarse-utility", "360°, 15 m, 0.1 m cells, information gain / distance frontiers",
                resolution_m=0.1, strategy="utility"),
@@ -170,9 +170,13 @@ for _s in (
 ):
     SETUPS.add(_s.name, _s)
 
-#: the set-ups run when none are named (every registered one but ``random-start`` and
-#: ``front-180-footprint``, which are named: the six set-ups of the published figures)
-DEFAULT_SETUPS: tuple[str, ...] = ("reference", "short-range", "front-180", "coarse", "coarse-utility",
+#: the set-ups run when none are named: every registered one but ``random-start`` (named) and
+#: ``front-180``. The front laser runs as ``front-180-footprint`` (since 2026-12-24, twelfth
+#: session): the plain ``front-180`` robot cannot leave its start on about a quarter of the real
+#: floors (docs/simulator.md, "A robot that does not see behind it"), so a benchmark of it lacks
+#: those floors. ``front-180`` stays registered, unchanged, because the shipped model was trained
+#: on its runs (scripts/build_default_model.sh) and the figures published before then are of it.
+DEFAULT_SETUPS: tuple[str, ...] = ("reference", "short-range", "front-180-footprint", "coarse", "coarse-utility",
                                    "long-range-270")
 
 

@@ -14,8 +14,11 @@ evidence for explored), adopted by a rule written before its figures (docs/crite
 ``coarse`` and ``short-range`` validation runs added (same rule; "The selection with the coarse and
 short-range set-ups"). The per-map rule stays available by name (``cnn``, ``cnn:theta=0.8``),
 the previous defaults as ``sprt:threshold=3:p0=0.5:min_area=0.7``, ``sprt:threshold=3:p0=0.5``, ``cnn-conservative:theta=0.8:hold_s=30`` and
-``cnn-conservative:theta=0.5:hold_s=180``. Rerun the selection whenever the shipped model or its
-``calibration.json`` changes, and put its outcome here.
+``cnn-conservative:theta=0.5:hold_s=180``. The selection rerun on the corrected front-laser runs
+with the explorer's end as a composite member (twelfth session) picked the default with
+``|frontiers:source=explorer``, which failed its release check on the default's own worst test run
+(docs/criteria-selections.md): the default stays, the composite is opt-in. Rerun the selection
+whenever the shipped model or its ``calibration.json`` changes, and put its outcome here.
 """
 
 from __future__ import annotations
@@ -76,5 +79,24 @@ DEFAULT_CRITERION_SELECTION: dict[str, object] = {
         "release_check": "passes",
         "results": "benchmarks/results/criteria_val5_area_gate.json, demo_seeds_val5_area_gate.json, "
                    "criteria_test_release_val5.json, criteria_coarse_short_range_test_val5.json",
+    },
+    "corrected_front_laser_selection": {
+        "command": "bench_criteria.py --data RV/data/reference RVF/data/front-180-footprint RVR/data/random-start "
+                   "R6/data/coarse R6/data/short-range --select-split val --report-split val --guards 0,60,120,300,600 "
+                   "--area-gate 0.7 --either frontiers:source=explorer; bench_demo_seeds.py --select THAT ... "
+                   "--explorer-frontiers --also GEN; release check --only on the corrected test runs",
+        "selection_runs": "val: 250 runs, 20,929 maps (front-180 replaced by front-180-footprint); 1,720 candidates, "
+                          "1,380 admissible, 1,340 also demo-safe and generated-admissible",
+        "rule_pick": "sprt:threshold=3:p0=0.5:decay_growth=0.03|frontiers:source=explorer (its min_area=0.7 twin, "
+                     "the default with the explorer's end, ties on every run read)",
+        "pick_on_selection_runs": {"delta_t_hat": 0.250, "area_missed": 0.0030, "area_missed_max": 0.020},
+        "default_on_selection_runs": {"delta_t_hat": 0.202, "area_missed": 0.0030, "area_missed_max": 0.020},
+        "pick_on_report_runs": {"delta_t_hat": 0.257, "area_missed": 0.0018, "area_missed_max": 0.032},
+        "default_on_report_runs": {"delta_t_hat": 0.218, "area_missed": 0.0018, "area_missed_max": 0.032},
+        "release_check": "fails (mean <= 1 % passes; one test run over 3 %: 3.18 %, the default's own stop); "
+                         "the default stays",
+        "results": "benchmarks/results/criteria_val_corrected_either_explorer.json, "
+                   "criteria_generated_online_either_explorer.json, demo_seeds_val_corrected_either_explorer.json, "
+                   "criteria_test_release_corrected.json, criteria_coarse_short_range_test_corrected.json",
     },
 }
