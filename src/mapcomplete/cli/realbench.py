@@ -76,7 +76,12 @@ def _headline(result: dict[str, Any]) -> dict[str, Any]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from mapcomplete.evaluation.realbench import DEFAULT_SETUPS, SETUPS, get_setups, run_real_benchmark
+    from mapcomplete.evaluation.realbench import (
+        DEFAULT_SETUPS,
+        SETUPS,
+        get_setups,
+        run_real_benchmark,
+    )
 
     if args.list_setups:
         for name in SETUPS.names():
