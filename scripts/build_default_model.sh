@@ -6,7 +6,10 @@
 # Deterministic (seeds below) and resumable: rerun after an interruption and finished steps are
 # skipped or resumed. Measured here on 2 cores shared with other jobs: generated data 51 min,
 # real data 20 min, the two extra set-ups 17 min, training 32 min (2 threads, 14 epochs of about
-# 78 s, plus preparing the images and the map-v2 statistics).
+# 78 s, plus preparing the images and the map-v2 statistics). Again on 2 cores on 2026-12-24
+# (twelfth session, FRONT=front-180-footprint, steps 1-4): generated data 2 min, real data 1 min,
+# the two extra set-ups 7 min, training 38 min (27 of them preparing the images and statistics on
+# one core, then 14 epochs of about 45 s).
 # The previous defaults: generated + real data, one set-up (2026-12-23) is this script at commit
 # 8087f6d; generated buildings only, plain resize rule, at commit 6e602bd.
 set -euo pipefail
@@ -14,6 +17,10 @@ WORK=${WORK:-work/ship}
 REALMAPS=${REALMAPS:-../shared/realmaps}
 SEED=${SEED:-2026}
 CONFIG=${CONFIG:-configs/default.yaml}
+# The front-laser set-up of step 3b. The shipped model: front-180 (the robot that cannot leave its
+# start on some floors). FRONT=front-180-footprint builds the candidate `fp` of
+# docs/model-choices.md ("The front laser corrected in training"), measured, not shipped yet.
+FRONT=${FRONT:-front-180}
 mkdir -p "$WORK"
 
 # 1. Generated buildings: 45 medium, 30 small, and 3 of 12 large (the other large ones take
@@ -47,17 +54,17 @@ mapcomplete dataset build --envs "$WORK/envs" --runs-per-env 4 --snapshot-every 
 mapcomplete dataset build --envs "$WORK/envs-real" --runs-per-env 2 --snapshot-every 120 --workers 2 \
   --seed "$SEED" --out "$WORK/data-real"
 # 3b. The real training floors explored by two more robot set-ups of `realbench --list-setups`
-#     (front-180: a 180 degree field of view; coarse-utility: 0.1 m cells and the utility
+#     ($FRONT: a 180 degree field of view; coarse-utility: 0.1 m cells and the utility
 #     strategy); docs/model-choices.md "More robot set-ups in the training data".
 mapcomplete dataset real --realmaps "$REALMAPS" --split train --exclude infinite-corridor \
-  --setups front-180,coarse-utility --runs-per-env 2 --snapshot-every 120 --seed "$SEED" --workers 2 \
+  --setups "$FRONT",coarse-utility --runs-per-env 2 --snapshot-every 120 --seed "$SEED" --workers 2 \
   --out "$WORK/real-setups"
 # One merged set; the generated maps go in twice (double weight: the rule-passing candidate
-# 'setups2-gen2'; environments renamed gen.* / gen2.* / real.* / r-front-180.* / r-coarse-utility.*).
+# 'setups2-gen2'; environments renamed gen.* / gen2.* / real.* / r-$FRONT.* / r-coarse-utility.*).
 [ -f "$WORK/data-mix/metadata.json" ] || \
   mapcomplete dataset merge "$WORK/data-gen" "$WORK/data-gen" "$WORK/data-real" \
-    "$WORK/real-setups/data/front-180" "$WORK/real-setups/data/coarse-utility" \
-    --tags gen gen2 real r-front-180 r-coarse-utility --out "$WORK/data-mix"
+    "$WORK/real-setups/data/$FRONT" "$WORK/real-setups/data/coarse-utility" \
+    --tags gen gen2 real "r-$FRONT" r-coarse-utility --out "$WORK/data-mix"
 
 # 4. Train and export.
 if [ ! -f "$WORK/model/model.pt" ]; then
@@ -69,18 +76,23 @@ mapcomplete export "$WORK/model" --out "$WORK/model/model.onnx"
 # 5. Judge it on real buildings (validation split for choices, test split once) and on the
 #    generated test split; see docs/model-choices.md "Real buildings" for the figures. The calibration is
 #    fitted on the real validation maps of the three set-ups (merged into one data set).
-mapcomplete realbench --realmaps "$REALMAPS" --split val,test --setups reference,coarse-utility,front-180 \
+mapcomplete realbench --realmaps "$REALMAPS" --split val,test --setups reference,coarse-utility,"$FRONT" \
   --model "$WORK/model" --out "$WORK/realbench"
-[ -f "$WORK/realval/metadata.json" ] || mapcomplete dataset merge "$WORK"/realbench/data/{reference,coarse-utility,front-180} \
+[ -f "$WORK/realval/metadata.json" ] || mapcomplete dataset merge "$WORK"/realbench/data/{reference,coarse-utility,"$FRONT"} \
   --out "$WORK/realval"
 # folds by building (the floors of one building are alike: folds by floor flatter a fit)
 mapcomplete calibrate --model "$WORK/model" --data "$WORK/realval" --split val --split-file configs/realmaps-split.yaml
-python benchmarks/bench_criteria.py --data "$WORK"/realbench/data/{reference,coarse-utility,front-180} \
+python benchmarks/bench_criteria.py --data "$WORK"/realbench/data/{reference,coarse-utility,"$FRONT"} \
   --model "$WORK/model" --select-split val --report-split test --out "$WORK/criteria.json"
 python benchmarks/bench_model_choice.py --split test --protocol batch --data "$WORK/data-gen" \
   --model new="$WORK/model" > "$WORK/generated_test.json"
 
-# 6. Ship: copy the model into the package.
+# 6. Ship: copy the model into the package (a candidate of another FRONT only with SHIP=yes).
+if [ "$FRONT" = front-180 ]; then SHIP=${SHIP:-yes}; else SHIP=${SHIP:-no}; fi
+if [ "$SHIP" != yes ]; then
+  echo "candidate left in $WORK/model (SHIP=yes copies it into the package)"
+  exit 0
+fi
 DEST=src/mapcomplete/data/model
 mkdir -p "$DEST"
 cp "$WORK/model/model.onnx" "$WORK/model/model.pt" "$WORK/model/config.yaml" "$WORK/model/metrics.json" \
