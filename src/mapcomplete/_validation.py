@@ -10,7 +10,7 @@ from numpy.typing import NDArray
 
 from mapcomplete.errors import GridError
 
-__all__ = ["check_2d", "check_positive_finite", "check_fraction", "check_int_at_least"]
+__all__ = ["check_2d", "check_positive_finite", "check_nonnegative_finite", "check_fraction", "check_int_at_least"]
 
 
 def check_2d(name: str, array: Any, *, exc: type[Exception] = GridError) -> NDArray[Any]:
@@ -34,6 +34,15 @@ def check_positive_finite(name: str, value: Any, *, exc: type[Exception] = GridE
     if not math.isfinite(v) or v <= 0.0:
         raise exc(f"{name}: expected a finite number > 0, got {value!r}")
     return v
+
+
+def check_nonnegative_finite(name: str, value: Any, *, exc: type[Exception] = GridError) -> float:
+    """Return ``value`` as a float, raising ``exc`` unless it is a real number (not a bool or a
+    string), finite and >= 0."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
+            or not math.isfinite(value) or value < 0:
+        raise exc(f"{name}: expected a finite number >= 0, got {value!r}")
+    return float(value)
 
 
 def check_fraction(name: str, value: Any, *, exc: type[Exception] = GridError) -> float:

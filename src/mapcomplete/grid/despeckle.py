@@ -17,13 +17,13 @@ Pure functions on arrays; no state.
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
 
+from mapcomplete._validation import check_nonnegative_finite
 from mapcomplete.errors import GridError
 from mapcomplete.grid.cells import Cell
 from mapcomplete.grid.occupancy import OccupancyGrid, known_box_of
@@ -33,20 +33,13 @@ __all__ = ["enclosed_unknown", "fill_enclosed_unknown"]
 _EIGHT = np.ones((3, 3), np.bool_)
 
 
-def _check_area(max_area_m2: Any) -> float:
-    if isinstance(max_area_m2, bool) or not isinstance(max_area_m2, (int, float)) \
-            or not math.isfinite(max_area_m2) or max_area_m2 < 0:
-        raise GridError(f"max_area_m2: expected a number of m² >= 0, got {max_area_m2!r}")
-    return float(max_area_m2)
-
-
 def _enclosed_in_box(grid: OccupancyGrid, max_area_m2: Any
                      ) -> tuple[tuple[slice, slice], NDArray[np.int32], NDArray[np.bool_]] | None:
     """``(box, labels, small)``: the known box, the 8-connected unknown components in it and
     which of them are small and enclosed; ``None`` when there is nothing of the kind."""
     if not isinstance(grid, OccupancyGrid):
         raise GridError(f"grid: expected an OccupancyGrid (its resolution gives the areas), got {type(grid).__name__}")
-    limit = _check_area(max_area_m2)
+    limit = check_nonnegative_finite("max_area_m2", max_area_m2)  # m²
     r0, r1, c0, c1 = known_box_of(grid, grid.cells)
     if r1 <= r0 or c1 <= c0:
         return None
