@@ -17,10 +17,12 @@ WORK=${WORK:-work/ship}
 REALMAPS=${REALMAPS:-../shared/realmaps}
 SEED=${SEED:-2026}
 CONFIG=${CONFIG:-configs/default.yaml}
-# The front-laser set-up of step 3b. The shipped model: front-180 (the robot that cannot leave its
-# start on some floors). FRONT=front-180-footprint builds the candidate `fp` of
-# docs/model-choices.md ("The front laser corrected in training"), measured, not shipped yet.
-FRONT=${FRONT:-front-180}
+# The front-laser set-up of step 3b. The shipped model (`fp`, shipped in the thirteenth session):
+# front-180-footprint, the 180 degree front laser that knows its footprint at the start
+# (docs/model-choices.md, "The front laser corrected in training"). FRONT=front-180 rebuilds the
+# model shipped before it (whose robot cannot leave its start on some floors); it is not copied
+# into the package unless SHIP=yes.
+FRONT=${FRONT:-front-180-footprint}
 mkdir -p "$WORK"
 
 # 1. Generated buildings: 45 medium, 30 small, and 3 of 12 large (the other large ones take
@@ -88,7 +90,7 @@ python benchmarks/bench_model_choice.py --split test --protocol batch --data "$W
   --model new="$WORK/model" > "$WORK/generated_test.json"
 
 # 6. Ship: copy the model into the package (a candidate of another FRONT only with SHIP=yes).
-if [ "$FRONT" = front-180 ]; then SHIP=${SHIP:-yes}; else SHIP=${SHIP:-no}; fi
+if [ "$FRONT" = front-180-footprint ]; then SHIP=${SHIP:-yes}; else SHIP=${SHIP:-no}; fi
 if [ "$SHIP" != yes ]; then
   echo "candidate left in $WORK/model (SHIP=yes copies it into the package)"
   exit 0

@@ -17,7 +17,9 @@ the previous defaults as ``sprt:threshold=3:p0=0.5:min_area=0.7``, ``sprt:thresh
 ``cnn-conservative:theta=0.5:hold_s=180``. The selection rerun on the corrected front-laser runs
 with the explorer's end as a composite member (twelfth session) picked the default with
 ``|frontiers:source=explorer``, which failed its release check on the default's own worst test run
-(docs/criteria-selections.md): the default stays, the composite is opt-in. Rerun the selection
+(docs/criteria-selections.md): the default stays, the composite is opt-in. Rerun for the model shipped
+in the thirteenth session (``fp``), the same selection's pick failed its release check too: the
+default stays (``shipped_fp_selection``). Rerun the selection
 whenever the shipped model or its ``calibration.json`` changes, and put its outcome here.
 """
 
@@ -98,5 +100,21 @@ DEFAULT_CRITERION_SELECTION: dict[str, object] = {
         "results": "benchmarks/results/criteria_val_corrected_either_explorer.json, "
                    "criteria_generated_online_either_explorer.json, demo_seeds_val_corrected_either_explorer.json, "
                    "criteria_test_release_corrected.json, criteria_coarse_short_range_test_corrected.json",
+    },
+    "shipped_fp_selection": {
+        "model": "src/mapcomplete/data/model since the thirteenth session: 'fp', the same recipe with the training "
+                 "floors' front laser runs by front-180-footprint; calibration identity (folds by building)",
+        "command": "the corrected_front_laser_selection's commands with --model FP",
+        "rule_pick": "sprt:threshold=2:p0=0.5:decay_growth=0.03|frontiers:source=explorer (the first admissible, "
+                     "sprt:threshold=1:p0=0.5:decay_growth=0.01|frontiers:source=explorer, failed the generated runs "
+                     "and stopped 2 demo seeds early)",
+        "pick_on_selection_runs": {"delta_t_hat": 0.254, "area_missed": 0.0030, "area_missed_max": 0.020},
+        "pick_on_report_runs": {"delta_t_hat": 0.269, "area_missed": 0.0117, "area_missed_max": 0.921},
+        "default_on_selection_runs": {"delta_t_hat": 0.192, "area_missed": 0.0028, "area_missed_max": 0.020},
+        "default_on_report_runs": {"delta_t_hat": 0.207, "area_missed": 0.0018, "area_missed_max": 0.032},
+        "default_on_generated_runs": {"delta_t_hat": 0.244, "area_missed": 0.0034, "area_missed_max": 0.025},
+        "release_check": "fails (mean 1.17 % > 1 %; a first-map stop with 92 % missed); the default stays",
+        "results": "benchmarks/results/criteria_val_corrected_fp_candidate.json, criteria_generated_online_fp_candidate.json, "
+                   "demo_seeds_fp_candidate.json, criteria_test_release_fp_candidate.json",
     },
 }
