@@ -108,3 +108,25 @@ def test_candidates_with_composites() -> None:
         candidate_specs(either=["frontiers", "frontiers"])
     with pytest.raises(EvaluationError, match="either"):
         candidate_specs(either=["cnn|frontiers"])
+
+
+SPRT_GATED = "sprt:threshold=3:p0=0.5:decay_growth=0.03:min_area=0.7"
+
+
+@pytest.mark.parametrize("p", [
+    [0.2, 0.99, 0.99, 0.99, 0.99],  # the model says explored from the second map
+    [0.99, 0.99, 0.99, 0.99, 0.99],
+    [0.1, 0.2, 0.3, 0.2, 0.1],  # never
+])
+def test_the_explorers_end_changes_nothing_without_a_count(p: list[float]) -> None:
+    """``SPRT|frontiers:source=explorer`` makes exactly the sprt's stops where no explorer count is
+    given (a node without a count topic, a bag or a map folder without one), and with a count it
+    stops at the explorer's end at the latest."""
+    area = [0.6, 0.8, 0.9, 0.95, 0.97]
+    alone = first_stop(parse_criterion_spec(SPRT_GATED), seq(T5, p=p, area=area))
+    both = first_stop(parse_criterion_spec(SPRT_GATED + "|frontiers:source=explorer"), seq(T5, p=p, area=area))
+    assert both == alone
+    counted = seq(T5, p=p, area=area, frontiers=[4, 2, 0, 0, 0])
+    with_count = first_stop(parse_criterion_spec(SPRT_GATED + "|frontiers:source=explorer"), counted)
+    assert with_count is not None and with_count <= 2
+    assert alone is None or with_count == min(alone, 2)
