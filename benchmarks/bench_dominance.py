@@ -30,7 +30,7 @@ from mapcomplete.stopping import parse_criterion_spec  # noqa: E402
 
 
 def compare(stops_a: list[RunStop], stops_b: list[RunStop], tol: float) -> dict[str, Any]:
-    """Runs paired by (env, run); those where A stops later or misses more than B."""
+    """Runs of one data set paired by (env, run); those where A stops later or misses more than B."""
     by_b = {(s.env, s.run): s for s in stops_b}
     bad, earlier, same = [], 0, 0
     for a in stops_a:
@@ -67,10 +67,13 @@ def main() -> None:
         all_a += sa
         all_b += sb
         per_set[d] = {**compare(sa, sb, args.tol), "a": summarize_stops(sa).as_dict(), "b": summarize_stops(sb).as_dict()}
+    # pooled by summing the data sets: the same floor can be in several sets (one per robot set-up)
+    pooled: dict[str, Any] = {k: sum(v[k] for v in per_set.values())
+                              for k in ("n_runs", "n_not_dominant", "n_earlier", "n_same_stop")}
+    pooled["not_dominant"] = [{"data": d, **r} for d, v in per_set.items() for r in v["not_dominant"]]
     emit("dominance", {
         "data": args.data, "split": args.split, "model": est.model_name, "a": args.a, "b": args.b,
-        "pooled": {**compare(all_a, all_b, args.tol), "a": summarize_stops(all_a).as_dict(),
-                   "b": summarize_stops(all_b).as_dict()},
+        "pooled": {**pooled, "a": summarize_stops(all_a).as_dict(), "b": summarize_stops(all_b).as_dict()},
         "per_data_set": per_set, "wall_s": time.perf_counter() - t0,
     })
 

@@ -232,7 +232,8 @@ def test_node_explorer_frontier_count_feeds_the_criterion(ros_env: tuple[Ros, di
     ros, env = ros_env
     ros.listen(String, "/mapcomplete/status", VOLATILE)
     ros.listen(Bool, "/explore/resume", VOLATILE)
-    spec = DEFAULT_ONLINE_CRITERION + "|frontiers:source=explorer"
+    spec = DEFAULT_ONLINE_CRITERION  # the default carries the explorer's end
+    assert spec.endswith("|frontiers:source=explorer")
     proc = _start_node(env, f"criterion:={spec}", "rate_hz:=20.0", "publish_resume:=true", "saliency:=false",
                        "frontier_count_topic:=/explore/frontier_count")
     got = ros.got

@@ -13,13 +13,20 @@ evidence for explored), adopted by a rule written before its figures (docs/crite
 "An area gate for sprt"), and then the decay ``decay_growth=0.03`` by the selection rerun with the
 ``coarse`` and ``short-range`` validation runs added (same rule; "The selection with the coarse and
 short-range set-ups"). The per-map rule stays available by name (``cnn``, ``cnn:theta=0.8``),
-the previous defaults as ``sprt:threshold=3:p0=0.5:min_area=0.7``, ``sprt:threshold=3:p0=0.5``, ``cnn-conservative:theta=0.8:hold_s=30`` and
+the previous defaults as ``sprt:threshold=3:p0=0.5:decay_growth=0.03:min_area=0.7``, ``sprt:threshold=3:p0=0.5:min_area=0.7``, ``sprt:threshold=3:p0=0.5``, ``cnn-conservative:theta=0.8:hold_s=30`` and
 ``cnn-conservative:theta=0.5:hold_s=180``. The selection rerun on the corrected front-laser runs
 with the explorer's end as a composite member (twelfth session) picked the default with
 ``|frontiers:source=explorer``, which failed its release check on the default's own worst test run
-(docs/criteria-selections.md): the default stays, the composite is opt-in. Rerun for the model shipped
-in the thirteenth session (``fp``), the same selection's pick failed its release check too: the
-default stays (``shipped_fp_selection``). Rerun the selection
+(docs/criteria-selections.md). Rerun for the model shipped in the thirteenth session (``fp``), the
+same selection's pick failed its release check too (``shipped_fp_selection``). Then, in the
+thirteenth session, a rule written before its per-run figures (``explorer_end_dominance``): the
+default with the explorer's end as a second member replaces the default if it stops no later and
+misses no more area on every validation, generated and demo run, and then on every test run. It did
+(250 + 28 + 10 runs, then 155 test runs; 24.8 % of T saved instead of 20.7 % on the corrected test
+runs, the same area missed on every run), so the default is now
+``sprt:threshold=3:p0=0.5:decay_growth=0.03:min_area=0.7|frontiers:source=explorer``. Where no
+explorer count is given (stock explore_lite, a bag or a map folder without one) the member never
+fires and the default makes the sprt's stops. Rerun the selection
 whenever the shipped model or its ``calibration.json`` changes, and put its outcome here.
 """
 
@@ -28,7 +35,7 @@ from __future__ import annotations
 __all__ = ["DEFAULT_ONLINE_CRITERION", "DEFAULT_CRITERION_SELECTION"]
 
 #: ``NAME[:KEY=VALUE...]`` spec of the default online criterion.
-DEFAULT_ONLINE_CRITERION = "sprt:threshold=3:p0=0.5:decay_growth=0.03:min_area=0.7"
+DEFAULT_ONLINE_CRITERION = "sprt:threshold=3:p0=0.5:decay_growth=0.03:min_area=0.7|frontiers:source=explorer"
 
 #: Where the pick came from (benchmarks/bench_criteria.py's output, abridged; fractions of T / of the area;
 #: the selection of 2026-12-24 rerun after the shipped calibration was refitted with folds by building
@@ -116,5 +123,25 @@ DEFAULT_CRITERION_SELECTION: dict[str, object] = {
         "release_check": "fails (mean 1.17 % > 1 %; a first-map stop with 92 % missed); the default stays",
         "results": "benchmarks/results/criteria_val_corrected_fp_candidate.json, criteria_generated_online_fp_candidate.json, "
                    "demo_seeds_fp_candidate.json, criteria_test_release_fp_candidate.json",
+    },
+    "explorer_end_dominance": {
+        "spec": "sprt:threshold=3:p0=0.5:decay_growth=0.03:min_area=0.7|frontiers:source=explorer",
+        "why": "the absolute release clause failed on the previous default's own worst test run (3.18 %); the "
+               "composite cannot stop later than its sprt member, and after the explorer's own end the map does "
+               "not change, so it should miss no more area: a per-run check of that, written before it was run",
+        "rule": "on every run of the K selection's 250 validation runs, the 28 generated runs and the demo seeds 0-9: "
+                "t_hat no later and area missed no more than the previous default's, no demo seed before t_bar; "
+                "then the same on every test run (reference, front-180-footprint, random-start, coarse, short-range)",
+        "command": "python benchmarks/bench_dominance.py --split val|test --a SPEC --b PREVIOUS --data ...; "
+                   "python benchmarks/bench_demo_seeds.py --criteria PREVIOUS SPEC --explorer-frontiers",
+        "on_selection_runs": {"n_runs": 250, "n_not_dominant": 0, "n_earlier": 106,
+                              "delta_t_hat": 0.245, "previous_delta_t_hat": 0.192, "area_missed": 0.0028,
+                              "area_missed_max": 0.020},
+        "on_generated_runs": {"n_runs": 28, "n_not_dominant": 0, "n_earlier": 0, "delta_t_hat": 0.244},
+        "demo_seeds": "the same stops, none before t_bar",
+        "on_test_runs": {"n_runs": 155, "n_not_dominant": 0, "n_earlier": 54, "delta_t_hat": 0.244,
+                         "previous_delta_t_hat": 0.202, "area_missed": 0.0019, "area_missed_max": 0.032},
+        "outcome": "passes: the new default",
+        "results": "benchmarks/results/dominance_explorer_end_{val,generated,test}.json, demo_seeds_explorer_end.json",
     },
 }
