@@ -114,6 +114,16 @@ def test_cli_dataset_cases(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -
     assert main(["dataset", "cases", "--data", str(data), "--envs", str(envs), "--out", str(tmp_path / "q"),
                  "--rooms-per-map", "-1"]) == 2
     assert "rooms_per_map: expected an integer >= 0" in capsys.readouterr().err
+    assert main(["dataset", "cases", "--data", str(data), "--envs", str(envs), "--out", str(tmp_path / "w"),
+                 "--corner-sets-per-map", "0", "--room-walls", "seen-from-outside", "--json"]) == 0
+    capsys.readouterr()
+    meta = json.loads((tmp_path / "w" / "metadata.json").read_text())
+    assert meta["params"]["case_options"]["room_walls"] == "seen-from-outside"
+    kept, seen = DatasetStore(tmp_path / "o"), DatasetStore(tmp_path / "w")
+    (k,), (w,) = ([store.load_grid(r) for r in store.rows(None)
+                   if store.run(r.file).extra["cases"][r.snapshot]["kind"] == "room-missing"] for store in (kept, seen))
+    # the blanked room keeps fewer occupied cells when only what was seen from outside stays
+    assert np.count_nonzero(w.cells == int(Cell.OCCUPIED)) < np.count_nonzero(k.cells == int(Cell.OCCUPIED))
 
 
 def test_the_case_grid_is_the_base_frame(tmp_path: Path) -> None:

@@ -93,6 +93,41 @@ def test_case_set_on_two_rooms() -> None:
     assert [c.row() for c in again.cases] == [c.row() for c in cs.cases]
 
 
+
+def test_room_walls_seen_from_outside_keeps_only_what_the_corridor_side_saw() -> None:
+    """Room B blanked as a robot that never looked in would have mapped it: the shared wall
+    (col 81, next to room A's free cells) stays, B's outer walls (row 0, row 31 and col 107 for
+    cols 82..107, facing no known free space) and a table inside B go back to UNKNOWN; the label
+    is the same as with the walls kept."""
+    grid = two_room_grid()
+    cells = grid.cells.copy()
+    cells[10:13, 95:98] = int(Cell.OCCUPIED)  # a table in room B
+    truth = cells == int(Cell.FREE)
+    grid = OccupancyGrid(cells, RES_M, grid.origin)
+    kw = {"start_xy": (2.0, 1.5)}
+    kept = build_case_set(grid, truth, ROOMS, np.random.default_rng(3), options=CaseOptions(corner_sets_per_map=0), **kw)
+    seen = build_case_set(grid, truth, ROOMS, np.random.default_rng(3),
+                          options=CaseOptions(corner_sets_per_map=0, room_walls="seen-from-outside"), **kw)
+    (rk,), (rs,) = kept.of_kind("room-missing"), seen.of_kind("room-missing")
+    assert (rk.explored, rk.area_fraction, rk.largest_cluster_m2) == (rs.explored, rs.area_fraction, rs.largest_cluster_m2)
+    assert (rk.grid.cells[10:13, 95:98] == int(Cell.OCCUPIED)).all() and (rk.grid.cells[:, 107] == int(Cell.OCCUPIED)).all()
+    b = rs.grid.cells
+    assert (b[:, 82:108] == int(Cell.UNKNOWN)).all()  # B's inside, its table and its outer walls
+    col81 = np.full(32, int(Cell.OCCUPIED), np.uint8)
+    col81[13:19] = int(Cell.UNKNOWN)  # the door's free cells lie in B's polygon
+    assert (b[:, 81] == col81).all()
+    assert (b[:, :81] == cells[:, :81]).all()  # room A and its walls untouched
+    assert CaseOptions(room_walls="seen-from-outside").to_dict()["room_walls"] == "seen-from-outside"
+
+
+@pytest.mark.parametrize(("kw", "msg"), [
+    ({"room_walls": "gone"}, "room_walls: expected one of kept, seen-from-outside, got 'gone'"),
+    ({"room_wall_reach_m": -0.1}, "room_wall_reach_m: expected a number >= 0 m, got -0.1"),
+])
+def test_bad_room_wall_options_are_named(kw: dict[str, object], msg: str) -> None:
+    with pytest.raises(EvaluationError, match=msg):
+        CaseOptions(**kw)  # type: ignore[arg-type]
+
 def test_case_set_without_start_blanks_both_rooms_and_skips_small_ones() -> None:
     grid = two_room_grid()
     truth = grid.cells == int(Cell.FREE)
@@ -349,7 +384,7 @@ def test_cli_end_to_end_with_a_tiny_model(realmaps: Path, tiny_model: Path, tmp_
     out = tmp_path / "r"
     rc = main(["realbench", "--realmaps", str(realmaps), "--split-file", str(realmaps / "split.yaml"),
                "--split", "test", "--model", str(tiny_model), "--setups", "coarse", "--runs-per-env", "1",
-               "--workers", "1", "--out", str(out), "--json"])
+               "--workers", "1", "--out", str(out), "--room-walls", "seen-from-outside", "--json"])
     assert rc == 0
     head = json.loads(capsys.readouterr().out)
     assert set(head["by_group"]) == {"school", "kth"} and head["overall"]["n_runs"] == 2
@@ -357,7 +392,9 @@ def test_cli_end_to_end_with_a_tiny_model(realmaps: Path, tiny_model: Path, tmp_
     assert set(head["cases"]) == {"school", "overall"}
     for name in ("results.json", "report.md", "cases.csv", "config.json"):
         assert (out / name).is_file()
-    assert json.loads((out / "config.json").read_text())["model"]["source"] == str(tiny_model)
+    config = json.loads((out / "config.json").read_text())
+    assert config["model"]["source"] == str(tiny_model)
+    assert config["case_options"]["room_walls"] == "seen-from-outside"
 
 
 @pytest.mark.skipif(not (REALMAPS / "floorplans_xml").is_dir(), reason="../shared/realmaps not present")

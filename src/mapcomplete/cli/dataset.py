@@ -82,6 +82,9 @@ def register(sub: Any) -> None:
     c.add_argument("--rooms-per-map", type=int, default=4, metavar="N", help="rooms blanked per run (default 4)")
     c.add_argument("--corner-sets-per-map", type=int, default=4, metavar="N",
                    help="corner-patch maps per run (default 4)")
+    c.add_argument("--room-walls", choices=("kept", "seen-from-outside"), default="kept",
+                   help="what a blanked room keeps of its walls: every occupied cell (default), or only those "
+                        "next to free space outside the room, as a robot that never looked in has mapped them")
     c.add_argument("--include-base", action="store_true", help="also write the complete final map")
     c.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the rooms and corners drawn (default 0)")
     c.add_argument("--json", action="store_true", help="print the counts as JSON")
@@ -209,7 +212,8 @@ def run_cases(args: argparse.Namespace) -> int:
     from mapcomplete.evaluation.realcases import CaseOptions
 
     ensure_output_dir(args.out)
-    opts = CaseOptions(rooms_per_map=args.rooms_per_map, corner_sets_per_map=args.corner_sets_per_map)
+    opts = CaseOptions(rooms_per_map=args.rooms_per_map, corner_sets_per_map=args.corner_sets_per_map,
+                       room_walls=args.room_walls)
     meta = build_case_dataset(args.data, args.envs, args.out, seed=args.seed, options=opts,
                               include_base=args.include_base)
     counts = meta["counts"]

@@ -42,6 +42,9 @@ def register(sub: Any) -> None:
     p.add_argument("--workers", type=int, default=None, help="simulation processes, and evaluation processes over the set-ups (default: all CPUs)")
     p.add_argument("--protocol", choices=("online", "batch"), default="online",
                    help="snapshot period of the runs: online 30 s (default), batch 600 s")
+    p.add_argument("--room-walls", choices=("kept", "seen-from-outside"), default="kept",
+                   help="the room-missing cases: keep every wall cell of the blanked room (default), or only "
+                        "those next to free space outside it, as a robot that never looked in has mapped them")
     p.add_argument("--plots", action="store_true", help="also write the evaluation's PNG plots per set-up")
     p.add_argument("--list-setups", action="store_true", help="list the robot set-ups and exit")
     p.add_argument("--json", action="store_true", help="print the headline figures as one JSON object")
@@ -82,6 +85,7 @@ def run(args: argparse.Namespace) -> int:
         get_setups,
         run_real_benchmark,
     )
+    from mapcomplete.evaluation.realcases import CaseOptions
 
     if args.list_setups:
         for name in SETUPS.names():
@@ -109,6 +113,7 @@ def run(args: argparse.Namespace) -> int:
     result = run_real_benchmark(args.model, args.realmaps, setups, args.out, args.seed, splits=splits,
                                 split_file=args.split_file, runs_per_env=args.runs_per_env, workers=args.workers,
                                 protocol=args.protocol, plots=args.plots, progress=progress_enabled(args),
+                                case_options=CaseOptions(room_walls=args.room_walls),
                                 on_stage=stage)
     if args.json:
         head = _headline(result)

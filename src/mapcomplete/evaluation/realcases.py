@@ -5,10 +5,15 @@ space is larger than β = 1 m². A model that only looks at how much of the map 
 tell the two cases this module builds apart, although the rule gives them opposite labels:
 
 * **room missing** — from a complete map, the free cells of one whole room (its polygon from the
-  vector plan, :func:`mapcomplete.envs.xmlplan.room_mask`) go back to UNKNOWN, the walls (OCCUPIED
-  cells) stay: the map lacks a room, truth *not-explored*. Only rooms whose ground-truth free
-  area exceeds ``min_room_m2`` (default 4 m², well above β) are used, and never the room the robot
-  starts in (a robot's map always holds its surroundings).
+  vector plan, :func:`mapcomplete.envs.xmlplan.room_mask`) go back to UNKNOWN: the map lacks a
+  room, truth *not-explored*. What happens to the room's walls and furniture is
+  ``CaseOptions.room_walls``: ``"kept"`` (every OCCUPIED cell stays: a closed outline around an
+  unknown hole, the case set of every session before the fourteenth) or ``"seen-from-outside"``
+  (only the OCCUPIED cells next to a free cell outside the room stay — what a robot that never
+  looked into the room has seen of it; the furniture, the inner faces of thick walls and the
+  outer walls within ``room_wall_reach_m`` of the room go back to UNKNOWN too). Only rooms whose
+  ground-truth free area exceeds ``min_room_m2`` (default 4 m², well above β) are used, and never
+  the room the robot starts in (a robot's map always holds its surroundings).
 * **corners** — from the same complete map, several (``patches`` = 3–6) sub-m² patches at room
   corners (polygon vertices: the part of the room within a square around the vertex) go back to
   UNKNOWN, at least ``min_patch_spacing_m`` apart: the missed corners of a finished exploration,
@@ -37,6 +42,7 @@ from mapcomplete.grid import Cell, OccupancyGrid
 
 __all__ = [
     "CASE_KINDS",
+    "ROOM_WALLS",
     "CaseOptions",
     "MapCase",
     "CaseSet",
@@ -49,6 +55,9 @@ __all__ = [
 
 #: ``base`` is the complete map itself (a control: it should be called explored)
 CASE_KINDS = ("base", "room-missing", "corners")
+
+#: what a room-missing case keeps of the room's OCCUPIED cells (see the module docstring)
+ROOM_WALLS = ("kept", "seen-from-outside")
 
 RoomMaskFn = Callable[[OccupancyGrid, Any], NDArray[np.bool_]]
 
@@ -77,6 +86,10 @@ class CaseOptions:
     max_patch_m2: float = 0.9
     #: smallest distance between two patches' vertices, m
     min_patch_spacing_m: float = 2.0
+    #: the blanked room's OCCUPIED cells: one of ROOM_WALLS
+    room_walls: str = "kept"
+    #: with ``room_walls="seen-from-outside"``: how far beyond the room polygon its walls reach, m
+    room_wall_reach_m: float = 0.4
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.min_room_m2) and self.min_room_m2 > 0):
@@ -95,12 +108,17 @@ class CaseOptions:
             raise EvaluationError(f"max_patch_m2: expected a number > 0 m², got {self.max_patch_m2!r}")
         if not (math.isfinite(self.min_patch_spacing_m) and self.min_patch_spacing_m >= 0):
             raise EvaluationError(f"min_patch_spacing_m: expected a number >= 0 m, got {self.min_patch_spacing_m!r}")
+        if self.room_walls not in ROOM_WALLS:
+            raise EvaluationError(f"room_walls: expected one of {', '.join(ROOM_WALLS)}, got {self.room_walls!r}")
+        if not (math.isfinite(self.room_wall_reach_m) and self.room_wall_reach_m >= 0):
+            raise EvaluationError(f"room_wall_reach_m: expected a number >= 0 m, got {self.room_wall_reach_m!r}")
 
     def to_dict(self) -> dict[str, Any]:
         return {"min_room_m2": self.min_room_m2, "rooms_per_map": self.rooms_per_map,
                 "corner_sets_per_map": self.corner_sets_per_map, "patches": list(self.patches),
                 "patch_half_side_m": list(self.patch_half_side_m), "max_patch_m2": self.max_patch_m2,
-                "min_patch_spacing_m": self.min_patch_spacing_m}
+                "min_patch_spacing_m": self.min_patch_spacing_m, "room_walls": self.room_walls,
+                "room_wall_reach_m": self.room_wall_reach_m}
 
 
 @dataclass(frozen=True)
@@ -134,10 +152,30 @@ class CaseSet:
         return [c for c in self.cases if c.kind == kind]
 
 
-def blank_room(cells: NDArray[np.uint8], room: NDArray[np.bool_]) -> NDArray[np.uint8]:
-    """``cells`` with the FREE cells of ``room`` back to UNKNOWN (walls and obstacles kept)."""
+def blank_room(cells: NDArray[np.uint8], room: NDArray[np.bool_], *, walls: str = "kept",
+               wall_reach_cells: int = 0) -> NDArray[np.uint8]:
+    """``cells`` [rows, cols] with the FREE cells of ``room`` back to UNKNOWN.
+
+    ``walls="kept"``: every OCCUPIED cell stays. ``walls="seen-from-outside"``: of the OCCUPIED
+    cells within ``wall_reach_cells`` (8-connected steps) of ``room``, only those with a FREE
+    8-neighbour outside ``room`` stay; the others (furniture, the room's side of thick walls, outer
+    walls that face no known free space) go back to UNKNOWN too.
+    """
+    if walls not in ROOM_WALLS:
+        raise EvaluationError(f"walls: expected one of {', '.join(ROOM_WALLS)}, got {walls!r}")
+    if isinstance(wall_reach_cells, bool) or not isinstance(wall_reach_cells, int) or wall_reach_cells < 0:
+        raise EvaluationError(f"wall_reach_cells: expected an integer >= 0, got {wall_reach_cells!r}")
     out: NDArray[np.uint8] = cells.copy()
-    out[room & (cells == int(Cell.FREE))] = int(Cell.UNKNOWN)
+    free = cells == int(Cell.FREE)
+    out[room & free] = int(Cell.UNKNOWN)
+    if walls == "kept":
+        return out
+    from scipy import ndimage as ndi
+
+    eight = np.ones((3, 3), bool)
+    zone = ndi.binary_dilation(room, structure=eight, iterations=wall_reach_cells) if wall_reach_cells else room
+    seen = ndi.binary_dilation(free & ~room, structure=eight)
+    out[zone & (cells == int(Cell.OCCUPIED)) & ~seen] = int(Cell.UNKNOWN)
     return out
 
 
@@ -283,7 +321,9 @@ def build_case_set(
             break
         room, m = eligible[int(i)]
         blank = m & known_free
-        case = labelled("room-missing", blank_room(cells0, m), False, int(np.count_nonzero(blank & truth)),
+        reach = int(math.ceil(opts.room_wall_reach_m / res - 1e-9))
+        case = labelled("room-missing", blank_room(cells0, m, walls=opts.room_walls, wall_reach_cells=reach),
+                        False, int(np.count_nonzero(blank & truth)),
                         {"base": base_kind, "room_id": str(room.get("id", "")),
                          "room_label": str(room.get("label", "")),
                          "room_area_m2": float(np.count_nonzero(m & truth) * cell_m2)})
