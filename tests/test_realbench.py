@@ -395,6 +395,7 @@ def test_cli_end_to_end_with_a_tiny_model(realmaps: Path, tiny_model: Path, tmp_
     config = json.loads((out / "config.json").read_text())
     assert config["model"]["source"] == str(tiny_model)
     assert config["case_options"]["room_walls"] == "seen-from-outside"
+    assert "The blanked room's walls: `seen-from-outside`" in (out / "report.md").read_text()
 
 
 @pytest.mark.skipif(not (REALMAPS / "floorplans_xml").is_dir(), reason="../shared/realmaps not present")

@@ -124,7 +124,9 @@ def render_realbench_markdown(result: dict[str, Any]) -> str:
     for g, f in list(cases["by_group"].items()) + [("**overall**", cases["overall"])]:
         parts.append(f"| {g} | {cell(f['room_missing_called_not_explored'])} | {cell(f['corners_called_explored'])} "
                      f"| {cell(f['base_called_explored'])} |")
-    parts += ["", f"Skipped: {cases['skipped']}.", "", "## Â monotonicity", ""]
+    walls = result.get("config", {}).get("case_options", {}).get("room_walls", "kept")
+    parts += ["", f"The blanked room's walls: `{walls}` (`--room-walls`). Skipped: {cases['skipped']}.", "",
+              "## Â monotonicity", ""]
     rs = result["monotonicity"]["real_sequences"]
     if rs.get("note"):
         parts.append(rs["note"] + ".")
