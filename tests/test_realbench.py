@@ -120,6 +120,13 @@ def test_room_walls_seen_from_outside_keeps_only_what_the_corridor_side_saw() ->
     assert CaseOptions(room_walls="seen-from-outside").to_dict()["room_walls"] == "seen-from-outside"
 
 
+
+def test_the_cli_room_wall_choices_are_the_case_builders() -> None:
+    from mapcomplete.cli.common import ROOM_WALLS_CHOICES
+    from mapcomplete.evaluation.realcases import ROOM_WALLS
+
+    assert ROOM_WALLS_CHOICES == ROOM_WALLS
+
 @pytest.mark.parametrize(("kw", "msg"), [
     ({"room_walls": "gone"}, "room_walls: expected one of kept, seen-from-outside, got 'gone'"),
     ({"room_wall_reach_m": -0.1}, "room_wall_reach_m: expected a number >= 0 m, got -0.1"),

@@ -24,6 +24,10 @@ __all__ = [
 ]
 
 
+#: ``--room-walls`` choices: ``mapcomplete.evaluation.realcases.ROOM_WALLS``, written out so that the
+#: CLI starts without importing the evaluation package (tests/test_realbench.py checks they agree)
+ROOM_WALLS_CHOICES = ("kept", "seen-from-outside")
+
 def add_map_options(parser: argparse.ArgumentParser) -> None:
     """Options that say how to read an image map (ignored for YAML and npz)."""
     parser.add_argument("--resolution", type=float, default=None, metavar="M",

@@ -7,7 +7,13 @@ import argparse
 import sys
 from typing import Any
 
-from mapcomplete.cli.common import check_count, ensure_output_dir, ensure_output_file, print_json
+from mapcomplete.cli.common import (
+    ROOM_WALLS_CHOICES,
+    check_count,
+    ensure_output_dir,
+    ensure_output_file,
+    print_json,
+)
 
 ORDER = 40
 
@@ -82,7 +88,7 @@ def register(sub: Any) -> None:
     c.add_argument("--rooms-per-map", type=int, default=4, metavar="N", help="rooms blanked per run (default 4)")
     c.add_argument("--corner-sets-per-map", type=int, default=4, metavar="N",
                    help="corner-patch maps per run (default 4)")
-    c.add_argument("--room-walls", choices=("kept", "seen-from-outside"), default="kept",
+    c.add_argument("--room-walls", choices=ROOM_WALLS_CHOICES, default="kept",
                    help="what a blanked room keeps of its walls: every occupied cell (default), or only those "
                         "next to free space outside the room, as a robot that never looked in has mapped them")
     c.add_argument("--include-base", action="store_true", help="also write the complete final map")

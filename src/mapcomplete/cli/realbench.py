@@ -12,7 +12,13 @@ import argparse
 import sys
 from typing import Any
 
-from mapcomplete.cli.common import check_count, ensure_output_dir, print_json, progress_enabled
+from mapcomplete.cli.common import (
+    ROOM_WALLS_CHOICES,
+    check_count,
+    ensure_output_dir,
+    print_json,
+    progress_enabled,
+)
 from mapcomplete.errors import ConfigError
 
 ORDER = 65
@@ -42,7 +48,7 @@ def register(sub: Any) -> None:
     p.add_argument("--workers", type=int, default=None, help="simulation processes, and evaluation processes over the set-ups (default: all CPUs)")
     p.add_argument("--protocol", choices=("online", "batch"), default="online",
                    help="snapshot period of the runs: online 30 s (default), batch 600 s")
-    p.add_argument("--room-walls", choices=("kept", "seen-from-outside"), default="kept",
+    p.add_argument("--room-walls", choices=ROOM_WALLS_CHOICES, default="kept",
                    help="the room-missing cases: keep every wall cell of the blanked room (default), or only "
                         "those next to free space outside it, as a robot that never looked in has mapped them")
     p.add_argument("--plots", action="store_true", help="also write the evaluation's PNG plots per set-up")

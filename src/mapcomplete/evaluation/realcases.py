@@ -315,13 +315,13 @@ def build_case_set(
             continue
         eligible.append((room, m))
     order = rng.permutation(len(eligible)) if eligible else np.zeros(0, np.int64)
+    reach = int(math.ceil(opts.room_wall_reach_m / res - 1e-9))  # wall reach in cells
     n_room = 0
     for i in order:
         if n_room >= opts.rooms_per_map:
             break
         room, m = eligible[int(i)]
         blank = m & known_free
-        reach = int(math.ceil(opts.room_wall_reach_m / res - 1e-9))
         case = labelled("room-missing", blank_room(cells0, m, walls=opts.room_walls, wall_reach_cells=reach),
                         False, int(np.count_nonzero(blank & truth)),
                         {"base": base_kind, "room_id": str(room.get("id", "")),
