@@ -1,7 +1,9 @@
 """Compare models on the same labelled data sets (e.g. real-building validation runs): one JSON object.
 
 Each ``--data`` set is evaluated on ``--split`` with every model, criteria included; the figures
-are pooled over the data sets (maps and runs summed), so several robot set-ups count together.
+are pooled over the data sets (maps and runs summed), so several robot set-ups count together,
+and given per data set and per map group of the real-building benchmark (``per_group``: school,
+office, kth, slam).
 
     python benchmarks/bench_model_choice.py --split val \\
         --data REALBENCH_OUT/data/reference REALBENCH_OUT/data/front-180 \\
@@ -19,29 +21,43 @@ from pathlib import Path
 import numpy as np
 
 from _common import Despeckled, machine_info
+from mapcomplete.envs.realmaps import load_realmaps_split
 from mapcomplete.evaluation.metrics import confusion
+from mapcomplete.evaluation.realdata import group_of
 from mapcomplete.evaluation.runner import estimator_predictor, evaluate_dataset
 from mapcomplete.model.infer import CompletenessEstimator
 from mapcomplete.stopping import DEFAULT_ONLINE_CRITERION
 
+#: the map sources of the real-building split file (environments are named SOURCE-STEM)
+KNOWN_SOURCES = frozenset(m.source for m in load_realmaps_split())
 CRITERIA = ("cnn:theta=0.5", "cnn-conservative:theta=0.8:hold_s=30", DEFAULT_ONLINE_CRITERION, "oracle")
 
 
-def pooled(results: list) -> dict:
-    explored = np.concatenate([r.maps.explored for r in results])
-    p = np.concatenate([r.maps.p_explored for r in results])
-    out: dict = {"n_maps": int(len(p)), "n_runs": int(sum(r.n_runs for r in results))}
+def env_group(env: str) -> str:
+    """The report group of a real data set's environment (``SOURCE-STEM``: ``slam`` for the robot-made
+    maps, else the source); ``other`` for an environment not named so (a generated one)."""
+    source = env.split("-", 1)[0] if "-" in env else ""
+    return group_of(source) if source in KNOWN_SOURCES else "other"
+
+
+def pooled(results: list, group: str | None = None) -> dict:
+    """The pooled figures of ``results``; with ``group``, of the maps and runs of that group only."""
+    keep = [np.array([group is None or env_group(e) == group for e in r.maps.env], bool) for r in results]
+    explored = np.concatenate([r.maps.explored[k] for r, k in zip(results, keep)])
+    p = np.concatenate([r.maps.p_explored[k] for r, k in zip(results, keep)])
+    runs = {(e, int(n)) for r, k in zip(results, keep) for e, n, x in zip(r.maps.env, r.maps.run, k) if x}
+    out: dict = {"n_maps": int(len(p)), "n_runs": len(runs)}
     for th in (0.5, 0.8):
         c = confusion(explored, p, theta=th)
         out[f"theta_{th}"] = {"accuracy": c.accuracy, "fe_pct": c.pct(c.fe), "precision": c.precision,
                               "recall": c.recall}
     if all(r.maps.area_estimate is not None for r in results):
-        a = np.concatenate([r.maps.area_fraction for r in results])
-        est = np.concatenate([r.maps.area_estimate for r in results])
+        a = np.concatenate([r.maps.area_fraction[k] for r, k in zip(results, keep)])
+        est = np.concatenate([r.maps.area_estimate[k] for r, k in zip(results, keep)])
         out["err_A_mean"] = float(np.mean(np.abs(a - est)))
     crit = {}
     for label in results[0].stops:
-        stops = [s for r in results for s in r.stops[label]]
+        stops = [s for r in results for s in r.stops[label] if group is None or env_group(s.env) == group]
         crit[label] = {"time_saved_mean": float(np.mean([s.delta_t_hat for s in stops])),
                        "area_missed_mean": float(np.mean([s.area_missed for s in stops])),
                        "area_missed_max": float(np.max([s.area_missed for s in stops])),
@@ -72,7 +88,10 @@ def main(argv: list[str] | None = None) -> int:
         results = [evaluate_dataset(d, pred, protocol=args.protocol, split=args.split, criteria=CRITERIA)
                    for d in args.data]
         per_set = {Path(d).name: pooled([r]) for d, r in zip(args.data, results)}
+        groups = sorted({env_group(e) for r in results for e in r.maps.env} - {"other"})
+        per_group = {g: pooled(results, g) for g in groups}
         report["models"][name] = {"path": path, "pooled": pooled(results), "per_data_set": per_set,
+                                  "per_group": per_group,
                                   "resize": est.resize, "wall_s": time.perf_counter() - t0}
         print(f"{name}: done in {time.perf_counter() - t0:.0f} s", file=sys.stderr)
     print(json.dumps(report, indent=2, default=float))

@@ -108,7 +108,7 @@ def _plain_on_change(cells, truth, infl, infl_near, frontier, ftile, frow, disc,
 @numba.njit(cache=True, nogil=True)
 def integrate_scan(cells, logodds, truth, infl, infl_near, frontier, ftile, frow, disc, disc_near, stats, blocks, bk,
                    u0, v0, yaw, offsets, ranges,
-                   hits, valid, pass_range, max_range_cells, clear_on_no_return, lo_free, lo_occ,
+                   hits, valid, pass_range, max_range_cells, clear_on_no_return, void_stops, lo_free, lo_occ,
                    lo_min, lo_max, occ_thr):  # pragma: no cover
     """The log-odds map update of :func:`~mapcomplete.sim.kernels.mapping.scan_update` after the
     cast, written plainly: every cell's update in beam order, all book-keeping of a change at
@@ -120,7 +120,7 @@ def integrate_scan(cells, logodds, truth, infl, infl_near, frontier, ftile, frow
     for k in range(offsets.shape[0]):
         if not valid[k] or (not hits[k] and not clear_on_no_return):
             continue
-        rng = (ranges[k] if hits[k] else max_range_cells) + 1e-6
+        rng = (ranges[k] if hits[k] or void_stops else max_range_cells) + 1e-6
         a = yaw + offsets[k]
         c, r, step_c, step_r, t_c, t_r, t_dc, t_dr = _dda_start(u0, v0, math.cos(a), math.sin(a))
         t = 0.0

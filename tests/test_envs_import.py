@@ -126,3 +126,21 @@ def test_cli_import(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert env.free_area_m2 == pytest.approx(3.88)
     assert main(["envs", "import", str(a), "--out", str(out)]) == 2
     assert "needs a resolution" in capsys.readouterr().err
+
+
+def test_import_records_what_the_void_is(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """``void``: 'outside' by default, 'unseen' for a SLAM map (the simulator's beams end there);
+    another value is refused naming the file; the CLI's ``--void`` sets it."""
+    a = plan_image(tmp_path, two_rooms(), "a.png")
+    env, _ = import_floor_plan(a, resolution_m=RES)
+    assert env.metadata["void"] == "outside" and env.void == "outside"
+    env, _ = import_floor_plan(a, resolution_m=RES, void="unseen")
+    assert env.void == "unseen"
+    with pytest.raises(FloorPlanError, match=r"a\.png: void must be one of outside, unseen, got 'glass'"):
+        import_floor_plan(a, resolution_m=RES, void="glass")
+    out = tmp_path / "out"
+    assert main(["envs", "import", str(a), "--resolution", "0.1", "--void", "unseen", "--out", str(out), "-q"]) == 0
+    assert load_environment(out / "a.yaml").void == "unseen"
+    with pytest.raises(SystemExit) as exc:
+        main(["envs", "import", str(a), "--resolution", "0.1", "--void", "glass", "--out", str(out)])
+    assert exc.value.code == 2 and "invalid choice: 'glass'" in capsys.readouterr().err

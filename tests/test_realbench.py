@@ -294,6 +294,32 @@ def test_build_real_data_excludes_buildings_given_as_one_name(realmaps: Path, tm
                         setups=[FAST], runs_per_env=1, workers=1, exclude_buildings=["p"])
 
 
+def test_slam_maps_import_with_the_void_asked_for_and_a_mixed_folder_is_refused(realmaps: Path,
+                                                                                 tmp_path: Path) -> None:
+    """``slam_void="unseen"`` marks the SLAM maps' environments (here a ROS map given the source
+    'strands'), never a plan's; resuming a folder imported with the other void is refused."""
+    from mapcomplete.evaluation.realdata import import_real_environments
+
+    maps = [RealMap("floorplans_xml/school/plan.xml", "school", "plan", "test"),
+            RealMap("kth/tworooms.yaml", "strands", "tworooms", "test")]
+    out = import_real_environments(maps, realmaps, tmp_path / "e", resolution_m=0.1, slam_void="unseen")
+    assert json.loads((out / "school-plan.json").read_text())["void"] == "outside"
+    assert json.loads((out / "strands-tworooms.json").read_text())["void"] == "unseen"
+    import_real_environments(maps, realmaps, out, resolution_m=0.1, slam_void="unseen")  # resumes
+    with pytest.raises(EvaluationError, match=r"strands-tworooms\.json: imported with void 'unseen', but this "
+                                              r"build asks for 'outside'"):
+        import_real_environments(maps, realmaps, out, resolution_m=0.1)
+    with pytest.raises(ConfigError, match="slam_void: expected one of outside, unseen, got 'glass'"):
+        import_real_environments(maps, realmaps, out, resolution_m=0.1, slam_void="glass")
+
+
+def test_the_cli_void_choices_are_the_environments() -> None:
+    from mapcomplete.cli.common import VOID_CHOICES
+    from mapcomplete.envs import VOID_KINDS
+
+    assert VOID_CHOICES == VOID_KINDS
+
+
 def test_env_splits_must_name_every_environment(tmp_path: Path) -> None:
     from mapcomplete.dataset.build import build_dataset
     from mapcomplete.envs import save_environment

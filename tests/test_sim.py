@@ -80,15 +80,65 @@ def test_beams_stop_at_the_first_obstacle_with_exact_ranges() -> None:
     offsets = np.array([0.0, -math.pi / 2, math.pi, math.pi / 2])
     ranges, hits = np.empty(4), np.empty(4, np.bool_)
     # robot at the centre of cell (5, 2): u = 2.5, v = 5.5 (cell units)
-    cast_beams(truth, 2.5, 5.5, 0.0, offsets, 100.0, np.zeros(4, np.bool_), ranges, hits)
+    cast_beams(truth, 2.5, 5.5, 0.0, offsets, 100.0, np.zeros(4, np.bool_), False, ranges, hits)
     assert hits.tolist() == [True, True, False, False]
     assert ranges[0] == pytest.approx(6.5)  # from u=2.5 to the face u=9
     assert ranges[1] == pytest.approx(4.5)  # from v=5.5 down to the face v=1
     assert ranges[2] == 100.0  # left edge of the grid: no return, reported at max range
     # a pass-through beam ignores the first wall and reports the next one
     truth[:, 6] = O
-    cast_beams(truth, 2.5, 5.5, 0.0, offsets[:1], 100.0, np.array([True]), ranges[:1], hits[:1])
+    cast_beams(truth, 2.5, 5.5, 0.0, offsets[:1], 100.0, np.array([True]), False, ranges[:1], hits[:1])
     assert ranges[0] == pytest.approx(6.5)
+
+
+def test_void_stops_beams_ends_a_beam_where_the_void_begins() -> None:
+    """With ``void_stops`` a beam that meets an UNKNOWN cell of the full map ends there with no
+    return (its range is where it enters the void); without, it passes through the void."""
+    truth = np.full((10, 10), F, np.uint8)
+    truth[:, 9] = O  # wall at column 9
+    truth[5, 6:8] = U  # void on the beam's way, columns 6-7 of row 5
+    offsets = np.array([0.0, math.pi / 2])
+    ranges, hits = np.empty(2), np.empty(2, np.bool_)
+    cast_beams(truth, 2.5, 5.5, 0.0, offsets, 100.0, np.zeros(2, np.bool_), True, ranges, hits)
+    assert hits.tolist() == [False, False]
+    assert ranges[0] == pytest.approx(3.5)  # from u=2.5 to the void's face u=6
+    assert ranges[1] == 100.0  # the other beam leaves the grid: no return at max range
+    cast_beams(truth, 2.5, 5.5, 0.0, offsets, 100.0, np.zeros(2, np.bool_), False, ranges, hits)
+    assert hits.tolist() == [True, False] and ranges[0] == pytest.approx(6.5)  # through the void to the wall
+
+
+@pytest.mark.parametrize("void_stops", [False, True])
+def test_one_scan_into_the_void_maps_it_only_without_void_stops(void_stops: bool) -> None:
+    """A room whose right wall has a 2-cell gap onto the void: the scan clears the void behind
+    the gap up to max range, unless beams stop at the void, which then stays unknown."""
+    truth = np.full((12, 20), U, np.uint8)
+    truth[0:12, 0:12] = O
+    truth[1:11, 1:11] = F
+    truth[5:7, 11] = F  # the gap in the wall at column 11; columns 12-19 are void
+    n = 720
+    offsets = np.arange(n) * (2 * math.pi / n)
+    ranges, hits = np.empty(n), np.empty(n, np.bool_)
+    cast_beams(truth, 6.5, 6.0, 0.0, offsets, 50.0, np.zeros(n, np.bool_), void_stops, ranges, hits)
+    shape = truth.shape
+    cells, logodds = np.zeros(shape, np.uint8), np.zeros(shape, np.float32)
+    infl, infl2, front = np.zeros(shape, np.int32), np.zeros(shape, np.int32), np.zeros(shape, np.bool_)
+    stats = np.zeros(KM.N_STATS, np.int64)
+    stats[KM.ST_R0], stats[KM.ST_C0] = shape
+    blocks = np.zeros((3, *shape), np.int32)
+    blocks[:2] = 1
+    ftile, frow, fdirty = np.zeros((1, 1), np.int32), np.zeros((12, 1), np.int32), np.zeros((1, 1), np.uint8)
+    KM._integrate(cells, logodds, np.zeros(shape, np.bool_), True, truth, infl, infl2, front, ftile, frow, fdirty,
+                  np.zeros((1, 2), np.int64), np.zeros((1, 2), np.int64), stats, blocks, np.zeros(shape, np.uint8), 1,
+                  6.5, 6.0, 0.0, offsets, ranges, hits, np.ones(n, np.bool_), np.full(n, -1.0), 50.0, True, void_stops,
+                  -0.4, 0.85, -2.0, 3.5, 0.0, np.empty((64, 4), np.int64))
+    assert (cells[5:7, 11] == F).all()  # the gap itself is mapped free either way
+    behind = cells[:, 12:]
+    if void_stops:
+        assert (behind == U).all()  # nothing behind the gap is mapped
+        assert front[5:7, 11].all()  # the gap stays a frontier onto the void
+    else:
+        assert (behind[5:7, :] == F).all()  # the beams through the gap clear the void up to the grid's edge
+        assert stats[KM.ST_KNOWN_TRUTH_FREE] == 102  # only the room's and the gap's free cells count as truth
 
 
 def test_one_scan_maps_a_closed_room_exactly_without_noise() -> None:
@@ -104,7 +154,7 @@ def test_one_scan_maps_a_closed_room_exactly_without_noise() -> None:
     n = 720
     offsets = np.arange(n) * (2 * math.pi / n)
     ranges, hits = np.empty(n), np.empty(n, np.bool_)
-    cast_beams(truth, 6.5, 6.5, 0.0, offsets, 50.0, np.zeros(n, np.bool_), ranges, hits)
+    cast_beams(truth, 6.5, 6.5, 0.0, offsets, 50.0, np.zeros(n, np.bool_), False, ranges, hits)
     disc = np.zeros((1, 2), np.int64)
     blocks = np.zeros((3, 12, 12), np.int32)
     blocks[:2] = 1
@@ -113,7 +163,7 @@ def test_one_scan_maps_a_closed_room_exactly_without_noise() -> None:
     bflags = np.zeros((12, 12), np.uint8)
     KM._integrate(cells, logodds, np.zeros(truth.shape, np.bool_), True, truth, infl, infl2, front, ftile, frow, fdirty,
                   disc, disc, stats, blocks, bflags, 1, 6.5, 6.5, 0.0, offsets, ranges, hits, np.ones(n, np.bool_),
-                  np.full(n, -1.0), 50.0, True, -0.4, 0.85, -2.0, 3.5, 0.0, np.empty((64, 4), np.int64))
+                  np.full(n, -1.0), 50.0, True, False, -0.4, 0.85, -2.0, 3.5, 0.0, np.empty((64, 4), np.int64))
     corners = np.zeros(truth.shape, bool)
     corners[[0, 0, -1, -1], [0, -1, 0, -1]] = True
     # every cell but the four corners is mapped exactly (a 45-degree beam may graze a corner)
@@ -510,3 +560,62 @@ def test_a_front_laser_robot_that_knows_its_footprint_leaves_its_start() -> None
 def test_known_start_footprint_must_be_a_bool() -> None:
     with pytest.raises(ConfigError, match="known_start_footprint"):
         SimConfig.from_dict({"mapping": {"known_start_footprint": 1}})
+
+
+def _room_with_a_window(void: str | None) -> object:
+    """A closed 3 m x 3 m room at 0.05 m whose right wall has a 1 m gap onto 2 m of void (an
+    outside the SLAM map never saw), the rest of the grid void too."""
+    from mapcomplete.envs import Environment
+    from mapcomplete.grid import Pose2D
+
+    cells = np.full((64, 104), U, np.uint8)
+    cells[0:62, 0:62] = O
+    cells[1:61, 1:61] = F
+    cells[21:41, 61] = F  # the window: free cells in the wall, void behind it
+    meta = {} if void is None else {"void": void}
+    return Environment(name="window", grid=OccupancyGrid(cells, 0.05), start=Pose2D(1.5, 1.55, 0.0), metadata=meta)
+
+
+@pytest.mark.parametrize("void", [None, "outside", "unseen"])
+def test_a_run_in_an_unseen_void_leaves_the_void_unknown(void: str | None) -> None:
+    """The same room and seed: with the void 'outside' (and without the key: every environment
+    written before it) the beams through the window clear the void behind it; with 'unseen' it
+    stays unknown, the window stays a frontier, the explorer goes there once, blacklists it and
+    the run ends with the room mapped."""
+    from mapcomplete.sim.explorer import ExplorationSim
+
+    env = _room_with_a_window(void)
+    sim = ExplorationSim(env, SimConfig(lidar=LidarConfig(n_beams=360, max_range_m=5.0)))
+    sim.reset(seed=3)
+    terminated = truncated = False
+    while not (terminated or truncated):
+        _obs, terminated, truncated, _info = sim.step()
+    assert terminated
+    m = sim.observation().grid.cells
+    behind = m[:, 62:]
+    known_free = (m == F) & env.free_mask
+    assert known_free.sum() / env.free_mask.sum() > 0.95  # the room is mapped either way
+    if void == "unseen":
+        # beams end at the void; traced from the mapper's pose estimate (its error of a few cm) an end
+        # point may fall a cell behind the window, never further
+        assert not (m[:, 64:] == F).any() and (behind == F).sum() < 40
+        assert sim.info()["blacklisted"] >= 1  # the window's frontier can never be observed away
+    else:
+        assert (behind == F).sum() > 200  # the rays through the window cleared part of the void
+
+
+def test_an_environment_void_must_be_a_known_kind(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from mapcomplete.envs import VOID_KINDS, load_environment, save_environment
+    from mapcomplete.errors import EnvironmentFileError
+
+    assert VOID_KINDS == ("outside", "unseen")
+    env = _room_with_a_window("unseen")
+    assert env.void == "unseen" and _room_with_a_window(None).void == "outside"
+    path = save_environment(env, tmp_path)
+    assert load_environment(path).void == "unseen"
+    bad = _room_with_a_window("glass")
+    with pytest.raises(EnvironmentFileError, match="'void' must be one of outside, unseen, got 'glass'"):
+        _ = bad.void
+    save_environment(bad, tmp_path / "bad")
+    with pytest.raises(EnvironmentFileError, match=r"window\.json: 'void' must be one of"):
+        load_environment(tmp_path / "bad" / "window.yaml")

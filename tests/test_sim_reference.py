@@ -360,13 +360,13 @@ def test_select_groups_reuse_equals_a_fresh_selection_at_every_goal_selection(mo
     assert calls["n"] > 10 and calls["reused"] > 5
 
 
-@pytest.mark.parametrize("skip_saturated", [False, True])
-def test_scan_update_equals_the_plain_map_update(skip_saturated: bool) -> None:
+@pytest.mark.parametrize(("skip_saturated", "void_stops"), [(False, False), (True, False), (True, True)])
+def test_scan_update_equals_the_plain_map_update(skip_saturated: bool, void_stops: bool) -> None:
     """scan_update (cast, noise, update with the deferred book-keeping, the frontier rechecks of
     flagged neighbours only and the saturated-cell skip) leaves the map, log-odds, inflation,
     blocks, frontiers with their counts and the counters of the plain integrate_scan; so does
     its map update with a change buffer of 1 and 3 rows (the book-keeping runs whenever it is
-    full, mid-beam too)."""
+    full, mid-beam too). With ``void_stops`` beams end at the void."""
     rng = np.random.default_rng(7)
     truth = np.full((48, 60), O, np.uint8)
     truth[2:46, 2:58] = F
@@ -406,21 +406,22 @@ def test_scan_update_equals_the_plain_map_update(skip_saturated: bool) -> None:
         KM.scan_update(truth, fast["cells"], fast["logodds"], sat[id(fast)], skip_saturated, fast["infl"],
                        fast["infl_near"], fast["front"], fast["ftile"], fast["frow"], fdirty, disc, disc_near,
                        fast["stats"], fast["blocks"], bflags[id(fast)], k, u, v, yaw, eu, ev, eyaw, offsets, 30.0,
-                       passes, noise, valid, True, *args)
+                       passes, noise, valid, True, void_stops, *args)
         # the reference: the same cast, noise and pass-through ranges, then the plain update
         ranges, hits = np.empty(n), np.empty(n, np.bool_)
-        cast_beams(truth, u, v, yaw, offsets, 30.0, passes, ranges, hits)
+        cast_beams(truth, u, v, yaw, offsets, 30.0, passes, void_stops, ranges, hits)
         first, first_hit = np.empty(n), np.empty(n, np.bool_)
-        cast_beams(truth, u, v, yaw, offsets, 30.0, np.zeros(n, np.bool_), first, first_hit)
+        cast_beams(truth, u, v, yaw, offsets, 30.0, np.zeros(n, np.bool_), void_stops, first, first_hit)
         pass_range = np.where(passes & first_hit, first, -1.0)
-        ranges = np.maximum(ranges + noise, 0.0)
+        ranges = np.where(hits, np.maximum(ranges + noise, 0.0), ranges)
         integrate_scan(ref["cells"], ref["logodds"], truth, ref["infl"], ref["infl_near"], ref["front"],
                        ref["ftile"], ref["frow"], disc, disc_near, ref["stats"], ref["blocks"], k, eu, ev, eyaw,
-                       offsets, ranges, hits, valid, pass_range, 30.0, True, *args)
+                       offsets, ranges, hits, valid, pass_range, 30.0, True, void_stops, *args)
         for d, rows in ((small, 3), (tiny, 1)):
             KM._integrate(d["cells"], d["logodds"], sat[id(d)], skip_saturated, truth, d["infl"], d["infl_near"],
                           d["front"], d["ftile"], d["frow"], fdirty, disc, disc_near, d["stats"], d["blocks"],
-                          bflags[id(d)], k, eu, ev, eyaw, offsets, ranges, hits, valid, pass_range, 30.0, True, *args,
+                          bflags[id(d)], k, eu, ev, eyaw, offsets, ranges, hits, valid, pass_range, 30.0, True,
+                          void_stops, *args,
                           np.empty((rows, 4), np.int64))
         for name in fast:
             for d in (fast, small, tiny):

@@ -28,6 +28,10 @@ __all__ = [
 #: CLI starts without importing the evaluation package (tests/test_realbench.py checks they agree)
 ROOM_WALLS_CHOICES = ("kept", "seen-from-outside")
 
+#: ``--void`` / ``--slam-void`` choices: ``mapcomplete.envs.VOID_KINDS``, written out for the same
+#: reason (tests/test_realbench.py checks they agree)
+VOID_CHOICES = ("outside", "unseen")
+
 def add_map_options(parser: argparse.ArgumentParser) -> None:
     """Options that say how to read an image map (ignored for YAML and npz)."""
     parser.add_argument("--resolution", type=float, default=None, metavar="M",

@@ -9,6 +9,7 @@ from typing import Any
 
 from mapcomplete.cli.common import (
     ROOM_WALLS_CHOICES,
+    VOID_CHOICES,
     check_count,
     ensure_output_dir,
     ensure_output_file,
@@ -112,6 +113,10 @@ def register(sub: Any) -> None:
                    help="robot set-ups, comma-separated (default reference)")
     r.add_argument("--exclude", default=None, metavar="BUILDING[,...]",
                    help="buildings of the split file to leave out (e.g. infinite-corridor)")
+    r.add_argument("--slam-void", choices=VOID_CHOICES, default="outside",
+                   help="the SLAM maps' unknown (radish_slam, strands, domestic): outside, beams pass through it and clear it "
+                        "up to range (default); or unseen, beams end there, so a run's maps look like the SLAM map "
+                        "(floor plans are always outside)")
     r.add_argument("--runs-per-env", type=int, default=2, metavar="K", help="runs per map and set-up (default 2)")
     r.add_argument("--protocol", choices=("batch", "online"), default="batch",
                    help="batch: a snapshot every 600 s; online: every 30 s (default: batch)")
@@ -244,7 +249,7 @@ def run_real(args: argparse.Namespace) -> int:
                            runs_per_env=args.runs_per_env, seed=args.seed, workers=args.workers,
                            protocol=args.protocol, snapshot_every_s=args.snapshot_every,
                            idle_snapshots=args.idle_snapshots, split_file=args.split_file,
-                           exclude_buildings=excluded, progress=progress_enabled(args))
+                           exclude_buildings=excluded, progress=progress_enabled(args), slam_void=args.slam_void)
     if args.json:
         print_json({"out": str(args.out), "maps": [m.map for m in data.maps],
                     "data": {k: str(v) for k, v in data.data_dirs.items()}, "builds": data.builds,

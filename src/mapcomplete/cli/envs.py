@@ -6,7 +6,13 @@ import argparse
 import sys
 from typing import Any
 
-from mapcomplete.cli.common import check_count, ensure_output_dir, ensure_output_file, print_json
+from mapcomplete.cli.common import (
+    VOID_CHOICES,
+    check_count,
+    ensure_output_dir,
+    ensure_output_file,
+    print_json,
+)
 from mapcomplete.errors import ConfigError
 
 ORDER = 20
@@ -51,6 +57,12 @@ def register(sub: Any) -> None:
     i.add_argument("--start", type=float, nargs=2, default=None, metavar=("X", "Y"),
                    help="start position, m (default: point of largest clearance in the largest region)")
     i.add_argument("--robot-radius", type=float, default=0.2, metavar="M", help="robot radius, m (default 0.2)")
+    i.add_argument("--void", choices=VOID_CHOICES, default="outside",
+                   help="what the PLAN files' unknown cells are: outside the walls (default; simulated beams "
+                        "pass through) or, for a SLAM map, space its robot never saw (beams end there)")
+    i.add_argument("--slam-void", choices=VOID_CHOICES, default="outside",
+                   help="the same for the SLAM maps of --realmaps (radish_slam, strands, domestic); the floor "
+                        "plans there are always 'outside' (default outside)")
     i.add_argument("--out", required=True, metavar="DIR")
     i.add_argument("--json", action="store_true", help="print the import reports as JSON")
     i.set_defaults(func=run_import)
@@ -98,18 +110,19 @@ def run_import(args: argparse.Namespace) -> int:
     if (args.realmaps is None) != (args.split is None):
         raise ConfigError("--realmaps and --split go together")
     ensure_output_dir(args.out)
-    plans: list[tuple[str, dict[str, str] | None]] = [(p, None) for p in args.plans]
+    plans: list[tuple[str, dict[str, str] | None, str]] = [(p, None, args.void) for p in args.plans]
     if args.realmaps is not None:
         for m in select_real_maps(args.realmaps, args.split, split_file=args.split_file):
             plans.append((str(m.path(args.realmaps)), {"map": m.map, "source": m.source,
-                                                       "building": m.building, "split": m.split}))
+                                                       "building": m.building, "split": m.split},
+                          args.slam_void if m.is_slam else "outside"))
     if not plans:
         raise ConfigError("give PLAN files, or --realmaps DIR --split NAME")
     reports = []
-    for plan, real in plans:
+    for plan, real, void in plans:
         env, rep = import_floor_plan(plan, resolution_m=args.resolution, threshold=args.threshold,
                                      start=tuple(args.start) if args.start else None,
-                                     robot_radius_m=args.robot_radius)
+                                     robot_radius_m=args.robot_radius, void=void)
         if real is not None:
             env.metadata["real_map"] = real
         path = save_environment(env, args.out)

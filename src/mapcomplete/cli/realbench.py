@@ -14,6 +14,7 @@ from typing import Any
 
 from mapcomplete.cli.common import (
     ROOM_WALLS_CHOICES,
+    VOID_CHOICES,
     check_count,
     ensure_output_dir,
     print_json,
@@ -51,6 +52,10 @@ def register(sub: Any) -> None:
     p.add_argument("--room-walls", choices=ROOM_WALLS_CHOICES, default="kept",
                    help="the room-missing cases: keep every wall cell of the blanked room (default), or only "
                         "those next to free space outside it, as a robot that never looked in has mapped them")
+    p.add_argument("--slam-void", choices=VOID_CHOICES, default="outside",
+                   help="the SLAM maps' unknown (radish_slam, strands, domestic): outside, beams pass through it and clear it "
+                        "up to range (default); or unseen, beams end there, so a run's maps look like the SLAM map "
+                        "(floor plans are always outside)")
     p.add_argument("--plots", action="store_true", help="also write the evaluation's PNG plots per set-up")
     p.add_argument("--list-setups", action="store_true", help="list the robot set-ups and exit")
     p.add_argument("--json", action="store_true", help="print the headline figures as one JSON object")
@@ -120,7 +125,7 @@ def run(args: argparse.Namespace) -> int:
                                 split_file=args.split_file, runs_per_env=args.runs_per_env, workers=args.workers,
                                 protocol=args.protocol, plots=args.plots, progress=progress_enabled(args),
                                 case_options=CaseOptions(room_walls=args.room_walls),
-                                on_stage=stage)
+                                on_stage=stage, slam_void=args.slam_void)
     if args.json:
         head = _headline(result)
         head["out"] = str(args.out)

@@ -1,6 +1,7 @@
 """Indoor environments: generated floor plans and imported real ones."""
 
 from mapcomplete.envs.environment import (
+    VOID_KINDS,
     Environment,
     list_environments,
     load_environment,
@@ -18,6 +19,7 @@ from mapcomplete.envs.starts import START_MODES, sample_start
 
 __all__ = [
     "Environment",
+    "VOID_KINDS",
     "load_environment",
     "save_environment",
     "list_environments",

@@ -10,6 +10,13 @@ space. On disk it is three files sharing a stem::
                 UNKNOWN = outside the building / unreachable (void)
     NAME.json   metadata: seed, family, generator version, rooms, free area, start pose, ...
 
+What the void is, ``metadata["void"]`` (:data:`VOID_KINDS`): ``"outside"`` (the default, and
+every environment written before the key existed) — the space outside a closed plan's walls
+and unreachable nooks, which a lidar beam passes through; or ``"unseen"`` — a SLAM map used as
+the ground truth, whose unknown cells are space the robot that built it never saw: a beam ends
+there with no return, so rays through windows and doorways stop where the SLAM map's own rays
+did (the simulator's maps of such an environment then look like the SLAM map).
+
 By construction the ground-truth free space is exactly the FREE cells of the map,
 so generated and imported environments are treated alike by every later tool.
 """
@@ -31,7 +38,11 @@ from mapcomplete.errors import EnvironmentFileError, MapFileError
 from mapcomplete.grid import Cell, OccupancyGrid, Pose2D
 from mapcomplete.mapio import load_ros_map, save_ros_map
 
-__all__ = ["Environment", "load_environment", "save_environment", "list_environments"]
+__all__ = ["Environment", "VOID_KINDS", "load_environment", "save_environment", "list_environments"]
+
+#: what an environment's UNKNOWN (void) cells are: outside the walls (beams pass), or a SLAM
+#: map's unseen space (beams end there); see the module docstring
+VOID_KINDS = ("outside", "unseen")
 
 _T = TypeVar("_T")
 
@@ -49,6 +60,12 @@ class Environment:
     def free_mask(self) -> NDArray[np.bool_]:
         """Ground-truth free space, [rows, cols] bool (the FREE cells of the full map)."""
         return self.grid.mask(Cell.FREE)
+
+    @property
+    def void(self) -> str:
+        """What the void (UNKNOWN cells) of the full map is: ``"outside"`` or ``"unseen"``
+        (:data:`VOID_KINDS`; ``metadata["void"]``, ``"outside"`` when absent)."""
+        return _void_kind(self.metadata.get("void", "outside"), where=f"environment {self.name!r}")
 
     @property
     def free_area_m2(self) -> float:
@@ -78,6 +95,12 @@ class Environment:
     def __setstate__(self, state: dict[str, Any]) -> None:
         for k, v in state.items():
             object.__setattr__(self, k, v)
+
+
+def _void_kind(value: Any, *, where: str) -> str:
+    if value not in VOID_KINDS:
+        raise EnvironmentFileError(f"{where}: 'void' must be one of {', '.join(VOID_KINDS)}, got {value!r}")
+    return str(value)
 
 
 def save_environment(env: Environment, out_dir: str | os.PathLike[str]) -> Path:
@@ -117,6 +140,7 @@ def load_environment(path: str | os.PathLike[str]) -> Environment:
     if not (isinstance(start, list) and len(start) == 3 and all(isinstance(v, (int, float)) for v in start)):
         raise EnvironmentFileError(f"{meta_path}: 'start' must be [x, y, yaw], got {start!r}")
     pose = Pose2D(*start)
+    _void_kind(meta.get("void", "outside"), where=str(meta_path))
     r, c = grid.world_to_cell(pose.x, pose.y)
     if not (bool(grid.contains(r, c)) and grid.cells[int(r), int(c)] == int(Cell.FREE)):
         raise EnvironmentFileError(f"{meta_path}: start pose {start} is not on a free cell of {p.name}")

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 from scipy import ndimage as ndi
 
-from mapcomplete.envs.environment import Environment
+from mapcomplete.envs.environment import VOID_KINDS, Environment
 from mapcomplete.envs.reachability import disc_erode, radius_cells, reachable_free_space
 from mapcomplete.envs.xmlplan import XML_SUFFIXES, load_xml_plan
 from mapcomplete.errors import FloorPlanError, GridError, MapCompleteError
@@ -107,6 +107,7 @@ def import_floor_plan(
     start: tuple[float, float] | tuple[float, float, float] | None = None,
     robot_radius_m: float = 0.2,
     name: str | None = None,
+    void: str = "outside",
 ) -> tuple[Environment, ImportReport]:
     """Turn a floor plan into an environment; see the module docstring.
 
@@ -115,7 +116,10 @@ def import_floor_plan(
     polygons go into ``metadata["rooms"]``) or an image (``resolution_m`` required;
     ``threshold`` is the darkness in [0, 1] above which a pixel is a wall, default 0.5).
     ``start`` is ``(x, y[, yaw])`` in metres in the map frame (the image's bottom-left
-    corner is the origin for images).
+    corner is the origin for images). ``void`` is what the plan's unknown cells are
+    (:data:`~mapcomplete.envs.environment.VOID_KINDS`): ``"outside"`` for a plan, ``"unseen"`` for
+    a SLAM map whose unknown is space its robot never saw (``metadata["void"]``; the simulator's
+    beams end there).
 
     Raises :class:`FloorPlanError` naming the file when the plan has no free
     space, when the start is not free or too close to a wall, or when the free
@@ -134,6 +138,8 @@ def import_floor_plan(
         isinstance(robot_radius_m, (int, float)) and math.isfinite(robot_radius_m) and robot_radius_m > 0
     ):
         raise FloorPlanError(f"{p}: robot radius must be a finite number > 0 m, got {robot_radius_m!r}")
+    if void not in VOID_KINDS:
+        raise FloorPlanError(f"{p}: void must be one of {', '.join(VOID_KINDS)}, got {void!r}")
     grid, format_meta = _load(p, resolution_m, threshold)
     res = grid.resolution_m
     free = grid.mask(Cell.FREE)
@@ -217,6 +223,7 @@ def import_floor_plan(
         "unreachable_area_m2": report.unreachable_area_m2,
         "parameters": {"threshold": threshold, "start_chosen": chosen},
         "format": "ros-map" if p.suffix.lower() in YAML_SUFFIXES else "image",
+        "void": void,
     }
     meta.update(format_meta)
     env = Environment(name=name or p.stem, grid=out_grid, start=pose, metadata=meta)

@@ -464,14 +464,17 @@ def run_real_benchmark(
     plots: bool = False,
     progress: bool = False,
     on_stage: Callable[[str], None] | None = None,
+    slam_void: str = "outside",
 ) -> dict[str, Any]:
     """Run the whole benchmark (module docstring) and return its figures (also ``OUT/results.json``).
 
     ``model`` is a model path (``None``: the shipped model), a
     :class:`~mapcomplete.model.infer.CompletenessEstimator` or any
     :data:`~mapcomplete.evaluation.runner.BatchPredictor`. ``maps`` overrides the selection by
-    ``splits``. Raises :class:`~mapcomplete.errors.MapCompleteError` subclasses naming the path for
-    a missing real-map folder or split file.
+    ``splits``. ``slam_void="unseen"`` explores the SLAM maps with beams that end at their unknown
+    (:func:`~mapcomplete.evaluation.realdata.build_real_data`). Raises
+    :class:`~mapcomplete.errors.MapCompleteError` subclasses naming the path for a missing real-map
+    folder or split file.
     """
     import json
 
@@ -497,6 +500,8 @@ def run_real_benchmark(
         "seed": int(seed), "runs_per_env": int(runs_per_env), "protocol": protocol,
         "robot_radius_m": float(robot_radius_m),
     }
+    if slam_void != "outside":  # recorded only when asked for: folders of earlier versions resume as before
+        selection["slam_void"] = slam_void
     _check_config(out / CONFIG_FILE, selection)
     config = {
         "format": "mapcomplete-realbench-config/1",
@@ -524,7 +529,8 @@ def run_real_benchmark(
     atomic_write_json(out / CONFIG_FILE, config)
     stage(f"importing {len(chosen)} maps and exploring them with {len(sets)} set-up(s) x {runs_per_env} run(s)")
     data = build_real_data(realmaps_dir, out, maps=chosen, setups=sets, runs_per_env=runs_per_env, seed=seed,
-                           workers=workers, protocol=protocol, robot_radius_m=robot_radius_m, progress=progress)
+                           workers=workers, protocol=protocol, robot_radius_m=robot_radius_m, progress=progress,
+                           slam_void=slam_void)
     groups = {env_name(m): group_of(m.source) for m in chosen}
     results: dict[str, EvaluationResult] = {}
     stores: dict[str, DatasetStore] = {}

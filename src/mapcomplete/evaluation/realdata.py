@@ -18,6 +18,7 @@ The fixed choices of :mod:`mapcomplete.evaluation.realbench` and its first two s
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import re
@@ -32,7 +33,7 @@ from numpy.typing import NDArray
 
 from mapcomplete._registry import Registry
 from mapcomplete._validation import check_positive_finite
-from mapcomplete.envs import START_MODES, Environment, save_environment
+from mapcomplete.envs import START_MODES, VOID_KINDS, Environment, save_environment
 from mapcomplete.envs.realmaps import RealMap, load_realmaps_split, select_real_maps
 from mapcomplete.errors import ConfigError, EvaluationError, FloorPlanError, MapCompleteError
 from mapcomplete.grid import CELL_DTYPE, Cell, OccupancyGrid, Pose2D
@@ -300,21 +301,25 @@ def coarsen_environment(env: Environment, resolution_m: float, *, robot_radius_m
 
 
 def import_real_map(m: RealMap, realmaps_dir: str | os.PathLike[str], *, resolution_m: float,
-                    robot_radius_m: float = 0.2) -> Environment:
+                    robot_radius_m: float = 0.2, slam_void: str = "outside") -> Environment:
     """One real map as an environment with ``resolution_m`` cells.
 
     XML plans are rasterised at ``resolution_m``; ROS maps are imported at their own resolution
     and coarsened (:func:`coarsen_environment`). The metadata gains ``realmap`` (map, source,
-    building, split, group) and ``import`` (the importer's report).
+    building, split, group) and ``import`` (the importer's report). ``slam_void`` is the
+    environment's ``void`` when the map is a SLAM map (:attr:`RealMap.is_slam`; ``"unseen"``:
+    simulated beams end at its unknown, as the SLAM robot's did); plans are always ``"outside"``.
     """
     from mapcomplete.envs.floorplan import import_floor_plan
 
     path = m.path(realmaps_dir)
     name = env_name(m)
+    void = _check_slam_void(slam_void) if m.is_slam else "outside"
     if path.suffix.lower() == ".xml":
-        env, report = import_floor_plan(path, resolution_m=resolution_m, robot_radius_m=robot_radius_m, name=name)
+        env, report = import_floor_plan(path, resolution_m=resolution_m, robot_radius_m=robot_radius_m, name=name,
+                                        void=void)
     else:
-        env, report = import_floor_plan(path, robot_radius_m=robot_radius_m, name=name)
+        env, report = import_floor_plan(path, robot_radius_m=robot_radius_m, name=name, void=void)
         env = coarsen_environment(env, resolution_m, robot_radius_m=robot_radius_m)
     meta = dict(env.metadata)
     meta["realmap"] = {"map": m.map, "source": m.source, "building": m.building, "split": m.split,
@@ -323,13 +328,23 @@ def import_real_map(m: RealMap, realmaps_dir: str | os.PathLike[str], *, resolut
     return Environment(name=env.name, grid=env.grid, start=env.start, metadata=meta)
 
 
+def _check_slam_void(slam_void: str) -> str:
+    if slam_void not in VOID_KINDS:
+        raise ConfigError(f"slam_void: expected one of {', '.join(VOID_KINDS)}, got {slam_void!r}")
+    return slam_void
+
+
 def import_real_environments(maps: Sequence[RealMap], realmaps_dir: str | os.PathLike[str],
                              out_dir: str | os.PathLike[str], *, resolution_m: float,
-                             robot_radius_m: float = 0.2) -> Path:
+                             robot_radius_m: float = 0.2, slam_void: str = "outside") -> Path:
     """Import ``maps`` into ``out_dir`` (one environment each, :func:`env_name`); resumable.
 
-    An environment already there (its ``NAME.json`` is written last) is kept. Returns ``out_dir``.
+    An environment already there (its ``NAME.json`` is written last) is kept, unless it was
+    imported with another ``void`` than ``slam_void`` asks for (:func:`import_real_map`): that is
+    refused, naming the file, rather than mixing the two kinds of runs in one folder. Returns
+    ``out_dir``.
     """
+    _check_slam_void(slam_void)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     names = [env_name(m) for m in maps]
@@ -337,10 +352,22 @@ def import_real_environments(maps: Sequence[RealMap], realmaps_dir: str | os.Pat
     if dup:
         raise EvaluationError(f"real maps: several maps give the environment name(s) {', '.join(dup)}")
     for m, name in zip(maps, names):
-        if (out / f"{name}.json").is_file() and (out / f"{name}.yaml").is_file():
+        meta_path = out / f"{name}.json"
+        if meta_path.is_file() and (out / f"{name}.yaml").is_file():
+            want = slam_void if m.is_slam else "outside"
+            try:
+                have = json.loads(meta_path.read_text(encoding="utf-8")).get("void", "outside")
+            except (OSError, ValueError, AttributeError) as exc:
+                raise EvaluationError(f"{meta_path}: cannot read the environment's metadata: {exc}") from None
+            if have != want:
+                raise EvaluationError(
+                    f"{meta_path}: imported with void {have!r}, but this build asks for {want!r} "
+                    f"(slam_void={slam_void!r}); use another output folder"
+                )
             continue
         try:
-            env = import_real_map(m, realmaps_dir, resolution_m=resolution_m, robot_radius_m=robot_radius_m)
+            env = import_real_map(m, realmaps_dir, resolution_m=resolution_m, robot_radius_m=robot_radius_m,
+                                  slam_void=slam_void)
         except MapCompleteError as exc:
             raise EvaluationError(f"{m.path(realmaps_dir)}: cannot import: {exc}") from None
         save_environment(env, out)
@@ -407,6 +434,7 @@ def build_real_data(
     split_file: str | os.PathLike[str] | None = None,
     exclude_buildings: Sequence[str] = (),
     progress: bool = False,
+    slam_void: str = "outside",
 ) -> RealData:
     """Import the real maps and build one labelled data set per robot set-up (no model needed).
 
@@ -416,12 +444,15 @@ def build_real_data(
     (``env_splits``), so a data set of the ``train`` and ``val`` maps trains a model directly
     (``mapcomplete train --data out_dir/data/SETUP``). ``snapshot_every_s`` overrides the
     protocol's snapshot period (training data: 120 s); ``exclude_buildings`` leaves out the maps of
-    those buildings of the split file (a name no selected map has is refused).
+    those buildings of the split file (a name no selected map has is refused). ``slam_void``: the
+    ``void`` of the SLAM maps' environments (``"unseen"``: the simulator's beams end at a SLAM
+    map's unknown, so its runs look like the SLAM map; :func:`import_real_map`).
     """
     from mapcomplete.dataset.build import build_dataset
 
     if snapshot_every_s is not None:  # checked before the import, not after it
         snapshot_every_s = check_positive_finite("snapshot_every_s", snapshot_every_s, exc=ConfigError)
+    _check_slam_void(slam_void)
     chosen = _select(realmaps_dir, splits, split_file, maps, exclude_buildings)
     sets = get_setups(setups)
     out = Path(out_dir)
@@ -433,7 +464,8 @@ def build_real_data(
     t0 = time.perf_counter()
     for res in sorted({s.resolution_m for s in sets}):
         envs_dirs[res] = import_real_environments(chosen, realmaps_dir, out / "envs" / _res_dir_name(res),
-                                                  resolution_m=res, robot_radius_m=robot_radius_m)
+                                                  resolution_m=res, robot_radius_m=robot_radius_m,
+                                                  slam_void=slam_void)
     timing["import_s"] = time.perf_counter() - t0
     for s in sets:
         cpu = [0.0]

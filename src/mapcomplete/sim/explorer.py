@@ -108,6 +108,9 @@ class ExplorationSim(SimState):
         else:
             self._offsets = np.linspace(-lid.fov_rad / 2.0, lid.fov_rad / 2.0, n)
         self._max_range_cells = lid.max_range_m / self._res
+        # what the full map's void is: outside the walls (beams pass through it) or, in a SLAM map,
+        # space its robot never saw (beams end at it: Environment.void)
+        self._void_stops = env.void == "unseen"
         mot = config.motion
         self._disc = disc_offsets(mot.robot_radius_m / self._res)
         self._disc_near = disc_offsets(_ESCAPE_CLEARANCE * mot.robot_radius_m / self._res)
@@ -449,7 +452,7 @@ class ExplorationSim(SimState):
             self._truth, self._cells, self._logodds, self._sat, self._skip_saturated, self._infl, self._infl_near,
             self._front, self._ftile, self._frow, self._fdirty, self._disc, self._disc_near, self._stats, self._blocks, self._bflags, self._k,
             u0, v0, self._yaw, u0 + ex / self._res, v0 + ey / self._res, self._yaw + eyaw, self._offsets,
-            self._max_range_cells, passes, noise, valid, lid.clear_on_no_return, mp.logodds_free,
+            self._max_range_cells, passes, noise, valid, lid.clear_on_no_return, self._void_stops, mp.logodds_free,
             mp.logodds_occupied, mp.logodds_min, mp.logodds_max, mp.occupied_threshold, log,
         ):
             log = self._change_log.grow(self._stats)  # type: ignore[union-attr]  # only with a log
@@ -470,8 +473,8 @@ class ExplorationSim(SimState):
             self._front, self._ftile, self._frow, self._fdirty, self._disc, self._disc_near, self._stats, self._blocks,
             self._bflags, self._k, u0, v0, self._yaw, u0, v0, self._yaw,
             np.arange(n, dtype=np.float64) * (2.0 * math.pi / n), reach, np.zeros(n, np.bool_), np.zeros(n),
-            np.ones(n, np.bool_), True, mp.logodds_free, mp.logodds_occupied, mp.logodds_min, mp.logodds_max,
-            mp.occupied_threshold, None)
+            np.ones(n, np.bool_), True, self._void_stops, mp.logodds_free, mp.logodds_occupied,
+            mp.logodds_min, mp.logodds_max, mp.occupied_threshold, None)
         if not done:  # pragma: no cover - only a change log can run out of room, and none is kept here
             raise SimulationError("footprint scan: the scan kernel asked for a change log")
 

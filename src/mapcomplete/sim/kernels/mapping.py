@@ -141,13 +141,14 @@ def _apply_changes(cells, truth, infl, infl_near, disc, disc_near, stats, blocks
 
 @numba.njit(cache=True, nogil=True)
 def _integrate(cells, logodds, sat, skip_saturated, truth, infl, infl_near, frontier, ftile, frow, fdirty, disc, disc_near,
-               stats, blocks, bflags, bk, u0, v0, yaw, offsets, ranges, hits, valid, pass_range, max_range_cells, clear_on_no_return, lo_free,
-               lo_occ, lo_min, lo_max, occ_thr, chg, log=None):  # pragma: no cover
+               stats, blocks, bflags, bk, u0, v0, yaw, offsets, ranges, hits, valid, pass_range, max_range_cells, clear_on_no_return,
+               void_stops, lo_free, lo_occ, lo_min, lo_max, occ_thr, chg, log=None):  # pragma: no cover
     """Log-odds update of every valid beam, measured from the (estimated) pose ``u0, v0, yaw``.
 
     Cells crossed before the end point get ``lo_free``; the end cell of a beam that hit
     an obstacle gets ``lo_occ``; a beam with no return clears up to max range when
-    ``clear_on_no_return``. Cells within one cell of ``pass_range[k]`` (>= 0 for beams
+    ``clear_on_no_return`` (with ``void_stops``, up to its ``ranges`` entry instead: where
+    :func:`cast_beams` let it end, at the void or at max range). Cells within one cell of ``pass_range[k]`` (>= 0 for beams
     that went through glass) are left alone. Keeps ``cells``, the inflation counts
     ``infl`` / ``infl_near`` (OCCUPIED cells within the ``disc`` / ``disc_near``
     offsets), the planner ``blocks`` counts of ``bk x bk`` blocks and their flags ``bflags``
@@ -169,7 +170,7 @@ def _integrate(cells, logodds, sat, skip_saturated, truth, infl, infl_near, fron
         need = 0
         for k in range(offsets.shape[0]):
             if valid[k] and (hits[k] or clear_on_no_return):
-                reach = (ranges[k] if hits[k] else max_range_cells) + 1e-6
+                reach = (ranges[k] if hits[k] or void_stops else max_range_cells) + 1e-6
                 need += min(rows + cols + 2, 2 * int(math.ceil(reach)) + 4)
         if stats[ST_LOGGED] + need > log.shape[0]:
             return False
@@ -184,7 +185,7 @@ def _integrate(cells, logodds, sat, skip_saturated, truth, infl, infl_near, fron
             continue
         # the end point lies in the cell with entry <= rng < exit; the tiny bias puts an end
         # point exactly on a cell face (a noise-free hit) into the obstacle cell behind it
-        rng = (ranges[k] if hit else max_range_cells) + 1e-6
+        rng = (ranges[k] if hit or void_stops else max_range_cells) + 1e-6
         a = yaw + offsets[k]
         dx = math.cos(a)
         dy = math.sin(a)
@@ -237,10 +238,11 @@ def _integrate(cells, logodds, sat, skip_saturated, truth, infl, infl_near, fron
 def scan_update(truth, cells, logodds, sat, skip_saturated, infl, infl_near, frontier, ftile, frow, fdirty, disc, disc_near,
                 stats, blocks, bflags, bk,
                 u_true, v_true, yaw_true, u_est, v_est, yaw_est, offsets, max_range_cells, passes, noise, valid,
-                clear_on_no_return, lo_free, lo_occ, lo_min, lo_max, occ_thr, log=None):  # pragma: no cover
+                clear_on_no_return, void_stops, lo_free, lo_occ, lo_min, lo_max, occ_thr, log=None):  # pragma: no cover
     """One whole scan: :func:`cast_beams` from the true pose (``passes`` flags glass beams),
-    Gaussian range ``noise`` (cell units; empty for none) clipped at 0, then the log-odds
-    update of :func:`_integrate` from the estimated pose.
+    Gaussian range ``noise`` (cell units; empty for none) clipped at 0 on the beams that hit
+    something, then the log-odds update of :func:`_integrate` from the estimated pose.
+    ``void_stops``: beams end at the full map's UNKNOWN (void) cells (:func:`cast_beams`).
 
     ``log`` (int64), when given, receives one entry per cell change, in the order they happen,
     from ``stats[ST_LOGGED]`` on (which counts them): ``(row * cols + col) << 2 | old state``
@@ -252,7 +254,7 @@ def scan_update(truth, cells, logodds, sat, skip_saturated, infl, infl_near, fro
     n = offsets.shape[0]
     ranges = np.empty(n)
     hits = np.empty(n, np.bool_)
-    cast_beams(truth, u_true, v_true, yaw_true, offsets, max_range_cells, passes, ranges, hits)
+    cast_beams(truth, u_true, v_true, yaw_true, offsets, max_range_cells, passes, void_stops, ranges, hits)
     pass_range = np.full(n, -1.0)
     any_pass = False
     for i in range(n):
@@ -263,17 +265,18 @@ def scan_update(truth, cells, logodds, sat, skip_saturated, infl, infl_near, fro
         no_pass = np.zeros(n, np.bool_)
         first = np.empty(n)
         first_hit = np.empty(n, np.bool_)
-        cast_beams(truth, u_true, v_true, yaw_true, offsets, max_range_cells, no_pass, first, first_hit)
+        cast_beams(truth, u_true, v_true, yaw_true, offsets, max_range_cells, no_pass, void_stops, first, first_hit)
         for i in range(n):
             if passes[i] and first_hit[i]:
                 pass_range[i] = first[i]
     if noise.shape[0] > 0:
         for i in range(n):
-            x = ranges[i] + noise[i]
-            ranges[i] = x if x >= 0.0 else 0.0  # np.maximum(x, 0.0)
+            if hits[i]:  # a beam with no return has no range to be noisy (the void's edge is exact)
+                x = ranges[i] + noise[i]
+                ranges[i] = x if x >= 0.0 else 0.0  # np.maximum(x, 0.0)
     return _integrate(cells, logodds, sat, skip_saturated, truth, infl, infl_near, frontier, ftile, frow, fdirty, disc, disc_near,
                stats, blocks, bflags, bk, u_est, v_est, yaw_est, offsets, ranges, hits, valid, pass_range, max_range_cells, clear_on_no_return,
-               lo_free, lo_occ, lo_min, lo_max, occ_thr, np.empty((_CHANGE_BUFFER, 4), np.int64), log)
+               void_stops, lo_free, lo_occ, lo_min, lo_max, occ_thr, np.empty((_CHANGE_BUFFER, 4), np.int64), log)
 
 
 share_source_stamp(globals())

@@ -7,7 +7,7 @@ import math
 import numba
 
 from mapcomplete.sim.kernels._cache import share_source_stamp
-from mapcomplete.sim.kernels.common import OCCUPIED
+from mapcomplete.sim.kernels.common import OCCUPIED, UNKNOWN
 
 __all__ = ["cast_beams"]
 
@@ -38,12 +38,15 @@ def _dda_start(u0, v0, dx, dy):  # pragma: no cover
 
 
 @numba.njit(cache=True, nogil=True)
-def cast_beams(truth, u0, v0, yaw, offsets, max_range_cells, pass_through, ranges, hits):  # pragma: no cover
+def cast_beams(truth, u0, v0, yaw, offsets, max_range_cells, pass_through, void_stops, ranges, hits):  # pragma: no cover
     """Ray-cast every beam in the full map (OCCUPIED stops a beam).
 
     Writes the true range (cell units) into ``ranges`` and whether an obstacle was hit
     within range into ``hits``. A beam flagged in ``pass_through`` goes through the
-    first obstacle it meets; its range is then that of the next obstacle.
+    first obstacle it meets; its range is then that of the next obstacle. A beam that
+    returns nothing gets ``max_range_cells``, or with ``void_stops`` the distance at which it
+    enters the first UNKNOWN (void) cell of the full map, if that comes first: there it ends,
+    with no return (the space a SLAM map used as the ground truth never saw).
     """
     rows, cols = truth.shape
     for k in range(offsets.shape[0]):
@@ -53,6 +56,7 @@ def cast_beams(truth, u0, v0, yaw, offsets, max_range_cells, pass_through, range
         c, r, step_c, step_r, t_c, t_r, t_dc, t_dr = _dda_start(u0, v0, dx, dy)
         passes = 1 if pass_through[k] else 0
         hit = False
+        absorbed = False
         t = 0.0
         while True:
             if t_c < t_r:
@@ -67,7 +71,11 @@ def cast_beams(truth, u0, v0, yaw, offsets, max_range_cells, pass_through, range
                 break
             if r < 0 or r >= rows or c < 0 or c >= cols:
                 break
-            if truth[r, c] == OCCUPIED:
+            cell = truth[r, c]
+            if void_stops and cell == UNKNOWN:
+                absorbed = True
+                break
+            if cell == OCCUPIED:
                 if passes > 0:
                     passes -= 1
                     continue
@@ -77,7 +85,7 @@ def cast_beams(truth, u0, v0, yaw, offsets, max_range_cells, pass_through, range
             ranges[k] = t
             hits[k] = True
         else:
-            ranges[k] = max_range_cells
+            ranges[k] = t if absorbed else max_range_cells
             hits[k] = False
 
 
