@@ -19,6 +19,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from scipy.stats import spearmanr
 
 from _common import Despeckled, machine_info
 from mapcomplete.envs.realmaps import load_realmaps_split
@@ -40,6 +41,22 @@ def env_group(env: str) -> str:
     return group_of(source) if source in KNOWN_SOURCES else "other"
 
 
+def mean_run_spearman(results: list, keep: list) -> float | None:
+    """Mean over runs (of at least 3 maps, Â not constant) of Spearman's rho between Â and t: is the
+    area estimate rising along a run, as the explored area does."""
+    rhos = []
+    for r, k in zip(results, keep):
+        m = r.maps
+        runs: dict = {}
+        for i in np.flatnonzero(k):
+            runs.setdefault((m.env[i], int(m.run[i])), []).append(i)
+        for idx in runs.values():
+            est = m.area_estimate[idx]
+            if len(idx) >= 3 and np.ptp(est) > 0:
+                rhos.append(float(spearmanr(m.t_s[idx], est).statistic))
+    return float(np.mean(rhos)) if rhos else None
+
+
 def pooled(results: list, group: str | None = None) -> dict:
     """The pooled figures of ``results``; with ``group``, of the maps and runs of that group only."""
     keep = [np.array([group is None or env_group(e) == group for e in r.maps.env], bool) for r in results]
@@ -55,6 +72,7 @@ def pooled(results: list, group: str | None = None) -> dict:
         a = np.concatenate([r.maps.area_fraction[k] for r, k in zip(results, keep)])
         est = np.concatenate([r.maps.area_estimate[k] for r, k in zip(results, keep)])
         out["err_A_mean"] = float(np.mean(np.abs(a - est)))
+        out["spearman_A_t_mean"] = mean_run_spearman(results, keep)
     crit = {}
     for label in results[0].stops:
         stops = [s for r in results for s in r.stops[label] if group is None or env_group(s.env) == group]
