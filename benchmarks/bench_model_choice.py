@@ -62,7 +62,8 @@ def pooled(results: list, group: str | None = None) -> dict:
     keep = [np.array([group is None or env_group(e) == group for e in r.maps.env], bool) for r in results]
     explored = np.concatenate([r.maps.explored[k] for r, k in zip(results, keep)])
     p = np.concatenate([r.maps.p_explored[k] for r, k in zip(results, keep)])
-    runs = {(e, int(n)) for r, k in zip(results, keep) for e, n, x in zip(r.maps.env, r.maps.run, k) if x}
+    runs = {(i, e, int(n)) for i, (r, k) in enumerate(zip(results, keep))
+            for e, n, x in zip(r.maps.env, r.maps.run, k) if x}
     out: dict = {"n_maps": int(len(p)), "n_runs": len(runs)}
     for th in (0.5, 0.8):
         c = confusion(explored, p, theta=th)

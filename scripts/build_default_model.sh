@@ -10,6 +10,11 @@
 # (twelfth session, FRONT=front-180-footprint, steps 1-4): generated data 2 min, real data 1 min,
 # the two extra set-ups 7 min, training 38 min (27 of them preparing the images and statistics on
 # one core, then 14 epochs of about 45 s).
+# Fifteenth session (2026-12-24): the SLAM training floors are imported with --slam-void unseen
+# (the simulator's beams end at a SLAM map's unknown, so their runs look like the SLAM maps instead
+# of white boxes; the plans' runs are bit-identical): the shipped model `fpv`
+# (docs/model-choices.md, "The SLAM floors as their robot mapped them"). SLAM_VOID=outside
+# rebuilds the model before it (`fp`; not copied into the package unless SHIP=yes).
 # The previous defaults: generated + real data, one set-up (2026-12-23) is this script at commit
 # 8087f6d; generated buildings only, plain resize rule, at commit 6e602bd.
 set -euo pipefail
@@ -23,6 +28,7 @@ CONFIG=${CONFIG:-configs/default.yaml}
 # model shipped before it (whose robot cannot leave its start on some floors); it is not copied
 # into the package unless SHIP=yes.
 FRONT=${FRONT:-front-180-footprint}
+SLAM_VOID=${SLAM_VOID:-unseen}
 mkdir -p "$WORK"
 
 # 1. Generated buildings: 45 medium, 30 small, and 3 of 12 large (the other large ones take
@@ -44,7 +50,7 @@ fi
 #    into the repository). The Infinite Corridor SLAM map is left out: its speckled map keeps the
 #    baseline from firing, so a run goes on to the 6 h budget (one worker held > 4.5 GB).
 if [ ! -f "$WORK/envs-real/.done" ]; then
-  mapcomplete envs import --realmaps "$REALMAPS" --split train --out "$WORK/envs-real"
+  mapcomplete envs import --realmaps "$REALMAPS" --split train --slam-void "$SLAM_VOID" --out "$WORK/envs-real"
   rm -f "$WORK"/envs-real/infinite-corridor.*
   touch "$WORK/envs-real/.done"
 fi
@@ -60,7 +66,7 @@ mapcomplete dataset build --envs "$WORK/envs-real" --runs-per-env 2 --snapshot-e
 #     strategy); docs/model-choices.md "More robot set-ups in the training data".
 mapcomplete dataset real --realmaps "$REALMAPS" --split train --exclude infinite-corridor \
   --setups "$FRONT",coarse-utility --runs-per-env 2 --snapshot-every 120 --seed "$SEED" --workers 2 \
-  --out "$WORK/real-setups"
+  --slam-void "$SLAM_VOID" --out "$WORK/real-setups"
 # One merged set; the generated maps go in twice (double weight: the rule-passing candidate
 # 'setups2-gen2'; environments renamed gen.* / gen2.* / real.* / r-$FRONT.* / r-coarse-utility.*).
 [ -f "$WORK/data-mix/metadata.json" ] || \
@@ -79,7 +85,7 @@ mapcomplete export "$WORK/model" --out "$WORK/model/model.onnx"
 #    generated test split; see docs/model-choices.md "Real buildings" for the figures. The calibration is
 #    fitted on the real validation maps of the three set-ups (merged into one data set).
 mapcomplete realbench --realmaps "$REALMAPS" --split val,test --setups reference,coarse-utility,"$FRONT" \
-  --model "$WORK/model" --out "$WORK/realbench"
+  --slam-void "$SLAM_VOID" --model "$WORK/model" --out "$WORK/realbench"
 [ -f "$WORK/realval/metadata.json" ] || mapcomplete dataset merge "$WORK"/realbench/data/{reference,coarse-utility,"$FRONT"} \
   --out "$WORK/realval"
 # folds by building (the floors of one building are alike: folds by floor flatter a fit)
@@ -90,7 +96,7 @@ python benchmarks/bench_model_choice.py --split test --protocol batch --data "$W
   --model new="$WORK/model" > "$WORK/generated_test.json"
 
 # 6. Ship: copy the model into the package (a candidate of another FRONT only with SHIP=yes).
-if [ "$FRONT" = front-180-footprint ]; then SHIP=${SHIP:-yes}; else SHIP=${SHIP:-no}; fi
+if [ "$FRONT" = front-180-footprint ] && [ "$SLAM_VOID" = unseen ]; then SHIP=${SHIP:-yes}; else SHIP=${SHIP:-no}; fi
 if [ "$SHIP" != yes ]; then
   echo "candidate left in $WORK/model (SHIP=yes copies it into the package)"
   exit 0

@@ -296,8 +296,8 @@ def test_build_real_data_excludes_buildings_given_as_one_name(realmaps: Path, tm
 
 def test_slam_maps_import_with_the_void_asked_for_and_a_mixed_folder_is_refused(realmaps: Path,
                                                                                  tmp_path: Path) -> None:
-    """``slam_void="unseen"`` marks the SLAM maps' environments (here a ROS map given the source
-    'strands'), never a plan's; resuming a folder imported with the other void is refused."""
+    """``slam_void="unseen"`` (the default) marks the SLAM maps' environments (here a ROS map given
+    the source 'strands'), never a plan's; resuming a folder imported with the other void is refused."""
     from mapcomplete.evaluation.realdata import import_real_environments
 
     maps = [RealMap("floorplans_xml/school/plan.xml", "school", "plan", "test"),
@@ -308,7 +308,7 @@ def test_slam_maps_import_with_the_void_asked_for_and_a_mixed_folder_is_refused(
     import_real_environments(maps, realmaps, out, resolution_m=0.1, slam_void="unseen")  # resumes
     with pytest.raises(EvaluationError, match=r"strands-tworooms\.json: imported with void 'unseen', but this "
                                               r"build asks for 'outside'"):
-        import_real_environments(maps, realmaps, out, resolution_m=0.1)
+        import_real_environments(maps, realmaps, out, resolution_m=0.1, slam_void="outside")
     with pytest.raises(ConfigError, match="slam_void: expected one of outside, unseen, got 'glass'"):
         import_real_environments(maps, realmaps, out, resolution_m=0.1, slam_void="glass")
 

@@ -60,9 +60,9 @@ def register(sub: Any) -> None:
     i.add_argument("--void", choices=VOID_CHOICES, default="outside",
                    help="what the PLAN files' unknown cells are: outside the walls (default; simulated beams "
                         "pass through) or, for a SLAM map, space its robot never saw (beams end there)")
-    i.add_argument("--slam-void", choices=VOID_CHOICES, default="outside",
-                   help="the same for the SLAM maps of --realmaps (radish_slam, strands, domestic); the floor "
-                        "plans there are always 'outside' (default outside)")
+    i.add_argument("--slam-void", choices=VOID_CHOICES, default="unseen",
+                   help="the same for the SLAM maps of --realmaps (radish_slam, strands, domestic; default "
+                        "unseen, 'outside' before 2026-12-24); the floor plans there are always 'outside'")
     i.add_argument("--out", required=True, metavar="DIR")
     i.add_argument("--json", action="store_true", help="print the import reports as JSON")
     i.set_defaults(func=run_import)

@@ -52,10 +52,10 @@ def register(sub: Any) -> None:
     p.add_argument("--room-walls", choices=ROOM_WALLS_CHOICES, default="kept",
                    help="the room-missing cases: keep every wall cell of the blanked room (default), or only "
                         "those next to free space outside it, as a robot that never looked in has mapped them")
-    p.add_argument("--slam-void", choices=VOID_CHOICES, default="outside",
-                   help="the SLAM maps' unknown (radish_slam, strands, domestic): outside, beams pass through it and clear it "
-                        "up to range (default); or unseen, beams end there, so a run's maps look like the SLAM map "
-                        "(floor plans are always outside)")
+    p.add_argument("--slam-void", choices=VOID_CHOICES, default="unseen",
+                   help="the SLAM maps' unknown (radish_slam, strands, domestic): unseen, beams end there, so a run's maps "
+                        "look like the SLAM map (default); or outside, beams pass through it and clear it up to "
+                        "range (every build before 2026-12-24); floor plans are always outside")
     p.add_argument("--plots", action="store_true", help="also write the evaluation's PNG plots per set-up")
     p.add_argument("--list-setups", action="store_true", help="list the robot set-ups and exit")
     p.add_argument("--json", action="store_true", help="print the headline figures as one JSON object")

@@ -464,14 +464,15 @@ def run_real_benchmark(
     plots: bool = False,
     progress: bool = False,
     on_stage: Callable[[str], None] | None = None,
-    slam_void: str = "outside",
+    slam_void: str = "unseen",
 ) -> dict[str, Any]:
     """Run the whole benchmark (module docstring) and return its figures (also ``OUT/results.json``).
 
     ``model`` is a model path (``None``: the shipped model), a
     :class:`~mapcomplete.model.infer.CompletenessEstimator` or any
     :data:`~mapcomplete.evaluation.runner.BatchPredictor`. ``maps`` overrides the selection by
-    ``splits``. ``slam_void="unseen"`` explores the SLAM maps with beams that end at their unknown
+    ``splits``. ``slam_void="unseen"`` (the default since 2026-12-24; ``"outside"`` before) explores
+    the SLAM maps with beams that end at their unknown
     (:func:`~mapcomplete.evaluation.realdata.build_real_data`). Raises
     :class:`~mapcomplete.errors.MapCompleteError` subclasses naming the path for a missing real-map
     folder or split file.
@@ -500,7 +501,7 @@ def run_real_benchmark(
         "seed": int(seed), "runs_per_env": int(runs_per_env), "protocol": protocol,
         "robot_radius_m": float(robot_radius_m),
     }
-    if slam_void != "outside":  # recorded only when asked for: folders of earlier versions resume as before
+    if slam_void != "outside":  # not recorded for 'outside', what every folder before the option holds
         selection["slam_void"] = slam_void
     _check_config(out / CONFIG_FILE, selection)
     config = {

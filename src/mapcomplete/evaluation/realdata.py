@@ -301,7 +301,7 @@ def coarsen_environment(env: Environment, resolution_m: float, *, robot_radius_m
 
 
 def import_real_map(m: RealMap, realmaps_dir: str | os.PathLike[str], *, resolution_m: float,
-                    robot_radius_m: float = 0.2, slam_void: str = "outside") -> Environment:
+                    robot_radius_m: float = 0.2, slam_void: str = "unseen") -> Environment:
     """One real map as an environment with ``resolution_m`` cells.
 
     XML plans are rasterised at ``resolution_m``; ROS maps are imported at their own resolution
@@ -336,7 +336,7 @@ def _check_slam_void(slam_void: str) -> str:
 
 def import_real_environments(maps: Sequence[RealMap], realmaps_dir: str | os.PathLike[str],
                              out_dir: str | os.PathLike[str], *, resolution_m: float,
-                             robot_radius_m: float = 0.2, slam_void: str = "outside") -> Path:
+                             robot_radius_m: float = 0.2, slam_void: str = "unseen") -> Path:
     """Import ``maps`` into ``out_dir`` (one environment each, :func:`env_name`); resumable.
 
     An environment already there (its ``NAME.json`` is written last) is kept, unless it was
@@ -434,7 +434,7 @@ def build_real_data(
     split_file: str | os.PathLike[str] | None = None,
     exclude_buildings: Sequence[str] = (),
     progress: bool = False,
-    slam_void: str = "outside",
+    slam_void: str = "unseen",
 ) -> RealData:
     """Import the real maps and build one labelled data set per robot set-up (no model needed).
 
@@ -445,8 +445,10 @@ def build_real_data(
     (``mapcomplete train --data out_dir/data/SETUP``). ``snapshot_every_s`` overrides the
     protocol's snapshot period (training data: 120 s); ``exclude_buildings`` leaves out the maps of
     those buildings of the split file (a name no selected map has is refused). ``slam_void``: the
-    ``void`` of the SLAM maps' environments (``"unseen"``: the simulator's beams end at a SLAM
-    map's unknown, so its runs look like the SLAM map; :func:`import_real_map`).
+    ``void`` of the SLAM maps' environments (``"unseen"``, the default since 2026-12-24: the
+    simulator's beams end at a SLAM map's unknown, so its runs look like the SLAM map;
+    ``"outside"``, every build before: they pass through and clear it to range;
+    :func:`import_real_map`).
     """
     from mapcomplete.dataset.build import build_dataset
 
