@@ -9,7 +9,9 @@
 # validation area error is kept. Chosen on the REAL-BUILDING VALIDATION split by the written rule of
 # docs/model.md ("Real buildings: doorway statistics") against the map-v1 model and two variants
 # trained with room-missing / corner case maps (configs/experiments/doors-decision.yaml is the same
-# recipe). Recipe: scripts/build_default_model.sh.
+# recipe). Recipe: scripts/build_default_model.sh. Retrained in the thirteenth session (`fp`: the front laser
+# set-up corrected) and the fifteenth (`fpv`, shipped: the SLAM training floors explored with the simulator's
+# beams ending at their unknown, --slam-void unseen; docs/model-choices.md); the config is unchanged.
 #   mapcomplete train --config configs/default.yaml --data DATA --out MODEL_DIR
 model: small
 task: two-head

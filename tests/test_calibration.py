@@ -105,6 +105,14 @@ def test_auto_keeps_the_raw_p_when_no_fit_helps() -> None:
     assert back.method == "identity" and back.apply_one(0.2) == pytest.approx(0.2)
 
 
+def test_identity_asked_for_keeps_the_raw_p_and_fits_the_area_error() -> None:
+    p, y = synthetic(n=500)
+    area_true = np.linspace(0.2, 1.0, p.size)
+    cal = fit_calibration(p, y, method="identity", area_true=area_true, area_estimate=area_true - 0.05)
+    assert cal.method == "identity" and cal.apply_one(0.37) == pytest.approx(0.37)
+    assert cal.to_dict()["area_error"]  # the error model of the area estimate is there all the same
+
+
 def test_one_class_is_refused() -> None:
     with pytest.raises(ModelError, match="both classes"):
         fit_calibration([0.2, 0.9], [1, 1])

@@ -36,8 +36,9 @@ def register(sub: Any) -> None:
     p.add_argument("--split", default="val",
                    help="split to fit on (default val; several comma-separated, e.g. train,val of an evaluation "
                         "set no model was trained on)")
-    p.add_argument("--method", choices=("temperature", "isotonic", "auto"), default="auto",
-                   help="calibration method (default auto: the lower cross-validated log-loss)")
+    p.add_argument("--method", choices=("temperature", "isotonic", "identity", "auto"), default="auto",
+                   help="calibration method (default auto: the lowest cross-validated log-loss of the three; "
+                        "identity keeps the raw p, e.g. when the stopping criteria were chosen on it)")
     p.add_argument("--area-method", choices=("identity", "isotonic", "auto"), default="identity",
                    help="map of the area estimate to A_t: identity (default: the raw estimate), isotonic "
                         "regression, or auto (isotonic when it lowers the error cross-validated by environment); "

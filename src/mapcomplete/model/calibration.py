@@ -108,8 +108,9 @@ CALIBRATION_FORMAT = "mapcomplete-calibration/2"
 READ_FORMATS = ("mapcomplete-calibration/1", CALIBRATION_FORMAT)
 #: The file's name beside a model (``MODEL_DIR/calibration.json``, or beside ``model.onnx``).
 CALIBRATION_FILE = "calibration.json"
-#: Calibration methods ``fit_calibration`` knows (``auto`` picks one of the first two).
-METHODS = ("temperature", "isotonic", "auto")
+#: Calibration methods ``fit_calibration`` knows (``auto`` picks the one of the first three with the
+#: lowest cross-validated log-loss; ``identity`` keeps the raw p, and still fits the area error model).
+METHODS = ("temperature", "isotonic", "identity", "auto")
 #: Equal-width bins of the ECE.
 ECE_BINS = 15
 
