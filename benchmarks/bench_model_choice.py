@@ -24,21 +24,20 @@ from scipy.stats import spearmanr
 from _common import Despeckled, machine_info
 from mapcomplete.envs.realmaps import load_realmaps_split
 from mapcomplete.evaluation.metrics import confusion
-from mapcomplete.evaluation.realdata import group_of
+from mapcomplete.evaluation.realdata import env_name, group_of
 from mapcomplete.evaluation.runner import estimator_predictor, evaluate_dataset
 from mapcomplete.model.infer import CompletenessEstimator
 from mapcomplete.stopping import DEFAULT_ONLINE_CRITERION
 
-#: the map sources of the real-building split file (environments are named SOURCE-STEM)
-KNOWN_SOURCES = frozenset(m.source for m in load_realmaps_split())
+#: the report group of every real map's environment in the real-building split file
+GROUP_OF_ENV = {env_name(m): group_of(m.source) for m in load_realmaps_split()}
 CRITERIA = ("cnn:theta=0.5", "cnn-conservative:theta=0.8:hold_s=30", DEFAULT_ONLINE_CRITERION, "oracle")
 
 
 def env_group(env: str) -> str:
-    """The report group of a real data set's environment (``SOURCE-STEM``: ``slam`` for the robot-made
-    maps, else the source); ``other`` for an environment not named so (a generated one)."""
-    source = env.split("-", 1)[0] if "-" in env else ""
-    return group_of(source) if source in KNOWN_SOURCES else "other"
+    """The report group of a real data set's environment (``slam`` for the robot-made maps, else
+    the source, as ``realbench`` reports them); ``other`` for one not in the split file (generated)."""
+    return GROUP_OF_ENV.get(env, "other")
 
 
 def mean_run_spearman(results: list, keep: list) -> float | None:
