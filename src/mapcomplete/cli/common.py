@@ -31,6 +31,10 @@ ROOM_WALLS_CHOICES = ("kept", "seen-from-outside")
 #: ``--void`` / ``--slam-void`` choices: ``mapcomplete.envs.VOID_KINDS``, written out for the same
 #: reason (tests/test_realbench.py checks they agree)
 VOID_CHOICES = ("outside", "unseen")
+#: the ``--slam-void`` help of ``dataset real`` and ``realbench``
+SLAM_VOID_HELP = ("the SLAM maps' unknown (radish_slam, strands, domestic): unseen, beams end there, so a run's maps "
+                  "look like the SLAM map (default); or outside, beams pass through it and clear it up to range "
+                  "(every build before 2026-12-24); floor plans are always outside")
 
 def add_map_options(parser: argparse.ArgumentParser) -> None:
     """Options that say how to read an image map (ignored for YAML and npz)."""

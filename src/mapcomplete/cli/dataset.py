@@ -9,6 +9,7 @@ from typing import Any
 
 from mapcomplete.cli.common import (
     ROOM_WALLS_CHOICES,
+    SLAM_VOID_HELP,
     VOID_CHOICES,
     check_count,
     ensure_output_dir,
@@ -114,9 +115,7 @@ def register(sub: Any) -> None:
     r.add_argument("--exclude", default=None, metavar="BUILDING[,...]",
                    help="buildings of the split file to leave out (e.g. infinite-corridor)")
     r.add_argument("--slam-void", choices=VOID_CHOICES, default="unseen",
-                   help="the SLAM maps' unknown (radish_slam, strands, domestic): unseen, beams end there, so a run's maps "
-                        "look like the SLAM map (default); or outside, beams pass through it and clear it up to "
-                        "range (every build before 2026-12-24); floor plans are always outside")
+                   help=SLAM_VOID_HELP)
     r.add_argument("--runs-per-env", type=int, default=2, metavar="K", help="runs per map and set-up (default 2)")
     r.add_argument("--protocol", choices=("batch", "online"), default="batch",
                    help="batch: a snapshot every 600 s; online: every 30 s (default: batch)")

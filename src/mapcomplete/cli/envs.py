@@ -115,7 +115,7 @@ def run_import(args: argparse.Namespace) -> int:
         for m in select_real_maps(args.realmaps, args.split, split_file=args.split_file):
             plans.append((str(m.path(args.realmaps)), {"map": m.map, "source": m.source,
                                                        "building": m.building, "split": m.split},
-                          args.slam_void if m.is_slam else "outside"))
+                          m.void(args.slam_void)))
     if not plans:
         raise ConfigError("give PLAN files, or --realmaps DIR --split NAME")
     reports = []

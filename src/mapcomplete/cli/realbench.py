@@ -14,6 +14,7 @@ from typing import Any
 
 from mapcomplete.cli.common import (
     ROOM_WALLS_CHOICES,
+    SLAM_VOID_HELP,
     VOID_CHOICES,
     check_count,
     ensure_output_dir,
@@ -53,9 +54,7 @@ def register(sub: Any) -> None:
                    help="the room-missing cases: keep every wall cell of the blanked room (default), or only "
                         "those next to free space outside it, as a robot that never looked in has mapped them")
     p.add_argument("--slam-void", choices=VOID_CHOICES, default="unseen",
-                   help="the SLAM maps' unknown (radish_slam, strands, domestic): unseen, beams end there, so a run's maps "
-                        "look like the SLAM map (default); or outside, beams pass through it and clear it up to "
-                        "range (every build before 2026-12-24); floor plans are always outside")
+                   help=SLAM_VOID_HELP)
     p.add_argument("--plots", action="store_true", help="also write the evaluation's PNG plots per set-up")
     p.add_argument("--list-setups", action="store_true", help="list the robot set-ups and exit")
     p.add_argument("--json", action="store_true", help="print the headline figures as one JSON object")

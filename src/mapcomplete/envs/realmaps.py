@@ -40,6 +40,11 @@ class RealMap:
         """A map a robot built (speckle, glass, clutter), not a clean plan."""
         return self.source in ("radish_slam", "strands", "domestic")
 
+    def void(self, slam_void: str) -> str:
+        """The environment ``void`` this map is imported with: ``slam_void`` for a SLAM map,
+        ``"outside"`` for a plan (:data:`mapcomplete.envs.VOID_KINDS`)."""
+        return slam_void if self.is_slam else "outside"
+
 
 def default_split_file() -> Path:
     """``configs/realmaps-split.yaml`` of a source checkout (the split is not installed)."""

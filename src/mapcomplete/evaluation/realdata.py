@@ -314,7 +314,7 @@ def import_real_map(m: RealMap, realmaps_dir: str | os.PathLike[str], *, resolut
 
     path = m.path(realmaps_dir)
     name = env_name(m)
-    void = _check_slam_void(slam_void) if m.is_slam else "outside"
+    void = m.void(_check_slam_void(slam_void))
     if path.suffix.lower() == ".xml":
         env, report = import_floor_plan(path, resolution_m=resolution_m, robot_radius_m=robot_radius_m, name=name,
                                         void=void)
@@ -354,7 +354,7 @@ def import_real_environments(maps: Sequence[RealMap], realmaps_dir: str | os.Pat
     for m, name in zip(maps, names):
         meta_path = out / f"{name}.json"
         if meta_path.is_file() and (out / f"{name}.yaml").is_file():
-            want = slam_void if m.is_slam else "outside"
+            want = m.void(slam_void)
             try:
                 have = json.loads(meta_path.read_text(encoding="utf-8")).get("void", "outside")
             except (OSError, ValueError, AttributeError) as exc:

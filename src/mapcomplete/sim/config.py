@@ -87,9 +87,8 @@ class LidarConfig:
         _check_range(o, "range_noise_sigma_m", self.range_noise_sigma_m, 0.0, 10.0)
         _check_range(o, "dropout_prob", self.dropout_prob, 0.0, 1.0, hi_open=True)
         _check_range(o, "pass_through_prob", self.pass_through_prob, 0.0, 1.0, hi_open=True)
-        for name in ("clear_on_no_return",):
-            if not isinstance(getattr(self, name), bool):
-                raise ConfigError(f"{o}.{name}: expected true or false, got {getattr(self, name)!r}")
+        if not isinstance(self.clear_on_no_return, bool):
+            raise ConfigError(f"{o}.clear_on_no_return: expected true or false, got {self.clear_on_no_return!r}")
 
 
 @dataclass(frozen=True)
